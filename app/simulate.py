@@ -1,0 +1,116 @@
+"""``evolab simulate``: one episode of a reference controller, a random genome or a saved one.
+
+The episode always runs its full length (or ``--seconds``) so the summary describes the
+whole fall or stand; the thesis fitness (§7.1.4) is tracked alongside and frozen where the
+evaluation would have stopped (dropped, early-out), which is exactly the value evolution
+recorded — the monitor never changes the physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from evolution.fitness import FitnessMonitor, FitnessRule
+from sim.body import Body
+from sim.controllers import REFERENCE_CONTROLLERS
+from sim.episode import Episode
+from sim.rollout import run
+from sim.settings import PhysicsSettings
+
+from .genome_file import read_genome_file
+
+
+class _Frozen:
+    """Wraps a FitnessMonitor: keeps evaluating until it says stop, then holds its value."""
+
+    def __init__(self, monitor: FitnessMonitor):
+        self.m = monitor
+        self.stopped = False
+
+    def __call__(self, ep) -> bool:
+        if not self.stopped:
+            self.stopped = self.m(ep)
+        return False
+
+
+def simulate(
+    body: Body,
+    controller: str | None = None,
+    variant: str = "sin",
+    seed: int = 0,
+    genome_file: str | None = None,
+    seconds: float | None = None,
+) -> dict:
+    from .cli import UserError
+
+    from evolution.controller import NeuralController
+    from evolution.settings import VARIANTS, ControllerSettings
+
+    physics = PhysicsSettings()
+    cs = ControllerSettings()
+    rule = FitnessRule()
+    prev_best = None
+    meta: dict = {}
+    if genome_file is not None:
+        if controller not in (None, "random"):
+            raise UserError("--genome replays a neural controller; leave out --controller")
+        gf = read_genome_file(genome_file)
+        physics, cs, rule, variant = gf.physics, gf.controller, gf.fitness_rule, gf.variant
+        prev_best = gf.prev_best
+        meta = {
+            "controller": "genome",
+            "variant": variant,
+            "genome_file": genome_file,
+            "recorded_fitness": gf.fitness,
+            "recorded_outcome": gf.outcome,
+            "run_id": gf.run_id,
+            "generation": gf.generation,
+        }
+        if gf.body_text.strip() != body.source.strip():
+            meta["warning"] = "this body differs from the one the genome was evolved on"
+    elif controller is None:
+        raise UserError("choose --controller none|hold|random or --genome FILE")
+    if variant not in VARIANTS:
+        raise UserError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+    if seconds is not None:
+        if not (seconds > 0):
+            raise UserError(f"--seconds must be positive, found {seconds}")
+        steps = max(1, round(seconds / physics.control_dt))
+    else:
+        steps = physics.episode_steps
+
+    ep = Episode(body, physics)
+    if genome_file is not None or controller == "random":
+        ctl = NeuralController(body, variant, physics, cs)
+        if genome_file is not None:
+            if gf.genome.shape[0] != ctl.genome_length:
+                raise UserError(
+                    f"the genome has {gf.genome.shape[0]} opinions but variant {variant} on this body needs"
+                    f" {ctl.genome_length}"
+                )
+            ctl.set_genome(gf.genome)
+        else:
+            ctl.set_genome(ctl.random_genome(np.random.default_rng(seed)))
+            meta = {"controller": "random", "variant": variant, "seed": seed}
+        meta.update(input_size=ctl.input_size, genome_length=ctl.genome_length)
+    else:
+        ctl = REFERENCE_CONTROLLERS[controller]()
+        meta = {"controller": controller}
+
+    monitor = FitnessMonitor(physics.episode_steps, prev_best, rule)
+    r = run(ep, ctl, steps, _Frozen(monitor))
+    fitness, outcome = monitor.finish(monitor.steps, r.blown_up)
+    return {
+        **meta,
+        "seconds": steps * physics.control_dt,
+        "fell_at": r.fell_at,
+        "min_height": r.min_height,
+        "final_height": r.final_height,
+        "distance": r.distance,
+        "fitness": fitness,
+        "outcome": outcome.value if monitor.outcome is not None or r.steps >= physics.episode_steps else "running",
+        "steps": r.steps,
+        "wall_seconds": r.wall_seconds,
+        "real_time_factor": r.real_time_factor,
+        "blown_up": r.blown_up,
+    }

@@ -1,0 +1,107 @@
+"""Evaluate one genome: run its episode with the thesis fitness (§7.1.4) in a reusable world.
+
+:class:`EvalContext` is everything a worker needs to build its world once (picklable:
+body text, settings, variant); :class:`EpisodeEvaluator` holds one built world and one
+controller and evaluates genome after genome without rebuilding. A physics blow-up, or
+any exception inside the simulation, yields outcome ``failed`` with fitness 0 — it
+never stops the run.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from sim.episode import Episode
+from sim.parser import parse_body
+from sim.rollout import run
+from sim.settings import PhysicsSettings
+
+from .controller import NeuralController
+from .fitness import FitnessMonitor, FitnessRule, Outcome
+from .individual import Evaluation
+from .settings import ControllerSettings
+
+
+@dataclass(frozen=True)
+class EvalContext:
+    body_text: str
+    body_name: str = "body"
+    variant: str = "sin"
+    physics: PhysicsSettings = field(default_factory=PhysicsSettings)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    fitness: FitnessRule = field(default_factory=FitnessRule)
+    record_every: int = 2  # pose frames every k control steps (50 Hz at dt 0.01); 0 = none
+
+    def to_dict(self) -> dict:
+        return {
+            "variant": self.variant,
+            "physics": self.physics.to_dict(),
+            "controller": asdict(self.controller),
+            "fitness": asdict(self.fitness),
+            "record_every": self.record_every,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict, body_text: str, body_name: str) -> "EvalContext":
+        return cls(
+            body_text=body_text,
+            body_name=body_name,
+            variant=d["variant"],
+            physics=PhysicsSettings.from_dict(d["physics"]),
+            controller=ControllerSettings(**d["controller"]),
+            fitness=FitnessRule(**d["fitness"]),
+            record_every=d.get("record_every", 2),
+        )
+
+
+class EpisodeEvaluator:
+    """One world, one controller; ``evaluate(genome, prev_best)`` → :class:`Evaluation`."""
+
+    def __init__(self, ctx: EvalContext):
+        self.ctx = ctx
+        self.body = parse_body(ctx.body_text, ctx.body_name)
+        self.episode = Episode(self.body, ctx.physics)
+        self.controller = NeuralController(self.body, ctx.variant, ctx.physics, ctx.controller)
+
+    @property
+    def genome_length(self) -> int:
+        return self.controller.genome_length
+
+    def evaluate(self, genome: np.ndarray, prev_best: float | None = None, record: bool = True,
+                 steps: int | None = None) -> Evaluation:
+        n = steps or self.ctx.physics.episode_steps
+        t0 = time.perf_counter()
+        monitor = FitnessMonitor(n, prev_best, self.ctx.fitness)
+        try:
+            self.controller.set_genome(genome)
+            r = run(self.episode, self.controller, n, monitor, self.ctx.record_every if record else 0)
+            fitness, outcome = monitor.finish(r.steps, r.blown_up)
+            frames, steps_done = r.frames, r.steps
+            if not np.isfinite(fitness):
+                fitness, outcome = 0.0, Outcome.FAILED
+        except Exception:  # a simulation that breaks is one failed individual, never the run
+            fitness, outcome, frames, steps_done = 0.0, Outcome.FAILED, None, self.episode.steps
+        return Evaluation(
+            fitness=float(fitness),
+            outcome=outcome,
+            steps=int(steps_done),
+            wall_seconds=time.perf_counter() - t0,
+            prev_best=prev_best,
+            frames=frames,
+            frame_dt=self.ctx.record_every * self.ctx.physics.control_dt if frames is not None else 0.0,
+        )
+
+    def null_fitness(self, steps: int | None = None) -> Evaluation:
+        """The null-AI (all motors off, §8 Fig. 12) under the same fitness rule, no early-out."""
+        from sim.controllers import NoneController
+
+        n = steps or self.ctx.physics.episode_steps
+        t0 = time.perf_counter()
+        monitor = FitnessMonitor(n, None, self.ctx.fitness)
+        r = run(self.episode, NoneController(), n, monitor, self.ctx.record_every)
+        fitness, outcome = monitor.finish(r.steps, r.blown_up)
+        return Evaluation(float(fitness), outcome, r.steps, time.perf_counter() - t0, None, r.frames,
+                          self.ctx.record_every * self.ctx.physics.control_dt)

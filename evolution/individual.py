@@ -1,0 +1,60 @@
+"""Individuals and their evaluations: the plain data the strategies and evaluators exchange."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .fitness import Outcome
+
+
+@dataclass
+class Evaluation:
+    """The record of one simulated episode (§7.1.4): what every evaluation stores."""
+
+    fitness: float
+    outcome: Outcome
+    steps: int
+    wall_seconds: float
+    prev_best: float | None = None  # the comparative early-out's reference, for exact replays
+    frames: np.ndarray | None = field(default=None, repr=False)  # (F, S, 7) float32 poses
+    frame_dt: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {
+            "fitness": self.fitness,
+            "outcome": self.outcome.value,
+            "steps": self.steps,
+            "wall_seconds": self.wall_seconds,
+            "prev_best": self.prev_best,
+        }
+
+
+@dataclass(eq=False)
+class Individual:
+    """A genome (the flat vector of network weights, the thesis' "opinions", §6.2) and,
+    once simulated, its evaluation. ``origin`` says how it came to be: initial, elite,
+    human-elite, carried, random, child, member, picked."""
+
+    genome: np.ndarray
+    evaluation: Evaluation | None = None
+    origin: str = "initial"
+
+    @property
+    def fitness(self) -> float:
+        return self.evaluation.fitness if self.evaluation is not None else float("-inf")
+
+    @property
+    def key(self) -> str:
+        """Content hash of the genome: equal genomes are the same individual."""
+        k = self.__dict__.get("_key")
+        if k is None:
+            k = hashlib.blake2b(np.ascontiguousarray(self.genome).tobytes(), digest_size=12).hexdigest()
+            self.__dict__["_key"] = k
+        return k
+
+    def copy_as(self, origin: str) -> "Individual":
+        """The same genome and evaluation under a new origin (carried over unchanged)."""
+        return Individual(self.genome, self.evaluation, origin)

@@ -1,0 +1,102 @@
+"""Ray backend: the process pool's protocol over a Ray cluster (``pip install evolab[ray]``).
+
+One actor per worker, each building its world once; one task in flight per actor, results
+in batch order, so statistics equal the serial and process backends for a seed. An actor
+that dies is replaced and its task sent again (three deaths: the individual is ``failed``).
+Without ``address`` a local Ray runtime is started with ``workers`` CPUs; with an address
+(``ray://host:10001`` or ``auto``) the run uses that cluster.
+"""
+
+from __future__ import annotations
+
+import os
+
+from .evaluate import EpisodeEvaluator, EvalContext
+from .evaluators import MAX_ATTEMPTS, Cancelled, failed_evaluation
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:  # pragma: no cover - depends on the install
+        raise RuntimeError("the ray backend needs Ray: pip install 'evolab[ray]'") from None
+    return ray
+
+
+class RayEvaluator:
+    def __init__(self, ctx: EvalContext, workers: int | None = None, address: str | None = None):
+        ray = _ray()
+        self.ctx = ctx
+        self.workers = workers or os.cpu_count() or 1
+        self._owns_runtime = False
+        if not ray.is_initialized():
+            if address:
+                ray.init(address=address, log_to_driver=False)
+            else:
+                ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False,
+                         configure_logging=False)
+                self._owns_runtime = True
+        self._actor_cls = ray.remote(num_cpus=1, max_restarts=0)(_RayWorker)
+        self._actors = [self._actor_cls.remote(ctx) for _ in range(self.workers)]
+        self.replaced = 0
+
+    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
+        ray = _ray()
+        n = len(genomes)
+        results = [None] * n
+        attempts = [0] * n
+        queue = list(range(n))[::-1]
+        running = {}  # future -> (task, actor index)
+        idle = list(range(len(self._actors)))
+        done = 0
+        while done < n:
+            while idle and queue:
+                a = idle.pop()
+                t = queue.pop()
+                attempts[t] += 1
+                running[self._actors[a].evaluate.remote(genomes[t], prev_best, record)] = (t, a)
+            if cancel is not None and cancel():
+                ray.wait(list(running), num_returns=len(running))
+                raise Cancelled()
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=0.25 if cancel is not None else None)
+            for fut in ready:
+                t, a = running.pop(fut)
+                try:
+                    results[t] = ray.get(fut)
+                    done += 1
+                    if progress:
+                        progress(done, n)
+                except ray.exceptions.RayActorError:
+                    self._actors[a] = self._actor_cls.remote(self.ctx)
+                    self.replaced += 1
+                    if attempts[t] >= MAX_ATTEMPTS:
+                        results[t] = failed_evaluation(prev_best)
+                        done += 1
+                        if progress:
+                            progress(done, n)
+                    else:
+                        queue.append(t)
+                idle.append(a)
+        return results
+
+    def close(self) -> None:
+        ray = _ray()
+        for a in self._actors:
+            try:
+                ray.kill(a)
+            except Exception:
+                pass
+        self._actors = []
+        if self._owns_runtime and ray.is_initialized():
+            ray.shutdown()
+
+
+class _RayWorker:
+    def __init__(self, ctx: EvalContext):
+        self.ev = EpisodeEvaluator(ctx)
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def evaluate(self, genome, prev_best, record):
+        return self.ev.evaluate(genome, prev_best, record)

@@ -1,0 +1,218 @@
+"""The five AI variants: what the network sees (§7.2.4, SPEC §4).
+
+=============  ==============================================================  =========
+id             input                                                           recurrent
+=============  ==============================================================  =========
+sin            weighted qualitative encoding of sin(2π t / period)             no
+quant-vector   segment positions and velocities relative to the base, plain    yes
+qual-vector    the same, weighted-qualitative encoded (§7.2.1–7.2.2)           yes
+quant-joint    joint angles and angular velocities, plain                      yes
+qual-joint     the same, weighted-qualitative encoded                          yes
+=============  ==============================================================  =========
+
+The recurrent variants also get the previous control step's output (the desired joint
+velocities). Hidden and output layers are the same for all five (§7.2.4).
+
+Encoding ranges come from the body and the settings, not from magic numbers:
+
+* segment positions (world axes, relative to the base COM): ±R per axis, R = the body's
+  extent (largest base-COM-to-corner distance at rest) in metres;
+* segment velocities: ±R·ω_max (ω_max = the maximum joint speed), the speed of a point at
+  distance R turning at full joint speed;
+* joint angles: each DOF's own limits; joint velocities and outputs: ±ω_max.
+
+The data are 3-vectors (a segment's position or velocity; a ball joint's three angles,
+velocities or outputs) and scalars (a hinge's; the sin stimulus). Plain ("quant") inputs
+map each range linearly onto [-1, 1]. Qualitative ("qual") 3-vectors use the spatial 3-D
+encoding of §7.2.2 with (n+1)³ cells (or 3·(n+1) with ``encoding="components"``), scalars
+the 1-D encoding of §7.2.1 with n+1 cells. Input layout: all 3-vectors first (in the order
+of :meth:`Variant.describe`), then all scalars. Everything is gathered into one buffer
+and encoded by at most two encoders per step (the hot loop, a few tens of µs).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim.body import Body, JointType
+from sim.episode import Episode
+from sim.settings import PhysicsSettings
+
+from .encoding import QualEncoder
+from .settings import VARIANTS, ControllerSettings
+
+
+def joint_limits(body: Body) -> tuple[np.ndarray, np.ndarray]:
+    """Per-DOF limits in radians, file DOF order (first, implicit, principal / hinge axis)."""
+    lo, hi = [], []
+    for j in body.joints:
+        pairs = [j.limits[0], j.limits[0], j.limits[1]] if j.type == JointType.BALL else [j.limits[0]]
+        for a, b in pairs:
+            lo.append(math.radians(a))
+            hi.append(math.radians(b))
+    lo_a, hi_a = np.array(lo), np.array(hi)
+    locked = hi_a <= lo_a  # equal limits: give the encoder a nominal range
+    hi_a[locked] = lo_a[locked] + 1e-6
+    return lo_a, hi_a
+
+
+class Variant:
+    """Builds the network input of one variant for one body (SPEC §4)."""
+
+    def __init__(
+        self,
+        variant_id: str,
+        body: Body,
+        physics: PhysicsSettings | None = None,
+        cs: ControllerSettings | None = None,
+    ):
+        if variant_id not in VARIANTS:
+            raise ValueError(f"unknown variant {variant_id!r}; choose one of {', '.join(VARIANTS)}")
+        physics = physics or PhysicsSettings()
+        cs = cs or ControllerSettings()
+        self.id = variant_id
+        self.recurrent = variant_id != "sin"
+        self.qual = variant_id.startswith("qual") or variant_id == "sin"
+        self._omega = 2.0 * math.pi / cs.sin_period
+        w = physics.max_joint_speed
+        dof = body.dof
+
+        starts = np.cumsum([0] + [j.dof for j in body.joints])[:-1]
+        ball = [int(s) for s, j in zip(starts, body.joints) if j.type == JointType.BALL]
+        self._ball_idx = (np.array(ball, dtype=np.intp)[:, None] + np.arange(3)).reshape(-1, 3)
+        self._hinge_idx = np.array([int(s) for s, j in zip(starts, body.joints) if j.type == JointType.HINGE],
+                                   dtype=np.intp)
+        nb, nh = len(self._ball_idx), len(self._hinge_idx)
+
+        vec_lo, vec_hi, sc_lo, sc_hi = [], [], [], []
+        self._parts: list[tuple[str, str, int]] = []  # (name, "vectors"|"scalars", count)
+        self._sources = []  # callables filling the raw buffers
+
+        def vectors(name, lo, hi):
+            vec_lo.append(lo)
+            vec_hi.append(hi)
+            self._parts.append((name, "vectors", len(lo)))
+
+        def scalars(name, lo, hi):
+            sc_lo.append(lo)
+            sc_hi.append(hi)
+            self._parts.append((name, "scalars", len(lo)))
+
+        per_dof = []  # (name, lo (dof,), hi (dof,)) for joint-space data
+        if variant_id == "sin":
+            scalars("sin stimulus", np.array([-1.0]), np.array([1.0]))
+        elif variant_id.endswith("vector"):
+            r = body.extent * physics.unit_length
+            n_seg = len(body.segments) - 1
+            vectors("segment positions", np.full((n_seg, 3), -r), np.full((n_seg, 3), r))
+            vectors("segment velocities", np.full((n_seg, 3), -r * w), np.full((n_seg, 3), r * w))
+        else:
+            lo, hi = joint_limits(body)
+            per_dof.append(("joint angles", lo, hi))
+            per_dof.append(("joint velocities", np.full(dof, -w), np.full(dof, w)))
+        if self.recurrent:
+            per_dof.append(("previous output", np.full(dof, -w), np.full(dof, w)))
+        for name, lo, hi in per_dof:
+            if nb:
+                vectors(f"{name} (ball joints)", lo[self._ball_idx], hi[self._ball_idx])
+        for name, lo, hi in per_dof:
+            if nh:
+                scalars(f"{name} (hinges)", lo[self._hinge_idx], hi[self._hinge_idx])
+        self._per_dof = [name for name, _, _ in per_dof]
+
+        self._vlo = np.concatenate(vec_lo) if vec_lo else np.zeros((0, 3))
+        self._vhi = np.concatenate(vec_hi) if vec_hi else np.zeros((0, 3))
+        self._slo = np.concatenate(sc_lo) if sc_lo else np.zeros(0)
+        self._shi = np.concatenate(sc_hi) if sc_hi else np.zeros(0)
+        self._vec = np.zeros_like(self._vlo)
+        self._sc = np.zeros_like(self._slo)
+        self._dofbuf = np.zeros(dof)
+
+        # where each source writes in the raw buffers
+        self._vec_at: dict[str, slice] = {}
+        self._sc_at: dict[str, slice] = {}
+        v0 = s0 = 0
+        for name, kind, count in self._parts:
+            if kind == "vectors":
+                self._vec_at[name] = slice(v0, v0 + count)
+                v0 += count
+            else:
+                self._sc_at[name] = slice(s0, s0 + count)
+                s0 += count
+
+        if self.qual:
+            n_sc = cs.sin_subdivisions if variant_id == "sin" else cs.subdivisions
+            self._venc = QualEncoder(self._vlo, self._vhi, cs.subdivisions, cs.encoding) if len(self._vlo) else None
+            self._senc = QualEncoder(self._slo, self._shi, n_sc, "scalar") if len(self._slo) else None
+            self._vsize = self._venc.size if self._venc else 0
+            self._ssize = self._senc.size if self._senc else 0
+        else:
+            lo = np.concatenate([self._vlo.reshape(-1), self._slo])
+            hi = np.concatenate([self._vhi.reshape(-1), self._shi])
+            self._mid = (lo + hi) / 2.0
+            self._inv = 2.0 / (hi - lo)
+            self._vsize = self._vlo.size
+            self._ssize = self._slo.size
+            self._raw = np.zeros(self._vsize + self._ssize)
+        self.size = self._vsize + self._ssize
+
+        # per-DOF data: the views of the raw buffers its ball and hinge parts go to
+        self._targets = {
+            name: (
+                self._vec[self._vec_at[f"{name} (ball joints)"]] if nb else None,
+                self._sc[self._sc_at[f"{name} (hinges)"]] if nh else None,
+            )
+            for name in self._per_dof
+        }
+        if variant_id.endswith("vector"):
+            sp, sv = self._vec_at["segment positions"], self._vec_at["segment velocities"]
+            self._pos = self._vec[sp]
+            self._vel = self._vec[sv]
+
+    # ---- the hot path ---------------------------------------------------------------
+    def _scatter(self, targets, x: np.ndarray) -> None:
+        ball, hinge = targets
+        if ball is not None:
+            np.take(x, self._ball_idx, out=ball)
+        if hinge is not None:
+            np.take(x, self._hinge_idx, out=hinge)
+
+    def build(self, ep: Episode, prev: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write the input for the episode's current state into ``out`` (length ``size``)."""
+        vid = self.id
+        if vid == "sin":
+            self._sc[0] = math.sin(self._omega * ep.time)
+        elif vid.endswith("vector"):
+            ep.segment_positions(self._pos)
+            ep.segment_velocities(self._vel)
+        else:
+            t = self._targets
+            self._scatter(t["joint angles"], ep.joint_angles(self._dofbuf))
+            self._scatter(t["joint velocities"], ep.joint_velocities(self._dofbuf))
+        if self.recurrent:
+            self._scatter(self._targets["previous output"], prev)
+        if self.qual:
+            if self._venc is not None:
+                self._venc.encode(self._vec, out[: self._vsize])
+            if self._senc is not None:
+                self._senc.encode(self._sc, out[self._vsize :])
+        else:
+            raw = self._raw
+            raw[: self._vsize] = self._vec.reshape(-1)
+            raw[self._vsize :] = self._sc
+            np.subtract(raw, self._mid, out=out)
+            np.multiply(out, self._inv, out=out)
+        return out
+
+    # ---- description ----------------------------------------------------------------
+    def describe(self) -> list[dict]:
+        """The input's parts in layout order: name, kind, count, inputs."""
+        out = []
+        per_vec = (self._venc.size // max(len(self._vlo), 1)) if self.qual and self._venc else 3
+        per_sc = (self._senc.size // max(len(self._slo), 1)) if self.qual and self._senc else 1
+        for name, kind, count in self._parts:
+            out.append({"name": name, "kind": kind, "count": count,
+                        "inputs": count * (per_vec if kind == "vectors" else per_sc)})
+        return out

@@ -1,0 +1,176 @@
+"""The episode API: reset to the rest pose, step one control step, read the state.
+
+A small Gymnasium-like interface over one built world, cheap enough to run thousands of
+episodes in a worker without rebuilding::
+
+    ep = Episode(body)
+    ep.reset()
+    while not ep.done:
+        ep.step(desired_velocities)     # (body.dof,) rad/s in the file's DOF order; None = motors off
+        ep.height, ep.distance          # cheap scalars, updated every step
+
+Per-step scalars are updated by :meth:`step`; the larger observations (segment positions
+and velocities relative to the base, joint angles and angular velocities) and the pose
+snapshot are read on demand, into caller-owned buffers when given.
+
+Control (§5.3): the desired velocity of each DOF is a SERVO command, reached with at most
+the torque limit; the command is held for ``substeps`` physics steps. ``None`` switches
+every motor off (PASSIVE joints: the thesis' null-AI).
+
+Replays are bit-identical: :meth:`reset` restores the state and installs a fresh
+collision detector (FCL keeps internal caches across steps otherwise).
+"""
+
+from __future__ import annotations
+
+import dartpy as dart
+import numpy as np
+
+from .body import Body
+from .settings import PhysicsSettings
+from .world import ROOT_DOFS, BodyWorld, build_world, make_collision_detector
+
+_SERVO = dart.dynamics.ActuatorType.SERVO
+_PASSIVE = dart.dynamics.ActuatorType.PASSIVE
+
+
+class Episode:
+    """One body in one world, stepped one control step at a time."""
+
+    def __init__(self, body: Body, settings: PhysicsSettings | None = None):
+        self.bw: BodyWorld = build_world(body, settings)
+        self.body = body
+        self.settings = self.bw.settings
+        self._world = self.bw.world
+        self._skel = self.bw.skeleton
+        self._nodes = self.bw.body_nodes
+        self._ref = self._nodes[self.bw.reference_index]
+        self._base = self._nodes[0]
+        self._com_fns = [n.getCOM for n in self._nodes[1:]]
+        self._vel_fns = [n.getCOMLinearVelocity for n in self._nodes[1:]]
+        self._solver = self._world.getConstraintSolver()
+        self._substeps = self.settings.substeps
+        self._n_gen = int(self._skel.getNumDofs())
+        self._cmd = np.zeros(self._n_gen)
+        self._scratch = np.zeros(body.dof)
+        self._idx = self.bw.dof_index
+        self._sign = self.bw.dof_sign
+        self._max_speed = self.settings.max_joint_speed
+        self._h0 = self.bw.rest_reference_height
+        self._x0 = float(self.bw.rest_base_com[0])
+        self._inv_unit = 1.0 / self.settings.unit_length
+        self._blowup = self.settings.blowup_speed
+        self._motors_on = True
+        self.n_segments = len(self._nodes)
+        self.dof = body.dof
+        self.reset()
+
+    # ---- episode control -----------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the rest pose, zero velocity, time 0; motors on."""
+        skel = self._skel
+        skel.setPositions(self.bw.rest_positions)
+        skel.setVelocities(np.zeros(self._n_gen))
+        skel.resetAccelerations()
+        skel.clearExternalForces()
+        skel.clearInternalForces()
+        skel.clearConstraintImpulses()
+        self._cmd[:] = 0.0
+        skel.setCommands(self._cmd)
+        self._set_motors(True)
+        self._world.reset()
+        self._solver.setCollisionDetector(make_collision_detector(self.settings.collision_detector))
+        self.steps = 0
+        self.blown_up = False
+        self.height = 1.0
+        self.distance = 0.0
+
+    def _set_motors(self, on: bool) -> None:
+        if on == self._motors_on:
+            return
+        kind = _SERVO if on else _PASSIVE
+        for j in self.bw.joints:
+            j.setActuatorType(kind)
+        self._motors_on = on
+
+    def step(self, velocities: np.ndarray | None) -> None:
+        """Advance one control step with the desired joint velocities (rad/s, file DOF order,
+        clipped to ±max_joint_speed); ``None`` = all motors off."""
+        if velocities is None:
+            self._set_motors(False)
+        else:
+            if not self._motors_on:
+                self._set_motors(True)
+            v = self._scratch
+            np.clip(velocities, -self._max_speed, self._max_speed, out=v)
+            np.multiply(v, self._sign, out=v)
+            self._cmd[self._idx] = v
+            self._skel.setCommands(self._cmd)
+        world = self._world
+        for _ in range(self._substeps):
+            world.step()
+        self.steps += 1
+        h = self._ref.getCOM()[2] / self._h0
+        self.height = 0.0 if h < 0.0 else (1.0 if h > 1.0 else h)
+        self.distance = (self._base.getCOM()[0] - self._x0) * self._inv_unit
+        vel = self._skel.getVelocities()
+        vmax = float(np.max(np.abs(vel)))
+        if not (vmax < self._blowup):  # also catches NaN
+            self.blown_up = True
+
+    @property
+    def time(self) -> float:
+        return self.steps * self.settings.control_dt
+
+    @property
+    def done(self) -> bool:
+        return self.blown_up or self.steps >= self.settings.episode_steps
+
+    # ---- observations (on demand) ---------------------------------------------------
+    def joint_angles(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(dof,) rad, file DOF order and sign."""
+        q = self._skel.getPositions()
+        out = np.empty(self.dof) if out is None else out
+        np.take(q, self._idx, out=out)
+        np.multiply(out, self._sign, out=out)
+        return out
+
+    def joint_velocities(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(dof,) rad/s, file DOF order and sign."""
+        dq = self._skel.getVelocities()
+        out = np.empty(self.dof) if out is None else out
+        np.take(dq, self._idx, out=out)
+        np.multiply(out, self._sign, out=out)
+        return out
+
+    def segment_positions(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(n_segments - 1, 3) COM of every non-base segment minus the base COM, world axes,
+        in metres (tree order without the base). World axes keep the direction of gravity
+        in the data, which a balancing controller needs."""
+        out = np.empty((self.n_segments - 1, 3)) if out is None else out
+        np.subtract(np.array([f() for f in self._com_fns]), self._base.getCOM(), out=out)
+        return out
+
+    def segment_velocities(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(n_segments - 1, 3) COM velocity of every non-base segment minus the base's, m/s."""
+        out = np.empty((self.n_segments - 1, 3)) if out is None else out
+        np.subtract(np.array([f() for f in self._vel_fns]), self._base.getCOMLinearVelocity(), out=out)
+        return out
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World transform of every segment (tree order): positions (S, 3) m and unit
+        quaternions (S, 4) wxyz — the snapshot a renderer draws."""
+        pos = np.empty((self.n_segments, 3))
+        quat = np.empty((self.n_segments, 4))
+        for i, n in enumerate(self._nodes):
+            t = n.getWorldTransform()
+            pos[i] = t.translation()
+            quat[i] = t.quaternion().wxyz()
+        return pos, quat
+
+    @property
+    def base_height(self) -> float:
+        return float(self._base.getCOM()[2])
+
+
+__all__ = ["Episode", "ROOT_DOFS"]
