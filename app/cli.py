@@ -13,9 +13,7 @@ from pathlib import Path
 
 from sim.errors import BodyFileError
 
-
-class UserError(Exception):
-    """A problem with what the user asked for; printed as one line, exit 1."""
+from .errors import UserError
 
 
 # ---- helpers -----------------------------------------------------------------------

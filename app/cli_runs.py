@@ -89,7 +89,8 @@ def _drive(store, run_id, args, generations) -> int:
 
 
 def cmd_run(args) -> int:
-    from .cli import UserError, _load_body
+    from .cli import _load_body
+    from .errors import UserError
     from .runner import RunConfig, create_run
 
     body = _load_body(args.body)
@@ -107,7 +108,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_resume(args) -> int:
-    from .cli import UserError
+    from .errors import UserError
     from .runner import RunBusy
 
     store = _store(args.data)
@@ -179,7 +180,7 @@ def export_genome(store, run_id: int, generation: int | None = None, index: int 
 
 
 def cmd_export(args) -> int:
-    from .cli import UserError
+    from .errors import UserError
 
     store = _store(args.data)
     try:

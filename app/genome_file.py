@@ -67,7 +67,7 @@ class GenomeFile:
 
 def read_genome_file(path: str) -> GenomeFile:
     """Read and check a genome file; problems raise the CLI's UserError with the reason."""
-    from .cli import UserError
+    from .errors import UserError
 
     try:
         with open(path, encoding="utf-8") as f:

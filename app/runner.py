@@ -277,6 +277,7 @@ class Runner:
             with self._lock:
                 waiting = self._paused.is_set() or (self.mode == "aesthetic" and self.heads is not None)
                 if not waiting:
+                    self._step_budget = max(0, self._step_budget - 1)
                     return True
                 if self._step_budget > 0:
                     self._step_budget -= 1

@@ -41,7 +41,7 @@ def simulate(
     genome_file: str | None = None,
     seconds: float | None = None,
 ) -> dict:
-    from .cli import UserError
+    from .errors import UserError
 
     from evolution.controller import NeuralController
     from evolution.settings import VARIANTS, ControllerSettings

@@ -14,7 +14,8 @@ and velocities relative to the base, joint angles and angular velocities) and th
 snapshot are read on demand, into caller-owned buffers when given.
 
 Control (§5.3): the desired velocity of each DOF is a SERVO command, reached with at most
-the torque limit; the command is held for ``substeps`` physics steps. ``None`` switches
+the torque limit; the command is held for ``substeps`` physics steps. (``World.step(False)``: the default
+``World.step()`` zeroes the commands after every physics step). ``None`` switches
 every motor off (PASSIVE joints: the thesis' null-AI).
 
 Replays are bit-identical: :meth:`reset` restores the state and installs a fresh
@@ -108,7 +109,10 @@ class Episode:
             self._skel.setCommands(self._cmd)
         world = self._world
         for _ in range(self._substeps):
-            world.step()
+            # step(False): World.step() resets every joint command to 0 after each step,
+            # which would leave the SERVO motors braking to a standstill for all but the
+            # first sub-step; we apply no other forces that would need clearing
+            world.step(False)
         self.steps += 1
         h = self._ref.getCOM()[2] / self._h0
         self.height = 0.0 if h < 0.0 else (1.0 if h > 1.0 else h)

@@ -14,6 +14,9 @@
   (the head) 3× dense (§7.1.1); inertia from the shape;
 * jointed neighbours do not collide, every other pair does, and everything collides with
   the ground (§7.1.1); every collision shape (ground included) has a dynamics aspect.
+* a capped cylinder is drawn as a ``CapsuleShape`` but, with FCL (the default) or DART's
+  own detector, which do not support capsules, collides as a cylinder and two end spheres
+  (collision-only shape nodes; see ``NATIVE_CAPSULE_DETECTORS``).
 
 The controller-facing DOF order is the *file's*: for each joint in tree order, a ball
 joint's (first, implicit, principal) axes, a hinge's one axis. ``dof_index`` and
@@ -243,9 +246,11 @@ def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorl
     world = dart.simulation.World()
     world.setGravity([0.0, 0.0, -s.gravity])
     world.setTimeStep(s.physics_dt)
+    # the detector first: the world's default (FCL) would otherwise build (and complain
+    # about) collision objects for the skeletons before they move to the chosen one
+    world.getConstraintSolver().setCollisionDetector(make_collision_detector(s.collision_detector))
     world.addSkeleton(skel)
     world.addSkeleton(ground)
-    world.getConstraintSolver().setCollisionDetector(make_collision_detector(s.collision_detector))
 
     body_nodes = [nodes[i] for i in body.order]
     ref_index = body.order.index(body.reference)
@@ -269,4 +274,19 @@ def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorl
     )
 
 
-__all__ = ["BodyWorld", "build_world", "make_collision_detector", "ROOT_DOFS", "FILE_TO_WORLD"]
+
+
+def segment_geometry(body: Body, settings: PhysicsSettings | None = None) -> list[tuple[SegmentType, np.ndarray]]:
+    """What a renderer draws, per segment in tree order: its type and its full size along
+    the world axes in metres at rest (box edges; a sphere's diameter thrice; a capsule's
+    bounding box, its axis along the largest entry). Shapes are centred on the segment's
+    COM, which is the origin of its recorded pose."""
+    s = settings or PhysicsSettings()
+    out = []
+    for sid in body.order:
+        seg = body.segment(sid)
+        out.append((seg.type, 2.0 * np.abs(to_world(seg.half_extents)) * s.unit_length))
+    return out
+
+
+__all__ = ["BodyWorld", "build_world", "make_collision_detector", "segment_geometry", "ROOT_DOFS", "FILE_TO_WORLD"]

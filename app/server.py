@@ -1,0 +1,82 @@
+"""``evolab serve``: one process, one command — evolution in the background, the Viser lab
+and the FastAPI app. Resumes the newest unfinished run in the data directory or starts one
+on the defaults (humanoid, ``interactive``, ``sin``). Ctrl-C stops cleanly: everything
+completed is committed; the generation in flight is recomputed, identically, on resume.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import socket
+import sys
+
+LOOPBACK_NAMES = {"localhost"}
+
+
+def is_loopback(host: str) -> bool:
+    if host in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _port_free(host: str, port: int) -> bool:
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((host, port))
+        except OSError:
+            return False
+    return True
+
+
+def serve(args) -> int:
+    import uvicorn
+    import viser
+
+    from .api import create_app
+    from .cli import _load_body
+    from .errors import UserError
+    from .lab import Lab, LabOptions
+    from .scene import LabView
+    from .store import Store
+
+    if not is_loopback(args.host) and not args.token:
+        raise UserError(f"binding {args.host} (not loopback) requires --token; every state-changing call then needs it")
+    for name, port in (("--port", args.port), ("--viser-port", args.viser_port)):
+        if not (0 < port < 65536):
+            raise UserError(f"{name} must be 1..65535, found {port}")
+        if not _port_free(args.host, port):
+            raise UserError(f"{name} {port} is already in use on {args.host}")
+    if args.port == args.viser_port:
+        raise UserError("--port and --viser-port must differ")
+
+    body = _load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
+    store = Store(args.data)
+    lab = Lab(store, LabOptions(body_name=body.name, body_text=body.source, preset=args.preset,
+                                variant=args.variant, seed=args.seed, workers=args.workers, backend=args.backend,
+                                ray_address=args.ray_address, new_run=args.new))
+    viser_server = viser.ViserServer(host=args.host, port=args.viser_port, verbose=False)
+    viser_server.gui.configure_theme(dark_mode=False, control_width="large")
+    view = LabView(viser_server, lab, token=args.token)
+    run_id = lab.start()
+    host_shown = f"[{args.host}]" if ":" in args.host else args.host
+    viser_url = f"http://{host_shown}:{args.viser_port}"
+    api_url = f"http://{host_shown}:{args.port}"
+    app = create_app(lab, token=args.token, viser_url=viser_url)
+    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", access_log=False)
+    server = uvicorn.Server(config)
+    print(f"evolab: run {run_id} ({lab.run_info().get('status')}) in {store.path}", flush=True)
+    print(f"evolab: lab (Viser)  {viser_url}", flush=True)
+    print(f"evolab: API          {api_url}  (docs {api_url}/docs)", flush=True)
+    try:
+        server.run()
+    finally:
+        print("evolab: stopping; committed generations are safe", file=sys.stderr, flush=True)
+        lab.shutdown()
+        view.close()
+        viser_server.stop()
+        store.close()
+    return 0
