@@ -359,6 +359,9 @@ class Runner:
             gen.tell(evs)
             done_before += len(batch)
         heads = gen.heads
+        for h in heads:  # drawable poses for the heads only (the scene, the elite's replay)
+            self._local.attach_frames(h.evaluation)
+            h.evaluation.positions = None
         stats = gen.stats()
         elite = int(np.argmax([h.fitness for h in heads]))
         stats.update(

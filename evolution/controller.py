@@ -2,7 +2,8 @@
 
 Follows the small controller protocol of :mod:`sim.controllers` (``reset(episode)``,
 ``act(episode)``), so :func:`sim.rollout.run` drives it like the reference controllers.
-Deterministic; every buffer is allocated once, a new genome only re-points the network.
+Deterministic; every buffer is allocated once, a new genome is copied into the policy's
+weight matrices (:mod:`evolution.policy`: the forward pass and the 27-node decoding fused).
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ from sim.body import Body
 from sim.episode import Episode
 from sim.settings import PhysicsSettings
 
-from .network import Network, NetworkShape, random_genome
-from .output import NODES_PER_JOINT, OutputDecoder
+from .network import NetworkShape, random_genome
+from .output import NODES_PER_JOINT
+from .policy import Policy
 from .settings import ControllerSettings
 from .variants import Variant
 
@@ -32,11 +34,10 @@ class NeuralController:
         settings = settings or ControllerSettings()
         self.variant = Variant(variant, body, physics, settings)
         self.shape = NetworkShape(self.variant.size, settings.hidden, NODES_PER_JOINT * len(body.joints))
-        self.decoder = OutputDecoder([j.dof for j in body.joints], physics.max_joint_speed)
-        self._x = np.zeros(self.variant.size)
-        self._v = np.zeros(body.dof)
+        self.policy = Policy(self.shape, [j.dof for j in body.joints], physics.max_joint_speed)
+        self._x = self.policy.inputs  # the variant writes the network input here
         self._prev = np.zeros(body.dof)
-        self.net: Network | None = None
+        self.genome: np.ndarray | None = None
         if genome is not None:
             self.set_genome(genome)
 
@@ -53,14 +54,16 @@ class NeuralController:
         return random_genome(self.shape, rng)
 
     def set_genome(self, genome: np.ndarray) -> None:
-        self.net = Network(genome, self.shape)
+        if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.shape != (self.genome_length,):
+            raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
+        self.policy.set_genome(genome)
+        self.genome = genome
 
     def reset(self, episode: Episode) -> None:
         self._prev[:] = 0.0
 
     def act(self, episode: Episode) -> np.ndarray:
-        x = self.variant.build(episode, self._prev, self._x)
-        y = self.net.forward(x)
-        v = self.decoder.decode(y, self._v)
+        self.variant.build(episode, self._prev, self._x)
+        v = self.policy()
         self._prev[:] = v
         return v

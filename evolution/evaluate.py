@@ -79,20 +79,27 @@ class EpisodeEvaluator:
             self.controller.set_genome(genome)
             r = run(self.episode, self.controller, n, monitor, self.ctx.record_every if record else 0)
             fitness, outcome = monitor.finish(r.steps, r.blown_up)
-            frames, steps_done = r.frames, r.steps
+            positions, steps_done = r.positions, r.steps
             if not np.isfinite(fitness):
                 fitness, outcome = 0.0, Outcome.FAILED
         except Exception:  # a simulation that breaks is one failed individual, never the run
-            fitness, outcome, frames, steps_done = 0.0, Outcome.FAILED, None, self.episode.steps
+            fitness, outcome, positions, steps_done = 0.0, Outcome.FAILED, None, self.episode.steps
         return Evaluation(
             fitness=float(fitness),
             outcome=outcome,
             steps=int(steps_done),
             wall_seconds=time.perf_counter() - t0,
             prev_best=prev_best,
-            frames=frames,
-            frame_dt=self.ctx.record_every * self.ctx.physics.control_dt if frames is not None else 0.0,
+            frame_dt=self.ctx.record_every * self.ctx.physics.control_dt if positions is not None else 0.0,
+            positions=positions,
         )
+
+    def attach_frames(self, ev: Evaluation) -> Evaluation:
+        """Turn an evaluation's recorded coordinates into drawable poses (DART forward
+        kinematics on this evaluator's world; call between episodes)."""
+        if ev.frames is None and ev.positions is not None:
+            ev.frames = self.episode.poses_from_positions(ev.positions)
+        return ev
 
     def null_fitness(self, steps: int | None = None) -> Evaluation:
         """The null-AI (all motors off, §8 Fig. 12) under the same fitness rule, no early-out."""
@@ -103,5 +110,6 @@ class EpisodeEvaluator:
         monitor = FitnessMonitor(n, None, self.ctx.fitness)
         r = run(self.episode, NoneController(), n, monitor, self.ctx.record_every)
         fitness, outcome = monitor.finish(r.steps, r.blown_up)
-        return Evaluation(float(fitness), outcome, r.steps, time.perf_counter() - t0, None, r.frames,
-                          self.ctx.record_every * self.ctx.physics.control_dt)
+        ev = Evaluation(float(fitness), outcome, r.steps, time.perf_counter() - t0, None, None,
+                        self.ctx.record_every * self.ctx.physics.control_dt, r.positions)
+        return self.attach_frames(ev)

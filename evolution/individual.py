@@ -19,8 +19,9 @@ class Evaluation:
     steps: int
     wall_seconds: float
     prev_best: float | None = None  # the comparative early-out's reference, for exact replays
-    frames: np.ndarray | None = field(default=None, repr=False)  # (F, S, 7) float32 poses
+    frames: np.ndarray | None = field(default=None, repr=False)  # (F, S, 7) float32 poses, for the scene
     frame_dt: float = 0.0
+    positions: np.ndarray | None = field(default=None, repr=False)  # (F, n) recorded generalised coordinates
 
     def to_dict(self) -> dict:
         return {

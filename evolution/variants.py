@@ -179,8 +179,8 @@ class Variant:
         if hinge is not None:
             np.take(x, self._hinge_idx, out=hinge)
 
-    def build(self, ep: Episode, prev: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """Write the input for the episode's current state into ``out`` (length ``size``)."""
+    def read(self, ep: Episode, prev: np.ndarray) -> None:
+        """Gather this step's raw data (the episode's state, the previous output)."""
         vid = self.id
         if vid == "sin":
             self._sc[0] = math.sin(self._omega * ep.time)
@@ -193,6 +193,9 @@ class Variant:
             self._scatter(t["joint velocities"], ep.joint_velocities(self._dofbuf))
         if self.recurrent:
             self._scatter(self._targets["previous output"], prev)
+
+    def encode(self, out: np.ndarray) -> np.ndarray:
+        """Encode the gathered data into the network input ``out`` (length ``size``)."""
         if self.qual:
             if self._venc is not None:
                 self._venc.encode(self._vec, out[: self._vsize])
@@ -205,6 +208,11 @@ class Variant:
             np.subtract(raw, self._mid, out=out)
             np.multiply(out, self._inv, out=out)
         return out
+
+    def build(self, ep: Episode, prev: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write the input for the episode's current state into ``out`` (length ``size``)."""
+        self.read(ep, prev)
+        return self.encode(out)
 
     # ---- description ----------------------------------------------------------------
     def describe(self) -> list[dict]:

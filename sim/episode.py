@@ -14,9 +14,9 @@ and velocities relative to the base, joint angles and angular velocities) and th
 snapshot are read on demand, into caller-owned buffers when given.
 
 Control (§5.3): the desired velocity of each DOF is a SERVO command, reached with at most
-the torque limit; the command is held for ``substeps`` physics steps. (``World.step(False)``: the default
-``World.step()`` zeroes the commands after every physics step). ``None`` switches
-every motor off (PASSIVE joints: the thesis' null-AI).
+the torque limit; the command is held for ``substeps`` physics steps (``World.step(False)``:
+the default ``World.step()`` zeroes the commands after every physics step). ``None``
+switches every motor off (PASSIVE joints: the thesis' null-AI).
 
 Replays are bit-identical: :meth:`reset` restores the state and installs a fresh
 collision detector (FCL keeps internal caches across steps otherwise).
@@ -171,6 +171,25 @@ class Episode:
             pos[i] = t.translation()
             quat[i] = t.quaternion().wxyz()
         return pos, quat
+
+    def positions(self) -> np.ndarray:
+        """The skeleton's generalised coordinates (root 6 + joints): the whole physical
+        configuration in one cheap read (~1 µs), what episodes record for replay."""
+        return self._skel.getPositions()
+
+    def poses_from_positions(self, positions: np.ndarray) -> np.ndarray:
+        """(F, S, 7) float32 poses (xyz, wxyz per segment) of recorded generalised
+        coordinates (F, n): DART's own forward kinematics of the simulated states, so the
+        frames are exactly what the episode would have read at those steps. Uses this
+        episode's skeleton: call it between episodes (the next :meth:`reset` restores it)."""
+        frames = np.empty((len(positions), self.n_segments, 7), dtype=np.float32)
+        for k, q in enumerate(positions):
+            self._skel.setPositions(q)
+            pos, quat = self.pose()
+            frames[k, :, :3] = pos
+            frames[k, :, 3:] = quat
+        self._skel.setPositions(self.bw.rest_positions)
+        return frames
 
     @property
     def base_height(self) -> float:

@@ -26,19 +26,12 @@ class Rollout:
     final_height: float
     distance: float
     blown_up: bool
-    frames: np.ndarray | None = field(default=None, repr=False)  # (F, S, 7) float32: xyz + wxyz
+    positions: np.ndarray | None = field(default=None, repr=False)  # (F, n) generalised coordinates
     frame_dt: float = 0.0
 
     @property
     def real_time_factor(self) -> float:
         return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else float("inf")
-
-
-def pose_frame(episode: Episode, out: np.ndarray) -> None:
-    """Write the current pose into ``out`` (S, 7): position, then quaternion wxyz."""
-    pos, quat = episode.pose()
-    out[:, :3] = pos
-    out[:, 3:] = quat
 
 
 def run(
@@ -51,16 +44,15 @@ def run(
     """Reset and run ``controller`` for at most ``steps`` control steps (default: the
     settings' episode length). ``monitor(episode)`` is called after every step and may
     return True to stop early. ``record_every`` k > 0 records the pose at t = 0 and every
-    k control steps."""
+    k control steps: the skeleton's generalised coordinates (cheap: one read), which
+    :meth:`Episode.poses_from_positions` turns into drawable poses when needed."""
     n = episode.settings.episode_steps if steps is None else steps
     episode.reset()
     controller.reset(episode)
     frames = None
     if record_every > 0:
-        frames = np.empty((n // record_every + 1, episode.n_segments, 7), dtype=np.float32)
-        buf = np.empty((episode.n_segments, 7))
-        pose_frame(episode, buf)
-        frames[0] = buf
+        frames = np.empty((n // record_every + 1, episode.positions().shape[0]))
+        frames[0] = episode.positions()
     n_frames = 1
     fell_at = None
     min_h = 1.0
@@ -73,8 +65,7 @@ def run(
         if fell_at is None and h < DROP_HEIGHT:
             fell_at = episode.time
         if frames is not None and episode.steps % record_every == 0:
-            pose_frame(episode, buf)
-            frames[n_frames] = buf
+            frames[n_frames] = episode.positions()
             n_frames += 1
         if monitor is not None and monitor(episode):
             break
@@ -88,6 +79,6 @@ def run(
         final_height=episode.height,
         distance=episode.distance,
         blown_up=episode.blown_up,
-        frames=None if frames is None else frames[:n_frames],
+        positions=None if frames is None else frames[:n_frames].copy(),
         frame_dt=record_every * episode.settings.control_dt,
     )

@@ -278,3 +278,39 @@ def test_network_to_decoder_pipeline():
     assert v.shape == (dec.size,) == (43,)
     full = 5.0 * joint_vectors(y)
     np.testing.assert_allclose(v, full.reshape(-1)[dec.dof_index], rtol=1e-12, atol=1e-14)
+
+
+# ---- the fused hot-loop policy ------------------------------------------------------------
+def test_fused_policy_equals_network_then_decoder():
+    from evolution.network import Network, NetworkShape, random_genome
+    from evolution.output import OutputDecoder
+    from evolution.policy import Policy
+
+    dofs = [3, 3, 1, 3, 1]
+    shape = NetworkShape(23, 7, 27 * len(dofs))
+    rng = np.random.default_rng(5)
+    pol = Policy(shape, dofs, 5.0)
+    dec = OutputDecoder(dofs, 5.0)
+    for scale in (0.1, 1.0, 3.0, 30.0):
+        g = random_genome(shape, rng) * scale
+        pol.set_genome(g)
+        net = Network(g, shape)
+        for _ in range(5):
+            x = rng.normal(size=23)
+            pol.inputs[:] = x
+            got = pol().copy()
+            want = dec.decode(net.forward(x).copy())
+            assert np.allclose(got, want, rtol=1e-10, atol=1e-12)
+
+
+def test_fused_policy_guards_a_fully_saturated_joint():
+    from evolution.network import NetworkShape, pack
+    from evolution.policy import Policy
+
+    shape = NetworkShape(2, 2, 27)
+    w1, b1 = np.zeros((2, 2)), np.zeros(2)
+    w2, b2 = np.zeros((27, 2)), np.full(27, -1e6)  # every node saturates at 0
+    pol = Policy(shape, [3], 5.0)
+    pol.set_genome(pack(w1, b1, w2, b2))
+    with np.errstate(all="raise"):
+        assert np.array_equal(pol(), np.zeros(3))

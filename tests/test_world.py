@@ -371,7 +371,7 @@ def test_file_axes_land_on_the_dart_dofs_that_carry_their_limits(name):
     k = 0
     for ji, j in enumerate(b.joints):
         dj = bw.joints[ji]
-        first = dj.getDof(0).getIndexInSkeleton()
+        first = dj.getIndexInSkeleton(0)
         for axis, (lo, hi) in zip(file_axes(j), file_limits(j)):
             idx, sign = int(bw.dof_index[k]), float(bw.dof_sign[k])
             assert first <= idx < first + dj.getNumDofs()
@@ -408,7 +408,7 @@ def test_shoulder_slots_and_limits(parent, child):
     # file order: first (up: forward/back swing), implicit (up/down swing), principal (twist)
     assert np.degrees(bw.lower[k : k + 3]) == pytest.approx([-100, -100, -40])
     assert np.degrees(bw.upper[k : k + 3]) == pytest.approx([100, 100, 40])
-    first = dj.getDof(0).getIndexInSkeleton()
+    first = dj.getIndexInSkeleton(0)
     slots = [int(i) - first for i in bw.dof_index[k : k + 3]]
     # the two ±100° swings sit in the outer (non-singular) slots, the ±40° twist in the middle
     assert slots == [0, 2, 1]
@@ -464,11 +464,17 @@ def test_shoulder_first_axis_swings_the_arm_in_the_horizontal_plane(upper_arm, f
 # ---- joint limits ---------------------------------------------------------------------
 def test_joint_limits_hold_when_driven_past_them():
     """Every DOF of the humanoid, alone, driven at +max speed for 0.5 s then -max speed for
-    0.8 s (the others commanded to stand still), gravity off, root locked, self-collision
-    off so that only the limits stop it: it reaches each limit and never passes it by more
-    than 1° (checked every control step against BodyWorld.lower/upper)."""
+    0.8 s (the others commanded to stand still), gravity off, lifted 1 m off the ground
+    and the root locked, self-collision off, so that only the limits stop it: it reaches
+    each limit and never passes it by more than 1° (checked every control step against
+    BodyWorld.lower/upper). (Driving many DOFs at once is no good test: a light segment
+    between two driven joints, e.g. the hip, spins faster than its torque-limited
+    neighbours can follow, and those then move against their command.)"""
     ep = Episode(body("humanoid"))
     ep.bw.world.setGravity([0.0, 0.0, 0.0])
+    lifted = ep.bw.rest_positions.copy()
+    lifted[5] += 1.0  # the free joint's z translation
+    ep.bw.rest_positions = lifted
     ep.bw.skeleton.disableSelfCollisionCheck()
     ep.bw.skeleton.getJoint(0).setActuatorType(dart.dynamics.ActuatorType.LOCKED)
     lo, hi = ep.bw.lower, ep.bw.upper
@@ -585,7 +591,7 @@ def test_blow_up_is_detected():
 def test_small_body():
     b = body("small")
     assert len(b.segments) <= 5 and b.n_ball >= 1 and b.n_hinge >= 1
-    assert b.base not in (b.reference,) and any(j.parent == b.base for j in b.joints)
+    assert b.base != b.reference
     assert len([j for j in b.joints if j.parent == b.base]) >= 2  # the base is in the middle
     assert 0.8 <= b.standing_height * PhysicsSettings().unit_length <= 1.2
     assert (BODIES / "small.body").read_text().lstrip().startswith("#")
