@@ -73,6 +73,8 @@ def serve(args) -> int:
     print(f"evolab: API          {api_url}  (docs {api_url}/docs)", flush=True)
     try:
         server.run()
+    except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it handled: stopping is the normal way out
+        pass
     finally:
         print("evolab: stopping; committed generations are safe", file=sys.stderr, flush=True)
         lab.shutdown()

@@ -1,0 +1,283 @@
+"""Helpers for the browser tests: a real ``evolab serve`` subprocess, Debian's headless
+Chromium through Playwright, a tiny PNG decoder (zlib only) and the page-side JavaScript
+that projects a scene instance to the screen.
+
+No fixed sleeps for readiness: everything polls a condition with a deadline.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+import zlib
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--enable-unsafe-swiftshader",
+    "--use-gl=angle",
+    "--use-angle=swiftshader",
+]
+VIEWPORT = {"width": 1280, "height": 800}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_until(fn, timeout: float = 30.0, interval: float = 0.1, what: str = "condition"):
+    """Poll ``fn()`` until it returns a truthy value (returned) or the deadline passes."""
+    deadline = time.monotonic() + timeout
+    last_exc = None
+    while time.monotonic() < deadline:
+        try:
+            v = fn()
+            if v:
+                return v
+        except Exception as e:  # keep polling; report the last error on timeout
+            last_exc = e
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}" + (f" (last error: {last_exc!r})"
+                                                                                   if last_exc else ""))
+
+
+class LabServer:
+    """``evolab serve`` on free ports in a temporary data directory, with a JSON client."""
+
+    def __init__(self, data: Path, body: str = "small", preset: str = "smoke", extra: tuple[str, ...] = ()):
+        self.data = Path(data)
+        self.port = free_port()
+        self.viser_port = free_port()
+        while self.viser_port == self.port:
+            self.viser_port = free_port()
+        self.api = f"http://127.0.0.1:{self.port}"
+        self.viser_url = f"http://127.0.0.1:{self.viser_port}"
+        exe = Path(sys.executable).with_name("evolab")
+        cmd = [str(exe) if exe.exists() else sys.executable, *([] if exe.exists() else ["-m", "app.cli"]),
+               "serve", "--preset", preset, "--body", body, "--data", str(self.data), "--port", str(self.port),
+               "--viser-port", str(self.viser_port), *extra]
+        self.log_path = self.data / "serve.log"
+        self.data.mkdir(parents=True, exist_ok=True)
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=self._log, stderr=subprocess.STDOUT)
+
+    def log(self) -> str:
+        try:
+            return self.log_path.read_text()[-4000:]
+        except OSError:
+            return ""
+
+    def wait_healthy(self, timeout: float = 60.0) -> dict:
+        def ok():
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"evolab serve exited with {self.proc.returncode}:\n{self.log()}")
+            return self.get("/api/health")
+
+        try:
+            return wait_until(ok, timeout, 0.1, "GET /api/health")
+        except RuntimeError as e:
+            raise AssertionError(str(e)) from None
+
+    # ---- HTTP --------------------------------------------------------------------------
+    def request(self, method: str, path: str, body=None, timeout: float = 60.0):
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(self.api + path, data=data, method=method,
+                                     headers={"Content-Type": "application/json"})
+        if method != "GET" and data is None:
+            req.data = b""
+        try:
+            with urllib.request.urlopen(req, timeout=timeout) as r:
+                return json.loads(r.read())
+        except urllib.error.HTTPError as e:
+            raise AssertionError(f"{method} {path}: HTTP {e.code}: {e.read().decode(errors='replace')}") from None
+
+    def get(self, path: str):
+        return self.request("GET", path)
+
+    def post(self, path: str, body=None):
+        return self.request("POST", path, body)
+
+    def put(self, path: str, body=None):
+        return self.request("PUT", path, body)
+
+    def run(self) -> dict:
+        return self.get("/api/run")
+
+    def generations(self, run_id: int) -> list[dict]:
+        return self.get(f"/api/runs/{run_id}/generations")
+
+    def wait_idle(self, timeout: float = 60.0) -> dict:
+        """Wait until no generation is in flight (paused, finished or waiting)."""
+        return wait_until(lambda: (lambda r: r if r["status"] in ("paused", "finished", "stopped") else None)(
+            self.run()), timeout, 0.1, "the run to be idle")
+
+    def stop(self, timeout: float = 30.0) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        self._log.close()
+
+
+# ---- PNG (the subset Chromium's screenshots use: 8-bit RGB/RGBA, non-interlaced) ----------
+def decode_png(data: bytes) -> tuple[int, int, int, bytes]:
+    """(width, height, channels, raw pixel bytes row-major) of an 8-bit RGB(A) PNG."""
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
+    pos, idat, width = 8, [], None
+    while pos < len(data):
+        (n,) = struct.unpack(">I", data[pos:pos + 4])
+        kind = data[pos + 4:pos + 8]
+        chunk = data[pos + 8:pos + 8 + n]
+        pos += 12 + n
+        if kind == b"IHDR":
+            width, height, depth, ctype, _, _, interlace = struct.unpack(">IIBBBBB", chunk)
+            assert depth == 8 and ctype in (2, 6) and interlace == 0, "unsupported PNG flavour"
+            channels = 3 if ctype == 2 else 4
+        elif kind == b"IDAT":
+            idat.append(chunk)
+        elif kind == b"IEND":
+            break
+    raw = zlib.decompress(b"".join(idat))
+    stride = width * channels
+    out = bytearray(height * stride)
+    prev = bytearray(stride)
+    for y in range(height):
+        f = raw[y * (stride + 1)]
+        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
+        if f == 1:
+            for i in range(channels, stride):
+                line[i] = (line[i] + line[i - channels]) & 255
+        elif f == 2:
+            for i in range(stride):
+                line[i] = (line[i] + prev[i]) & 255
+        elif f == 3:
+            for i in range(stride):
+                left = line[i - channels] if i >= channels else 0
+                line[i] = (line[i] + ((left + prev[i]) >> 1)) & 255
+        elif f == 4:
+            for i in range(stride):
+                a = line[i - channels] if i >= channels else 0
+                b = prev[i]
+                c = prev[i - channels] if i >= channels else 0
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
+                line[i] = (line[i] + pred) & 255
+        out[y * stride:(y + 1) * stride] = line
+        prev = line
+    return width, height, channels, bytes(out)
+
+
+def region_stats(png: bytes, box: tuple[int, int, int, int], step: int = 2) -> dict:
+    """Distinct colours and the share of pixels unlike the region's most common colour
+    (the background) in ``box`` = (x0, y0, x1, y1), sampling every ``step`` pixels."""
+    w, h, ch, px = decode_png(png)
+    x0, y0, x1, y1 = max(0, box[0]), max(0, box[1]), min(w, box[2]), min(h, box[3])
+    counts: dict[tuple, int] = {}
+    for y in range(y0, y1, step):
+        row = y * w * ch
+        for x in range(x0, x1, step):
+            i = row + x * ch
+            c = (px[i], px[i + 1], px[i + 2])
+            counts[c] = counts.get(c, 0) + 1
+    total = sum(counts.values())
+    bg, nbg = max(counts.items(), key=lambda kv: kv[1])
+    far = sum(n for c, n in counts.items() if sum(abs(a - b) for a, b in zip(c, bg)) > 60)
+    return {"distinct": len(counts), "background": bg, "non_background": far / total, "samples": total}
+
+
+# ---- page-side JavaScript ------------------------------------------------------------------
+PROJECT_JS = """([name, index]) => {
+  // Screen position (CSS px) of instance `index` of the batched mesh `name`, projected with
+  // the page's own three.js camera; viser's root node maps its z-up world into three's y-up.
+  const tree = window.__viserSceneTree.getState();
+  const node = tree[name];
+  if (!node || !node.message) return null;
+  const P = node.message.props.batched_positions;
+  const f = P instanceof Float32Array ? P : new Float32Array(P.buffer, P.byteOffset, P.byteLength / 4);
+  if (3 * index + 2 >= f.length) return null;
+  const m = window.__viserMutable, cam = m.camera;
+  const V = cam.position.constructor, Q = cam.quaternion.constructor;
+  const v = new V(f[3 * index], f[3 * index + 1], f[3 * index + 2]);
+  const w = tree[''].wxyz;
+  v.applyQuaternion(new Q(w[1], w[2], w[3], w[0]));
+  cam.updateMatrixWorld();
+  v.project(cam);
+  const r = m.canvas.getBoundingClientRect();
+  return {x: r.left + (v.x + 1) / 2 * r.width, y: r.top + (1 - v.y) / 2 * r.height, depth: v.z,
+          canvas: [r.left, r.top, r.width, r.height]};
+}"""
+
+INSTANCES_JS = """(name) => {
+  const node = window.__viserSceneTree && window.__viserSceneTree.getState()[name];
+  if (!node || !node.message) return 0;
+  const P = node.message.props.batched_positions;
+  return P.byteLength / 12;
+}"""
+
+LABELS_JS = """() => {
+  const tree = window.__viserSceneTree ? window.__viserSceneTree.getState() : {};
+  return Object.keys(tree).filter(k => k.startsWith('/lab/labels/') && tree[k].message)
+    .map(k => tree[k].message.props.text);
+}"""
+
+UPLOTS_JS = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(t => ({
+  series: t.chart.series.map(s => s.label),
+  data: t.chart.data.map(a => Array.from(a || [])),
+}))"""
+
+
+def launch_chromium(playwright):
+    if not os.path.exists(CHROMIUM):
+        raise RuntimeError(f"{CHROMIUM} not found (apt-get install chromium)")
+    return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+
+
+def chart(page, label: str) -> dict | None:
+    """The uPlot chart (series labels and data) that has a series called ``label``."""
+    for c in page.evaluate(UPLOTS_JS):
+        if label in c["series"]:
+            return c
+    return None
+
+
+def open_tab(page, name: str) -> None:
+    page.get_by_role("tab", name=name, exact=True).click()
+
+
+def click_button(page, name: str) -> None:
+    page.get_by_role("button", name=name, exact=True).click()
+
+
+def field(page, label: str, kind: str = "textarea"):
+    """The input (``textarea`` or ``input``) of the GUI element labelled ``label``."""
+    row = page.locator("div.mantine-Flex-root").filter(has=page.locator(f"label:text-is('{label}')"))
+    return row.locator(kind).first
+
+
+def dismiss_notifications(page) -> None:
+    """Close viser's 'software WebGL' notice so screenshots show the scene."""
+    for b in page.locator(".mantine-Notification-root button").all():
+        try:
+            b.click(timeout=1000)
+        except Exception:
+            pass

@@ -1,0 +1,331 @@
+"""End-to-end: a real ``evolab serve`` (smoke preset, small body) driven through Debian's
+headless Chromium (Playwright). The browser tests run in file order on one server and one
+page: the population renders, the graphs hold every completed generation, a click on a
+body plus *favour* reaches the store, a broken body shows its line and column while the
+run advances, an uploaded file lands in the editor, a valid edit restarts with the new
+body, the showcase and the preview replace the view and come back; the last writes the
+README screenshot (``EVOLAB_SCREENSHOT=static/lab.png`` to refresh it) and checks the comparison graph. Two in-process tests
+at the end (no browser, not marked) cover the token gate and a body with spheres and
+capsules."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from browser_support import (INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
+                             dismiss_notifications, field, launch_chromium, open_tab, region_stats, wait_until)
+
+browser = pytest.mark.browser
+
+SMALL_SEGMENTS = 4
+HUMANOID_SEGMENTS = 18
+PANEL_LEFT = 870  # the GUI panel covers the canvas right of this (1280 px wide viewport)
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    srv = LabServer(tmp_path_factory.mktemp("lab"), body="small", preset="smoke")
+    try:
+        srv.wait_healthy()
+        srv.post("/api/run/pause")  # generation 0 (in flight) completes, then the run waits for us
+        run = srv.wait_idle()
+        if not srv.generations(run["id"]):  # paused before generation 0 began: run exactly one
+            srv.post("/api/run/step")
+            wait_until(lambda: srv.generations(run["id"]), 60, what="generation 0")
+            srv.wait_idle()
+        yield srv
+    finally:
+        srv.stop()
+        print(srv.log()[-2000:])
+
+
+@pytest.fixture(scope="module")
+def page(lab):
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as pw:
+        browser = launch_chromium(pw)
+        pg = browser.new_page(viewport=VIEWPORT)
+        errors: list[str] = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.goto(lab.viser_url)
+        pg.wait_for_selector("canvas", timeout=30_000)
+        pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+        pg.errors = errors
+        yield pg
+        browser.close()
+
+
+def _rendered(page, box=(0, 60, PANEL_LEFT, VIEWPORT["height"])):
+    stats = region_stats(page.screenshot(), box)
+    return stats if stats["distinct"] > 40 and stats["non_background"] > 0.01 else None
+
+
+def _body_text(page, text: str) -> None:
+    box = field(page, "body file")
+    box.fill(text)
+    page.get_by_text("not validated yet").first.wait_for(timeout=10_000)  # the edit reached the server
+
+
+@browser
+def test_population_renders(lab, page):
+    run = lab.wait_idle()
+    assert lab.generations(run["id"]), "no generation completed"
+    n = run["settings"]["evolution"]["families"]
+    wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS, 30, what="the batched mesh")
+    labels = wait_until(lambda: [t for t in page.evaluate(LABELS_JS) if t.startswith("#")], 20, what="labels")
+    assert len(labels) == n and any("★ elite" in t for t in labels)
+    dismiss_notifications(page)
+    stats = wait_until(lambda: _rendered(page), 30, 0.5, "a non-blank canvas")
+    assert stats["distinct"] > 40, stats
+    assert not page.errors, page.errors
+
+
+@browser
+def test_graphs_hold_every_completed_generation(lab, page):
+    run = lab.wait_idle()
+    gens = lab.generations(run["id"])
+    open_tab(page, "Graphs")
+    fit = wait_until(lambda: (lambda c: c if c and len(c["data"][0]) == len(gens) else None)(chart(page, "best")),
+                     20, what=f"the fitness chart to hold {len(gens)} generations")
+    assert fit["data"][0] == [g["generation"] for g in gens]
+    best = fit["data"][fit["series"].index("best")]
+    mean = fit["data"][fit["series"].index("mean")]
+    null = fit["data"][fit["series"].index("null-AI")]
+    assert best == pytest.approx([g["best"] for g in gens])
+    assert mean == pytest.approx([g["mean"] for g in gens])
+    assert null == pytest.approx([run["null_fitness"]] * len(gens))
+    for label, key in (("dropped", "dropped"), ("rejected", "rejected"), ("learned by mimicking",
+                                                                          "learned_by_mimicking"),
+                       ("seconds", "seconds")):
+        c = chart(page, label)
+        assert c is not None, label
+        assert c["data"][c["series"].index(label)] == pytest.approx([g[key] for g in gens]), label
+
+
+@browser
+def test_click_an_individual_and_favour_it(lab, page):
+    run = lab.wait_idle()
+    g = run["generation"] - 1
+    k = 1
+    open_tab(page, "Selection")
+    shown = page.get_by_text(re.compile(rf"selected: #{k} of generation {g}\b"))
+
+    def click_base_segment():
+        pos = page.evaluate(PROJECT_JS, ["/lab/box", k * SMALL_SEGMENTS])  # tree order: the base comes first
+        assert pos is not None and 0 < pos["x"] < PANEL_LEFT and 0 < pos["y"] < VIEWPORT["height"], pos
+        page.mouse.click(pos["x"], pos["y"])
+        try:
+            shown.first.wait_for(timeout=1500)
+            return True
+        except Exception:
+            return False
+
+    wait_until(click_base_segment, 30, 0.2, f"a click to select individual #{k}")
+    click_button(page, "favour")
+
+    def stored():
+        ind = lab.get(f"/api/runs/{run['id']}/generations/{g}/individuals")[k]
+        return ind if ind["mark"] == "favour" and "favour" in ind["actions"] else None
+
+    wait_until(stored, 15, what="the favour mark in the API")
+    wait_until(lambda: any(t.startswith(f"▶ #{k} ") and "favoured" in t for t in page.evaluate(LABELS_JS)), 10,
+               what="the favoured label in the scene")
+    page.get_by_text(f"generation {g}, #{k}: favour").first.wait_for(timeout=10_000)  # the history
+
+
+@browser
+def test_broken_body_shows_line_and_column_while_the_run_advances(lab, page):
+    from sim.errors import BodyFileError
+    from sim.parser import parse_body
+
+    run = lab.wait_idle()
+    if run["status"] == "finished":  # keep something to advance
+        lab.post("/api/run/restart")
+        run = wait_until(lambda: (lambda r: r if r["id"] != run["id"] else None)(lab.run()), 60, what="a new run")
+        lab.post("/api/run/pause")
+        run = lab.wait_idle()
+    before = len(lab.generations(run["id"]))
+    original = lab.get("/api/body")["text"]
+    broken = original.replace("segmentDimension 0.6, 2.0, 0.6", "segmentDimension 0.6, x, 0.6", 1)
+    assert broken != original
+    with pytest.raises(BodyFileError) as err:
+        parse_body(broken, "small.body")
+    expected = f"{err.value.line}:{err.value.column}: {err.value.message}"
+
+    open_tab(page, "Body")
+    _body_text(page, broken)
+    click_button(page, "validate")
+    page.get_by_text(expected).first.wait_for(timeout=10_000)
+
+    lab.post("/api/run/resume")
+    wait_until(lambda: len(lab.generations(run["id"])) > before, 60, what="the run to advance")
+    now = lab.run()
+    assert now["id"] == run["id"] and lab.get("/api/body")["text"] == original
+    acts = lab.get(f"/api/runs/{run['id']}/actions")
+    assert all(a["applied_generation"] is not None for a in acts if a["generation"] < before)
+    lab.post("/api/run/pause")
+    lab.wait_idle()
+
+
+@browser
+def test_upload_loads_a_body_file_into_the_editor(lab, page):
+    from sim.errors import BodyFileError
+    from sim.parser import parse_body
+
+    text = lab.get("/api/body")["text"].replace("jointType      1", "jointType      7", 1)
+    with pytest.raises(BodyFileError) as err:
+        parse_body(text, "hopper.body")
+    open_tab(page, "Body")
+    page.locator("input[type=file]").first.set_input_files(
+        files=[{"name": "hopper.body", "mimeType": "text/plain", "buffer": text.encode()}])
+    page.get_by_text(f"{err.value.line}:{err.value.column}: {err.value.message}").first.wait_for(timeout=10_000)
+    assert field(page, "body file").input_value() == text
+    assert field(page, "body name", "input").input_value() == "hopper"
+
+
+@browser
+def test_valid_edit_restarts_with_the_new_body(lab, page):
+    old = lab.run()["id"]
+    original = lab.get("/api/body")["text"]
+    edited = original.replace("segmentDimension 1.5, 1.6, 1.0", "segmentDimension 1.5, 1.2, 1.0", 1)
+    assert edited != original
+    open_tab(page, "Body")
+    _body_text(page, edited)
+    click_button(page, "apply & restart")
+    new = wait_until(lambda: (lambda r: r if r["id"] != old else None)(lab.run()), 60, what="the restarted run")
+    assert new["parent_run"] == old
+    assert lab.get("/api/body")["text"] == edited
+    assert old in [r["id"] for r in lab.get("/api/runs")]
+    page.get_by_text(f"applied: run {new['id']}").first.wait_for(timeout=10_000)
+
+
+@browser
+def test_showcase_and_preview_replace_the_view_and_come_back(lab, page):
+    run = lab.run()
+    wait_until(lambda: lab.generations(run["id"]), 60, what="a generation of the new run")
+    open_tab(page, "Showcase")
+    click_button(page, "show elite")
+    labels = wait_until(lambda: (lambda t: t if any(x.startswith("null-AI (motors off)") for x in t) else None)(
+        page.evaluate(LABELS_JS)), 30, what="the showcase")
+    assert any(x.startswith("elite #") for x in labels) and any(x.startswith("elite t = 0.0 s") for x in labels)
+    click_button(page, "back to the population")
+    wait_until(lambda: any(t.startswith("#0 ") for t in page.evaluate(LABELS_JS)), 20, what="the population")
+
+    open_tab(page, "Body")
+    click_button(page, "preview")
+    wait_until(lambda: any(t.startswith("preview: ") for t in page.evaluate(LABELS_JS)), 30, what="the preview")
+    assert page.evaluate(INSTANCES_JS, "/lab/box") == SMALL_SEGMENTS
+    click_button(page, "back to the population")
+    wait_until(lambda: any(t.startswith("#0 ") for t in page.evaluate(LABELS_JS)), 20, what="the population")
+
+
+@browser
+def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
+    old = lab.run()["id"]
+    text = (REPO / "bodies" / "humanoid.body").read_text()
+    lab.put("/api/body", {"name": "humanoid", "text": text})
+    run = wait_until(lambda: (lambda r: r if r["id"] != old and r["generation"] >= 2 else None)(lab.run()), 120,
+                     0.5, "two humanoid generations")
+    lab.post("/api/run/pause")
+    run = lab.wait_idle()
+    n = run["settings"]["evolution"]["families"]
+    wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == n * HUMANOID_SEGMENTS, 30, what="humanoids")
+    open_tab(page, "Graphs")
+    wait_until(lambda: (lambda c: c and len(c["data"][0]) == len(lab.generations(run["id"])))(chart(page, "best")),
+               20, what="the graphs")
+    dismiss_notifications(page)
+    stats = wait_until(lambda: _rendered(page), 30, 0.5, "the humanoids on the canvas")
+    assert stats["distinct"] > 40
+    # EVOLAB_SCREENSHOT=static/lab.png refreshes the README's picture; by default it stays out of the tree
+    out = Path(os.environ.get("EVOLAB_SCREENSHOT") or tmp_path / "lab.png")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(out))
+    assert out.stat().st_size > 10_000
+
+    # the comparison (Fig. 25): by default every run of the store, then the ones asked for
+    runs = sorted(r["id"] for r in lab.get("/api/runs"))
+    runs_in = lambda c: sorted(int(x.split()[1]) for x in c["series"][1:]) if c else None  # noqa: E731
+    wait_until(lambda: runs_in(chart(page, f"run {run['id']} (humanoid, sin)")) == runs, 20, what="all runs compared")
+    field(page, "compare runs", "input").fill(f"{runs[0]}, {run['id']}")
+
+    def compared():  # the GUI may send the typed text just after the click: click until it shows
+        click_button(page, "compare")
+        c = wait_until(lambda: chart(page, f"run {run['id']} (humanoid, sin)"), 5, what="the comparison chart")
+        return c if runs_in(c) == [runs[0], run["id"]] else None
+
+    c = wait_until(compared, 20, 0.3, "the two runs compared")
+    best = [g["best"] for g in lab.generations(run["id"])]
+    assert c["data"][c["series"].index(f"run {run['id']} (humanoid, sin)")][:len(best)] == pytest.approx(best)
+
+
+# ---- in process, no browser: the token gate and the shapes of a non-humanoid body -----------------
+def _view(tmp_path, body: str, token: str | None = None):
+    import viser
+
+    from app.lab import Lab, LabOptions
+    from app.scene import LabView
+    from app.store import Store
+    from browser_support import free_port
+
+    text = (REPO / "bodies" / f"{body}.body").read_text()
+    lab = Lab(Store(tmp_path), LabOptions(body_name=body, body_text=text, preset="smoke"))
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    return lab, server, LabView(server, lab, token=token)
+
+
+def test_token_gates_state_changing_controls(tmp_path):
+    from types import SimpleNamespace
+
+    lab, server, view = _view(tmp_path, "small", token="s3cret")
+    try:
+        called = []
+        control = view.gui._control(lambda e: called.append(e.client_id) or "done")
+        control(SimpleNamespace(client_id=7, client=None))
+        assert called == [] and not view.allowed(None)
+        view._tokens[7] = SimpleNamespace(value="wrong")
+        control(SimpleNamespace(client_id=7, client=None))
+        assert called == []
+        view._tokens[7] = SimpleNamespace(value="s3cret")
+        control(SimpleNamespace(client_id=7, client=None))
+        assert called == [7] and view.gui.message.content == "done"
+    finally:
+        view.close()
+        server.stop()
+        lab.store.close()
+
+
+def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
+    import numpy as np
+
+    from app.lab import LiveGeneration
+    from evolution.evaluate import EpisodeEvaluator, EvalContext
+    from evolution.individual import Individual
+    from sim.settings import PhysicsSettings
+
+    lab, server, view = _view(tmp_path, "quadruped")
+    try:
+        ev = EpisodeEvaluator(EvalContext((REPO / "bodies" / "quadruped.body").read_text(), "quadruped",
+                                          physics=PhysicsSettings(episode_steps=60)))
+        rng = np.random.default_rng(1)
+        evals = [ev.attach_frames(ev.evaluate(rng.standard_normal(ev.genome_length))) for _ in range(3)]
+        heads = [Individual(np.zeros(1), e) for e in evals]
+        live = LiveGeneration(1, 0, heads, {"elite_index": 2}, ev.body, [None, "favour", None])
+        view._on_event("generation", live)
+        tab = view.stage.tableau
+        assert tab.kind == "population" and len(tab.frames) == 3
+        keys = {g.key for g, _ in view.stage._meshes}
+        assert "box" in keys and "sphere" in keys and any(k.startswith("capsule") for k in keys)
+        assert view.stage.instances == 3 * len(ev.body.segments)
+        assert view.stage.loop_seconds == pytest.approx(max(len(e.frames) for e in evals) * evals[0].frame_dt)
+        texts = [t for t, _ in tab.labels]
+        assert "★ elite" in texts[2] and "favoured" in texts[1]
+        view._on_pick(0)
+        assert view.selected == 0 and texts[0] != view.stage.tableau.labels[0][0]
+    finally:
+        view.close()
+        server.stop()
+        lab.store.close()

@@ -1,0 +1,123 @@
+"""`evolab serve` as a real process: it starts, serves both URLs, refuses unsafe binding,
+and after SIGKILL in the middle of a generation a new `evolab serve` resumes the run from its
+last complete generation."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from app.store import Store
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get(url: str, timeout=5.0):
+    with urllib.request.urlopen(url, timeout=timeout) as r:
+        return json.loads(r.read())
+
+
+def start_serve(data: Path, *extra) -> tuple[subprocess.Popen, str, int]:
+    port, vport = free_port(), free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--data", str(data),
+         "--port", str(port), "--viser-port", str(vport), "--workers", "2", *extra],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise AssertionError(f"evolab serve exited: {proc.stdout.read()}")
+        try:
+            get(base + "/api/health", 1)
+            return proc, base, vport
+        except OSError:
+            time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("evolab serve did not come up")
+
+
+def wait_for(pred, timeout=120.0, what="condition"):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def kill_group(proc):
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+
+
+def test_sigkill_during_a_generation_then_serve_again_resumes(tmp_path):
+    proc, base, vport = start_serve(tmp_path)
+    try:
+        run = get(base + "/api/run")
+        run_id = run["id"]
+        # both servers answer
+        with urllib.request.urlopen(f"http://127.0.0.1:{vport}/", timeout=5) as r:
+            assert r.status == 200
+        with urllib.request.urlopen(base + "/", timeout=5) as r:
+            assert b"evolab" in r.read()
+        # a generation in flight, after at least one complete one
+        wait_for(lambda: (lambda r: r["generation"] >= 1 and r["progress"]["done"] > 0
+                          and r["status"] == "running")(get(base + "/api/run")), what="a generation in flight")
+        before = get(base + "/api/run")["generation"]
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        kill_group(proc)
+    s = Store(tmp_path)
+    done = s.get_run(run_id).generations_done
+    assert done >= before and len(s.generations(run_id)) == done  # whole generations only
+    s.close()
+    proc, base, _ = start_serve(tmp_path)
+    try:
+        run = get(base + "/api/run")
+        assert run["id"] == run_id  # the same run, resumed
+        assert run["generation"] == done
+        wait_for(lambda: get(base + "/api/run")["generation"] > done or get(base + "/api/run")["status"] == "finished",
+                 what="the resumed run to advance")
+        gens = get(base + f"/api/runs/{run_id}/generations")
+        assert [g["generation"] for g in gens] == list(range(len(gens)))
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            kill_group(proc)
+            raise
+    assert proc.returncode == 0, out
+    assert "committed generations are safe" in out
+
+
+def test_serve_refuses_a_public_host_without_token(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "app.cli", "serve", "--host", "0.0.0.0", "--data", str(tmp_path)],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "requires --token" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_serve_reports_a_broken_body_with_line_and_column(tmp_path):
+    bad = tmp_path / "bad.body"
+    bad.write_text("basesegment 0\n\nsegment\nsegmentID 0\nsegmentType 7\n")
+    r = subprocess.run([sys.executable, "-m", "app.cli", "serve", "--body", str(bad), "--data", str(tmp_path),
+                        "--port", str(free_port()), "--viser-port", str(free_port())],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and r.stderr.startswith(f"{bad}:5:13:") and "Traceback" not in r.stderr
