@@ -424,7 +424,7 @@ class LabView:
 
     def _on_progress(self, generation: int, done: int, total: int, elapsed: float) -> None:
         now = time.perf_counter()
-        if done < total and now - self._last_progress < 0.1:
+        if done < total and now - self._last_progress < 0.25:
             return
         self._last_progress = now
         self.gui.show_progress(generation, done, total, elapsed)

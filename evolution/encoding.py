@@ -351,3 +351,61 @@ class QualEncoder:
 
     def __repr__(self) -> str:
         return f"QualEncoder(mode={self.mode!r}, n={self.n}, shape={self.shape}, size={self.size})"
+
+
+class MixedQualEncoder:
+    """Hot path for a network input made of 3-vectors *and* scalars that share one n:
+    the 1-D coverages of every value are computed in one pass (§7.2.1), then the vectors'
+    cells are formed (spatial, §7.2.2, or component-wise) and the scalars' copied —
+    about half the numpy calls of one :class:`QualEncoder` per kind, the same numbers.
+
+    Write the values into :attr:`vectors` (m, 3) and :attr:`scalars` (K,), then
+    :meth:`encode` fills ``out``: the vectors' cells (m·(n+1)³ or m·3(n+1)) followed by the
+    scalars' (K·(n+1)), each part in the layout of the functional encoders.
+    """
+
+    def __init__(self, vec_lo, vec_hi, sc_lo, sc_hi, n: int, mode: str = "spatial"):
+        if mode not in ("spatial", "components"):
+            raise ValueError(f"mode must be 'spatial' or 'components', got {mode!r}")
+        n = _check_n(n)
+        vlo, vhi = _check_range(np.reshape(vec_lo, (-1, 3)), np.reshape(vec_hi, (-1, 3)))
+        slo, shi = _check_range(np.reshape(sc_lo, -1), np.reshape(sc_hi, -1))
+        m, K, k = vlo.shape[0], slo.shape[0], n + 1
+        self.n, self.mode, self.m, self.K = n, mode, m, K
+        lo = np.concatenate([vlo.reshape(-1), slo])
+        hi = np.concatenate([vhi.reshape(-1), shi])
+        self._lo = lo
+        self._scale = np.asarray(_scale(lo, hi, n), dtype=np.float64)
+        L = lo.shape[0]
+        self.raw = np.zeros(L)
+        self.vectors = self.raw[: 3 * m].reshape(m, 3)
+        self.scalars = self.raw[3 * m :]
+        self._u = np.empty(L)
+        self._u_b = self._u[None, :]
+        self._grid = np.arange(k, dtype=np.float64)[:, None]
+        self._w = np.empty((k, L))
+        self.vector_size = m * (k**3 if mode == "spatial" else 3 * k)
+        self.size = self.vector_size + K * k
+        if mode == "spatial" and m:
+            w3 = self._w[:, : 3 * m].reshape(k, m, 3)
+            self._wx = w3[:, None, :, 0]
+            self._wy = w3[None, :, :, 1]
+            self._wz = w3[None, None, :, :, 2]
+            self._tmp = np.empty((k, k, m))
+            self._tmp_col = self._tmp[:, :, None, :]
+            self._cube = np.empty((k, k, k, m))
+            self._cube_t = self._cube.reshape(k**3, m).T
+            self._w_rest = self._w[:, 3 * m :].T  # scalars only
+        else:
+            self._w_rest = self._w.T  # components: vectors and scalars alike, (L, k)
+
+    def encode(self, out: np.ndarray) -> np.ndarray:
+        k = self.n + 1
+        _hat_into(self.raw, self._lo, self._scale, self.n, self._grid, self._u, self._u_b, self._w)
+        if self.mode == "spatial" and self.m:
+            _outer3_into(self._wx, self._wy, self._wz, self._tmp, self._tmp_col, self._cube, self._cube_t,
+                         out[: self.vector_size].reshape(self.m, k**3))
+            np.copyto(out[self.vector_size :].reshape(self.K, k), self._w_rest)
+        else:
+            np.copyto(out.reshape(-1, k), self._w_rest)
+        return out

@@ -2,7 +2,7 @@
 
 The same mathematics as :class:`evolution.network.Network` followed by
 :class:`evolution.output.OutputDecoder` (§7.2.3–7.2.4), rearranged so that one control
-step costs eight numpy calls:
+step costs ten small numpy calls and no large temporaries:
 
 * the biases become an extra column of each weight matrix (the input and hidden buffers
   end in a constant 1), copied from the genome once per genome;
@@ -10,8 +10,8 @@ step costs eight numpy calls:
   the copied output weights (multiplying by 0.5 is exact in binary floating point);
 * with t_k = tanh(z_k/2) the node weights are w_k = (1 + t_k)/2, and because the 27
   directions sum to zero, Σ w_k d_k / Σ w_k = Σ t_k d_k / (27 + Σ t_k): one matrix
-  product gives every DOF's numerator (scaled to the maximum joint speed) and every
-  joint's denominator at once.
+  product per joint with the 27 × 4 matrix [max_speed · d_k | 1] gives its numerators
+  and its denominator at once.
 
 A joint whose 27 nodes all saturate at 0 (t_k = −1) has numerator 0 and a zero
 denominator, which is guarded: its output is 0, as in :class:`OutputDecoder`.
@@ -41,30 +41,28 @@ class Policy:
         self._h = np.zeros(h + 1)
         self._h[-1] = 1.0
         self._hv = self._h[:h]
-        self._t = np.zeros(n_out + 1)
-        self._t[-1] = 1.0
-        self._tv = self._t[:n_out]
+        self._tv = np.zeros(n_out)
         self._w1 = np.zeros((h, n_in + 1))
         self._w2 = np.zeros((n_out, h + 1))
-        # decode matrix: rows 0..dof-1 numerators (max_speed · d_k component), then one
-        # denominator row per joint (Σ t_k + 27 through the constant last column)
+        # decode: each joint's 27 tanh values times [max_speed · d_k | 1] gives its three
+        # numerators and Σ t_k in one small product (27 × 4, cache-friendly)
         n_dof = sum(dofs)
-        m = np.zeros((n_dof + n_j, n_out + 1))
-        self.dof_joint = np.zeros(n_dof, dtype=np.intp)
-        r = 0
+        d_ext = np.zeros((NODES_PER_JOINT, 4))
+        d_ext[:, :3] = DIRECTIONS * max_speed
+        d_ext[:, 3] = 1.0
+        self._d_ext = d_ext
+        self._t2 = self._tv.reshape(n_j, NODES_PER_JOINT)
+        self._r = np.zeros((n_j, 4))
+        self._r_flat = self._r.reshape(-1)
+        num_idx, den_idx = [], []
         for j, d in enumerate(dofs):
-            cols = slice(NODES_PER_JOINT * j, NODES_PER_JOINT * (j + 1))
             for comp in ((0, 1, 2) if d == 3 else (2,)):  # a hinge uses component 2 (see output.py)
-                m[r, cols] = DIRECTIONS[:, comp] * max_speed
-                self.dof_joint[r] = j
-                r += 1
-            m[n_dof + j, cols] = 1.0
-            m[n_dof + j, -1] = float(NODES_PER_JOINT)
-        self._m = m
-        self._r = np.zeros(n_dof + n_j)
-        self._num = self._r[:n_dof]
-        self._den = self._r[n_dof:]
-        self._den_g = np.zeros(n_dof)
+                num_idx.append(4 * j + comp)
+                den_idx.append(4 * j + 3)
+        self._num_idx = np.array(num_idx, dtype=np.intp)
+        self._den_idx = np.array(den_idx, dtype=np.intp)
+        self._num = np.zeros(n_dof)
+        self._den = np.zeros(n_dof)
         self.out = np.zeros(n_dof)
 
     def set_genome(self, genome: np.ndarray) -> None:
@@ -80,8 +78,10 @@ class Policy:
         np.tanh(self._hv, out=self._hv)
         np.dot(self._w2, self._h, out=self._tv)
         np.tanh(self._tv, out=self._tv)
-        np.dot(self._m, self._t, out=self._r)
-        np.take(self._den, self.dof_joint, out=self._den_g)
-        np.maximum(self._den_g, 1e-300, out=self._den_g)
-        np.divide(self._num, self._den_g, out=self.out)
+        np.dot(self._t2, self._d_ext, out=self._r)
+        np.take(self._r_flat, self._num_idx, out=self._num)
+        np.take(self._r_flat, self._den_idx, out=self._den)
+        np.add(self._den, float(NODES_PER_JOINT), out=self._den)  # Σ w_k ∝ 27 + Σ t_k
+        np.maximum(self._den, 1e-300, out=self._den)
+        np.divide(self._num, self._den, out=self.out)
         return self.out

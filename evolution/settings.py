@@ -114,7 +114,7 @@ class Preset:
 
 PRESETS: dict[str, Preset] = {
     "thesis": Preset(EvolutionSettings()),
-    "interactive": Preset(EvolutionSettings(families=8, members=4, rounds=3, generations=100)),
+    "interactive": Preset(EvolutionSettings(families=12, members=5, rounds=3, generations=100)),
     "smoke": Preset(EvolutionSettings(families=4, members=3, rounds=2, generations=3), (("episode_steps", 200),)),
 }
 

@@ -40,7 +40,7 @@ from sim.body import Body, JointType
 from sim.episode import Episode
 from sim.settings import PhysicsSettings
 
-from .encoding import QualEncoder
+from .encoding import MixedQualEncoder, QualEncoder
 from .settings import VARIANTS, ControllerSettings
 
 
@@ -142,12 +142,19 @@ class Variant:
                 self._sc_at[name] = slice(s0, s0 + count)
                 s0 += count
 
-        if self.qual:
-            n_sc = cs.sin_subdivisions if variant_id == "sin" else cs.subdivisions
-            self._venc = QualEncoder(self._vlo, self._vhi, cs.subdivisions, cs.encoding) if len(self._vlo) else None
-            self._senc = QualEncoder(self._slo, self._shi, n_sc, "scalar") if len(self._slo) else None
-            self._vsize = self._venc.size if self._venc else 0
-            self._ssize = self._senc.size if self._senc else 0
+        self._venc = self._senc = None
+        self._step = 0
+        if variant_id == "sin":  # one scalar with its own n; its encoding per step, tabulated
+            self._senc = QualEncoder(self._slo, self._shi, cs.sin_subdivisions, "scalar")
+            self._vsize, self._ssize = 0, self._senc.size
+            t = np.arange(physics.episode_steps + 1) * physics.control_dt
+            self._sin_table = np.array([self._senc.encode(np.array([math.sin(self._omega * x)])) for x in t])
+        elif self.qual:  # vectors and scalars in one pass, sharing n
+            self._venc = MixedQualEncoder(self._vlo, self._vhi, self._slo, self._shi, cs.subdivisions, cs.encoding)
+            self._vec = self._venc.vectors  # the raw buffers are the encoder's own
+            self._sc = self._venc.scalars
+            self._vsize = self._venc.vector_size
+            self._ssize = self._venc.size - self._vsize
         else:
             lo = np.concatenate([self._vlo.reshape(-1), self._slo])
             hi = np.concatenate([self._vhi.reshape(-1), self._shi])
@@ -156,6 +163,8 @@ class Variant:
             self._vsize = self._vlo.size
             self._ssize = self._slo.size
             self._raw = np.zeros(self._vsize + self._ssize)
+            self._vec = self._raw[: self._vsize].reshape(-1, 3)  # sources write straight into it
+            self._sc = self._raw[self._vsize :]
         self.size = self._vsize + self._ssize
 
         # per-DOF data: the views of the raw buffers its ball and hinge parts go to
@@ -183,6 +192,7 @@ class Variant:
         """Gather this step's raw data (the episode's state, the previous output)."""
         vid = self.id
         if vid == "sin":
+            self._step = ep.steps
             self._sc[0] = math.sin(self._omega * ep.time)
         elif vid.endswith("vector"):
             ep.segment_positions(self._pos)
@@ -196,16 +206,15 @@ class Variant:
 
     def encode(self, out: np.ndarray) -> np.ndarray:
         """Encode the gathered data into the network input ``out`` (length ``size``)."""
-        if self.qual:
-            if self._venc is not None:
-                self._venc.encode(self._vec, out[: self._vsize])
-            if self._senc is not None:
-                self._senc.encode(self._sc, out[self._vsize :])
+        if self._venc is not None:
+            self._venc.encode(out)
+        elif self._senc is not None:
+            if self._step < len(self._sin_table):
+                np.copyto(out, self._sin_table[self._step])
+            else:  # beyond the settings' episode length (simulate --seconds)
+                self._senc.encode(self._sc, out)
         else:
-            raw = self._raw
-            raw[: self._vsize] = self._vec.reshape(-1)
-            raw[self._vsize :] = self._sc
-            np.subtract(raw, self._mid, out=out)
+            np.subtract(self._raw, self._mid, out=out)
             np.multiply(out, self._inv, out=out)
         return out
 
@@ -218,8 +227,8 @@ class Variant:
     def describe(self) -> list[dict]:
         """The input's parts in layout order: name, kind, count, inputs."""
         out = []
-        per_vec = (self._venc.size // max(len(self._vlo), 1)) if self.qual and self._venc else 3
-        per_sc = (self._senc.size // max(len(self._slo), 1)) if self.qual and self._senc else 1
+        per_vec = self._vsize // max(len(self._vlo), 1) if self.qual else 3
+        per_sc = self._ssize // max(len(self._slo), 1) if self.qual else 1
         for name, kind, count in self._parts:
             out.append({"name": name, "kind": kind, "count": count,
                         "inputs": count * (per_vec if kind == "vectors" else per_sc)})

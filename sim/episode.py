@@ -103,23 +103,23 @@ class Episode:
             if not self._motors_on:
                 self._set_motors(True)
             v = self._scratch
-            np.clip(velocities, -self._max_speed, self._max_speed, out=v)
+            np.minimum(velocities, self._max_speed, out=v)  # clip, without np.clip's overhead
+            np.maximum(v, -self._max_speed, out=v)
             np.multiply(v, self._sign, out=v)
             self._cmd[self._idx] = v
             self._skel.setCommands(self._cmd)
-        world = self._world
+        step = self._world.step
         for _ in range(self._substeps):
             # step(False): World.step() resets every joint command to 0 after each step,
             # which would leave the SERVO motors braking to a standstill for all but the
             # first sub-step; we apply no other forces that would need clearing
-            world.step(False)
+            step(False)
         self.steps += 1
         h = self._ref.getCOM()[2] / self._h0
         self.height = 0.0 if h < 0.0 else (1.0 if h > 1.0 else h)
         self.distance = (self._base.getCOM()[0] - self._x0) * self._inv_unit
         vel = self._skel.getVelocities()
-        vmax = float(np.max(np.abs(vel)))
-        if not (vmax < self._blowup):  # also catches NaN
+        if not (np.abs(vel, out=vel).max() < self._blowup):  # also catches NaN
             self.blown_up = True
 
     @property

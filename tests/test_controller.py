@@ -104,3 +104,19 @@ def test_variant_input_parts_follow_the_body():
     names = {p["name"]: p for p in qv}
     assert names["segment positions"]["count"] == 17 and names["segment positions"]["inputs"] == 17 * 27
     assert names["previous output (hinges)"]["count"] == 4 and names["previous output (hinges)"]["inputs"] == 12
+
+
+def test_sin_input_table_equals_encoding_on_the_fly():
+    from evolution.encoding import encode_1d
+
+    ep = Episode(HUMANOID)
+    c = NeuralController(HUMANOID, "sin")
+    cs = ControllerSettings()
+    c.set_genome(c.random_genome(np.random.default_rng(0)))
+    ep.reset()
+    c.reset(ep)
+    for _ in range(120):
+        c.act(ep)
+        want = encode_1d(np.sin(2 * np.pi * ep.time / cs.sin_period), -1.0, 1.0, cs.sin_subdivisions)
+        assert np.array_equal(c._x, want)
+        ep.step(np.zeros(HUMANOID.dof))

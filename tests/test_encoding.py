@@ -315,3 +315,29 @@ def test_encoder_humanoid_sizes_no_warnings():
     sca.encode(np.linspace(-2, 2, 43), buf[vec.size:])
     assert np.all(np.isfinite(buf)) and np.all(buf >= 0)
     np.testing.assert_allclose(buf[:vec.size].reshape(47, 27).sum(axis=1), 1.0)
+
+
+# ---- the mixed hot-path encoder (vectors and scalars in one pass) -------------------------
+@pytest.mark.parametrize("mode", ["spatial", "components"])
+def test_mixed_encoder_equals_one_encoder_per_kind_bitwise(mode):
+    from evolution.encoding import MixedQualEncoder, QualEncoder
+
+    rng = np.random.default_rng(3)
+    m, K, n = 7, 5, 2
+    vlo = rng.uniform(-3, -1, (m, 3))
+    vhi = rng.uniform(1, 3, (m, 3))
+    slo = rng.uniform(-2, 0, K)
+    shi = rng.uniform(0.5, 2, K)
+    mixed = MixedQualEncoder(vlo, vhi, slo, shi, n, mode)
+    venc = QualEncoder(vlo, vhi, n, mode)
+    senc = QualEncoder(slo, shi, n, "scalar")
+    assert mixed.size == venc.size + senc.size and mixed.vector_size == venc.size
+    for _ in range(20):
+        v = rng.uniform(-4, 4, (m, 3))
+        x = rng.uniform(-3, 3, K)
+        mixed.vectors[:] = v
+        mixed.scalars[:] = x
+        out = np.full(mixed.size, np.nan)
+        mixed.encode(out)
+        assert np.array_equal(out[: venc.size], venc.encode(v))
+        assert np.array_equal(out[venc.size :], senc.encode(x))
