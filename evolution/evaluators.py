@@ -43,8 +43,50 @@ class Evaluator(Protocol):
     def close(self) -> None: ...
 
 
-def failed_evaluation(prev_best: float | None) -> Evaluation:
-    return Evaluation(0.0, Outcome.FAILED, 0, 0.0, prev_best)
+class Batch:
+    """The bookkeeping of one batch on a parallel backend: which tasks are queued, how
+    often each was sent, the results in batch order, progress. A task whose worker died
+    goes back to the front of the queue; after MAX_ATTEMPTS it is recorded as failed."""
+
+    def __init__(self, n: int, prev_best: float | None, progress: Progress | None):
+        self.n = n
+        self.prev_best = prev_best
+        self.progress = progress
+        self.results: list[Evaluation | None] = [None] * n
+        self.attempts = [0] * n
+        self.queue: deque[int] = deque(range(n))
+        self.done = 0
+
+    @property
+    def finished(self) -> bool:
+        return self.done >= self.n
+
+    def take(self) -> int:
+        t = self.queue.popleft()
+        self.attempts[t] += 1
+        return t
+
+    def give_back(self, t: int) -> None:
+        """Sending failed before the task reached a worker: it does not count as an attempt."""
+        self.attempts[t] -= 1
+        self.queue.appendleft(t)
+
+    def result(self, t: int, ev: Evaluation) -> None:
+        self.results[t] = ev
+        self._count()
+
+    def lost(self, t: int) -> None:
+        """The worker evaluating task t died."""
+        if self.attempts[t] >= MAX_ATTEMPTS:
+            self.results[t] = Evaluation(0.0, Outcome.FAILED, 0, 0.0, self.prev_best)
+            self._count()
+        else:
+            self.queue.appendleft(t)
+
+    def _count(self) -> None:
+        self.done += 1
+        if self.progress:
+            self.progress(self.done, self.n)
 
 
 class SerialEvaluator:
@@ -134,31 +176,26 @@ class ProcessEvaluator:
         return nw
 
     def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
-        n = len(genomes)
-        results: list[Evaluation | None] = [None] * n
-        attempts = [0] * n
-        queue = deque(range(n))
-        done = 0
-        while done < n:
+        batch = Batch(len(genomes), prev_best, progress)
+        while not batch.finished:
             if cancel is not None and cancel():
                 self._drain()
                 raise Cancelled()
             for w in self._pool:
-                if w.task is None and queue:
-                    t = queue.popleft()
+                if w.task is None and batch.queue:
+                    t = batch.take()
                     try:
                         w.conn.send((t, genomes[t], prev_best, record))
                         w.task = t
-                        attempts[t] += 1
                     except (OSError, BrokenPipeError, EOFError):
-                        queue.appendleft(t)  # the worker is gone: its sentinel will fire
-            busy = [w for w in self._pool if w.task is not None]
-            if not busy:
-                continue
+                        batch.give_back(t)  # the worker is gone: its sentinel will fire
             handles = {}
-            for w in busy:
-                handles[w.conn] = w
-                handles[w.proc.sentinel] = w
+            for w in self._pool:
+                if w.task is not None:
+                    handles[w.conn] = w
+                    handles[w.proc.sentinel] = w
+            if not handles:
+                continue
             for h in wait(list(handles), timeout=0.25 if cancel is not None else None):
                 w = handles[h]
                 if w.task is None:
@@ -170,24 +207,13 @@ class ProcessEvaluator:
                 except (EOFError, OSError):
                     got = None
                 if got is not None:
-                    t, ev = got
-                    results[t] = ev
                     w.task = None
-                    done += 1
-                    if progress:
-                        progress(done, n)
+                    batch.result(*got)
                 elif not w.proc.is_alive():
-                    t = w.task
-                    w.task = None
-                    if attempts[t] >= MAX_ATTEMPTS:
-                        results[t] = failed_evaluation(prev_best)
-                        done += 1
-                        if progress:
-                            progress(done, n)
-                    else:
-                        queue.appendleft(t)
+                    t, w.task = w.task, None
+                    batch.lost(t)
                     self._replace(w)
-        return results  # type: ignore[return-value]
+        return batch.results
 
     def _drain(self) -> None:
         """Wait for the tasks in flight so the pipes are clean for the next batch."""

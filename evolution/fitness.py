@@ -21,6 +21,8 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from sim.rollout import DROP_HEIGHT
+
 
 class Outcome(str, Enum):
     COMPLETED = "completed"
@@ -34,7 +36,7 @@ class Outcome(str, Enum):
 class FitnessRule:
     """The constants of §7.1.4."""
 
-    drop_height: float = 0.75
+    drop_height: float = DROP_HEIGHT  # the same fact as sim.rollout's "fell" line
     early_out_from: float = 0.4  # fraction of the episode
     early_out_ratio: float = 0.4  # of the previous generation's best
     reject_before: float = 0.7  # fraction of the episode

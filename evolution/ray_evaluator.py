@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 
 from .evaluate import EpisodeEvaluator, EvalContext
-from .evaluators import MAX_ATTEMPTS, Cancelled, failed_evaluation
+from .evaluators import Batch, Cancelled
 
 
 def _ray():
@@ -42,18 +42,13 @@ class RayEvaluator:
 
     def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
         ray = _ray()
-        n = len(genomes)
-        results = [None] * n
-        attempts = [0] * n
-        queue = list(range(n))[::-1]
+        batch = Batch(len(genomes), prev_best, progress)
         running = {}  # future -> (task, actor index)
         idle = list(range(len(self._actors)))
-        done = 0
-        while done < n:
-            while idle and queue:
+        while not batch.finished:
+            while idle and batch.queue:
                 a = idle.pop()
-                t = queue.pop()
-                attempts[t] += 1
+                t = batch.take()
                 running[self._actors[a].evaluate.remote(genomes[t], prev_best, record)] = (t, a)
             if cancel is not None and cancel():
                 ray.wait(list(running), num_returns=len(running))
@@ -62,22 +57,13 @@ class RayEvaluator:
             for fut in ready:
                 t, a = running.pop(fut)
                 try:
-                    results[t] = ray.get(fut)
-                    done += 1
-                    if progress:
-                        progress(done, n)
+                    batch.result(t, ray.get(fut))
                 except ray.exceptions.RayActorError:
                     self._actors[a] = self._actor_cls.remote(self.ctx)
                     self.replaced += 1
-                    if attempts[t] >= MAX_ATTEMPTS:
-                        results[t] = failed_evaluation(prev_best)
-                        done += 1
-                        if progress:
-                            progress(done, n)
-                    else:
-                        queue.append(t)
+                    batch.lost(t)
                 idle.append(a)
-        return results
+        return batch.results
 
     def close(self) -> None:
         ray = _ray()

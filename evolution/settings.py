@@ -10,7 +10,9 @@ README). ``smoke`` finishes in seconds, for tests.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
+
+from sim.settings import settings_from_dict
 
 VARIANTS = ("sin", "quant-vector", "qual-vector", "quant-joint", "qual-joint")
 MODELS = ("family", "ga")
@@ -94,11 +96,7 @@ class EvolutionSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> "EvolutionSettings":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"unknown evolution settings: {', '.join(sorted(unknown))}")
-        return cls(**d)
+        return settings_from_dict(cls, d, "evolution")
 
 
 @dataclass(frozen=True)

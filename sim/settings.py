@@ -26,7 +26,7 @@ sqrt(x²+y²+z²) of the file dimensions). Here everything is SI:
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, fields
 
 COLLISION_DETECTORS = ("fcl", "dart", "bullet", "ode")
 
@@ -77,11 +77,12 @@ class PhysicsSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PhysicsSettings":
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"unknown physics settings: {', '.join(sorted(unknown))}")
-        return cls(**d)
+        return settings_from_dict(cls, d, "physics")
 
-    def with_(self, **changes) -> "PhysicsSettings":
-        return replace(self, **changes)
+
+def settings_from_dict(cls, d: dict, what: str):
+    """A settings dataclass from a stored dict, refusing names it does not know."""
+    unknown = set(d) - {f.name for f in fields(cls)}
+    if unknown:
+        raise ValueError(f"unknown {what} settings: {', '.join(sorted(unknown))}")
+    return cls(**d)

@@ -179,3 +179,20 @@ def test_cli_errors_are_one_readable_line(tmp_path):
     assert r.returncode == 1 and "no run 12" in r.stderr
     r = evolab("simulate", SMALL, "--genome", bad, check=False)
     assert r.returncode == 1 and "not a genome file" in r.stderr
+
+
+def test_batch_retries_a_lost_task_then_records_it_failed():
+    from evolution.evaluators import MAX_ATTEMPTS, Batch
+    from evolution.fitness import Outcome
+
+    seen = []
+    b = Batch(2, prev_best=1.5, progress=lambda d, n: seen.append((d, n)))
+    for _ in range(MAX_ATTEMPTS):
+        t = b.take()
+        assert t == 0
+        b.lost(t)
+    assert b.results[0].outcome == Outcome.FAILED and b.results[0].fitness == 0.0
+    assert b.results[0].prev_best == 1.5 and seen == [(1, 2)]
+    t = b.take()
+    b.give_back(t)  # never reached a worker: not an attempt
+    assert b.attempts[1] == 0 and list(b.queue) == [1] and not b.finished

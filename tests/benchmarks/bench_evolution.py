@@ -166,7 +166,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--heads", type=int, default=16)
     ap.add_argument("--members", type=int, default=4)
-    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--interactive-generations", type=int, default=3)
     ap.add_argument("--thesis-generations", type=int, default=1)
