@@ -66,7 +66,8 @@ def serve(args) -> int:
     viser_url = f"http://{host_shown}:{args.viser_port}"
     api_url = f"http://{host_shown}:{args.port}"
     app = create_app(lab, token=args.token, viser_url=viser_url)
-    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", access_log=False)
+    config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", access_log=False,
+                            lifespan="off")  # no startup hooks; and Ctrl-C then ends without a traceback
     server = uvicorn.Server(config)
     print(f"evolab: run {run_id} ({lab.run_info().get('status')}) in {store.path}", flush=True)
     print(f"evolab: lab (Viser)  {viser_url}", flush=True)
