@@ -139,10 +139,10 @@ def pool_throughput(ctx, genomes, workers: int, repeats: int) -> dict:
             "physics_steps_per_s": steps / wall, "control_steps": sum(e.steps for e in evs)}
 
 
-def generation_seconds(body, preset: str, variant: str, generations: int, workers: int, seed: int) -> list[dict]:
+def headless_run(body, preset: str, variant: str, seed: int, generations: int, workers: int) -> list[dict]:
+    """A real run, as ``evolab run`` does it, in a throw-away store: its per-generation statistics."""
     from app.runner import RunConfig, Runner, create_run
     from app.store import Store
-    from evolution.evaluators import ProcessEvaluator
 
     with tempfile.TemporaryDirectory() as d:
         store = Store(d)
@@ -155,6 +155,11 @@ def generation_seconds(body, preset: str, variant: str, generations: int, worker
             ev.close()
         gens = store.generations(rid)
         store.close()
+    return gens
+
+
+def generation_seconds(body, preset: str, variant: str, generations: int, workers: int, seed: int) -> list[dict]:
+    gens = headless_run(body, preset, variant, seed, generations, workers)
     return [{"generation": g["generation"], "seconds": g["seconds"], "evaluations": g["evaluations"],
              "best": g["best"]} for g in gens]
 

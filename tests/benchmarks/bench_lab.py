@@ -37,9 +37,8 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests"))
 
 from app.lab import Lab, LabOptions  # noqa: E402
-from app.runner import RunConfig, Runner, create_run  # noqa: E402
 from app.store import Store  # noqa: E402
-from evolution.evaluators import ProcessEvaluator  # noqa: E402
+from bench_evolution import headless_run  # noqa: E402  (this folder is on sys.path when run as a script)
 from sim.parser import load_body  # noqa: E402
 
 
@@ -48,18 +47,7 @@ def rate(gens) -> float:
 
 
 def headless(body, args) -> list[dict]:
-    with tempfile.TemporaryDirectory() as d:
-        store = Store(d)
-        cfg = RunConfig.from_preset(body.name, body.source, args.preset, args.variant, args.seed, args.generations)
-        rid = create_run(store, cfg)
-        ev = ProcessEvaluator(cfg.eval_context(), args.workers)
-        try:
-            Runner(store, rid, ev).run()
-        finally:
-            ev.close()
-        gens = store.generations(rid)
-        store.close()
-        return gens
+    return headless_run(body, args.preset, args.variant, args.seed, args.generations, args.workers)
 
 
 FPS_JS = """() => new Promise(done => { let n = 0; const t0 = performance.now();
