@@ -9,8 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
-
 from sim.errors import BodyFileError
 
 from .errors import UserError

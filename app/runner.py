@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -64,7 +64,7 @@ class RunConfig:
         p = preset(preset_name)
         evo = p.evolution.plain_ga() if model == "ga" else p.evolution
         if generations is not None:
-            evo = evo.__class__(**{**evo.to_dict(), "generations": generations})
+            evo = replace(evo, generations=generations)
         physics = PhysicsSettings(**p.physics_overrides())
         return cls(body_name, body_text, variant, preset_name, seed, evo, physics)
 

@@ -3,7 +3,8 @@
 The episode always runs its full length (or ``--seconds``) so the summary describes the
 whole fall or stand; the thesis fitness (§7.1.4) is tracked alongside and frozen where the
 evaluation would have stopped (dropped, early-out), which is exactly the value evolution
-recorded — the monitor never changes the physics.
+recorded — the monitor never changes the physics. An episode cut short by ``--seconds``
+before the rule decided reports the outcome ``incomplete``.
 """
 
 from __future__ import annotations
@@ -99,6 +100,8 @@ def simulate(
 
     monitor = FitnessMonitor(physics.episode_steps, prev_best, rule)
     r = run(ep, ctl, steps, _Frozen(monitor))
+    # --seconds shorter than the episode can end before the fitness rule has decided
+    decided = monitor.outcome is not None or r.blown_up or r.steps >= physics.episode_steps
     fitness, outcome = monitor.finish(monitor.steps, r.blown_up)
     return {
         **meta,
@@ -108,7 +111,7 @@ def simulate(
         "final_height": r.final_height,
         "distance": r.distance,
         "fitness": fitness,
-        "outcome": outcome.value if monitor.outcome is not None or r.steps >= physics.episode_steps else "running",
+        "outcome": outcome.value if decided else "incomplete",
         "steps": r.steps,
         "wall_seconds": r.wall_seconds,
         "real_time_factor": r.real_time_factor,

@@ -49,11 +49,11 @@ def run(
     n = episode.settings.episode_steps if steps is None else steps
     episode.reset()
     controller.reset(episode)
-    frames = None
+    recorded = None
     if record_every > 0:
-        frames = np.empty((n // record_every + 1, episode.positions().shape[0]))
-        frames[0] = episode.positions()
-    n_frames = 1
+        recorded = np.empty((n // record_every + 1, episode.positions().shape[0]))
+        recorded[0] = episode.positions()
+    n_recorded = 1
     fell_at = None
     min_h = 1.0
     t0 = time.perf_counter()
@@ -64,9 +64,9 @@ def run(
             min_h = h
         if fell_at is None and h < DROP_HEIGHT:
             fell_at = episode.time
-        if frames is not None and episode.steps % record_every == 0:
-            frames[n_frames] = episode.positions()
-            n_frames += 1
+        if recorded is not None and episode.steps % record_every == 0:
+            recorded[n_recorded] = episode.positions()
+            n_recorded += 1
         if monitor is not None and monitor(episode):
             break
     wall = time.perf_counter() - t0
@@ -79,6 +79,6 @@ def run(
         final_height=episode.height,
         distance=episode.distance,
         blown_up=episode.blown_up,
-        positions=None if frames is None else frames[:n_frames].copy(),
+        positions=None if recorded is None else recorded[:n_recorded].copy(),
         frame_dt=record_every * episode.settings.control_dt,
     )

@@ -196,3 +196,12 @@ def test_batch_retries_a_lost_task_then_records_it_failed():
     t = b.take()
     b.give_back(t)  # never reached a worker: not an attempt
     assert b.attempts[1] == 0 and list(b.queue) == [1] and not b.finished
+
+
+def test_simulate_cut_short_by_seconds_reports_an_incomplete_outcome():
+    short = json.loads(evolab("simulate", SMALL, "--controller", "hold", "--seconds", 1, "--json").stdout)
+    assert short["steps"] == 100 and short["outcome"] == "incomplete"
+    full = json.loads(evolab("simulate", SMALL, "--controller", "hold", "--json").stdout)
+    assert full["outcome"] == "completed" and full["fitness"] > short["fitness"]
+    fell = json.loads(evolab("simulate", SMALL, "--controller", "none", "--seconds", 1, "--json").stdout)
+    assert fell["outcome"] == "dropped"  # decided before the cut
