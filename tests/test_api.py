@@ -1,7 +1,6 @@
 """The HTTP API with FastAPI's test client against a real lab (small body, smoke preset)."""
 
 import json
-import time
 from pathlib import Path
 
 import pytest
@@ -11,19 +10,12 @@ from app.api import create_app
 from app.lab import Lab, LabOptions
 from app.store import Store
 from sim.parser import load_body
+from support import wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 
 
-def wait_for(pred, timeout=60.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +40,7 @@ def completed(client, n=1):
         r = client.get("/api/run").json()
         return r if r["generation"] >= n else None
 
-    return wait_for(ok, what=f"{n} completed generation(s)")
+    return wait_until(ok, 60.0, what=f"{n} completed generation(s)")
 
 
 def test_health(client):
@@ -125,8 +117,8 @@ def test_body_get_validate_and_bad_put_keeps_the_run(client):
     assert after["id"] == before["id"] and after["error"] is None
     assert client.put("/api/body", json={"text": "x" * 70000}).status_code == 422  # over the size limit
     assert client.put("/api/body", json={"name": "../evil", "text": body["text"]}).status_code == 422
-    wait_for(lambda: client.get("/api/run").json()["generation"] > before["generation"] or
-             client.get("/api/run").json()["status"] == "finished", what="the run to keep advancing")
+    wait_until(lambda: client.get("/api/run").json()["generation"] > before["generation"] or
+             client.get("/api/run").json()["status"] == "finished", 60.0, what="the run to keep advancing")
 
 
 def test_pause_resume_step_mode(client, lab):

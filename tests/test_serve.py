@@ -5,7 +5,6 @@ last complete generation."""
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -15,14 +14,11 @@ from pathlib import Path
 import pytest
 
 from app.store import Store
+from support import free_port, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def get(url: str, timeout=5.0):
@@ -50,14 +46,6 @@ def start_serve(data: Path, *extra) -> tuple[subprocess.Popen, str, int]:
     raise AssertionError("evolab serve did not come up")
 
 
-def wait_for(pred, timeout=120.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def kill_group(proc):
@@ -77,8 +65,9 @@ def test_sigkill_during_a_generation_then_serve_again_resumes(tmp_path):
         with urllib.request.urlopen(base + "/", timeout=5) as r:
             assert b"evolab" in r.read()
         # a generation in flight, after at least one complete one
-        wait_for(lambda: (lambda r: r["generation"] >= 1 and r["progress"]["done"] > 0
-                          and r["status"] == "running")(get(base + "/api/run")), what="a generation in flight")
+        wait_until(lambda: (lambda r: r["generation"] >= 1 and r["progress"]["done"] > 0
+                          and r["status"] == "running")(get(base + "/api/run")), 120.0, 0.05,
+                   what="a generation in flight")
         before = get(base + "/api/run")["generation"]
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(10)
@@ -93,8 +82,8 @@ def test_sigkill_during_a_generation_then_serve_again_resumes(tmp_path):
         run = get(base + "/api/run")
         assert run["id"] == run_id  # the same run, resumed
         assert run["generation"] == done
-        wait_for(lambda: get(base + "/api/run")["generation"] > done or get(base + "/api/run")["status"] == "finished",
-                 what="the resumed run to advance")
+        wait_until(lambda: get(base + "/api/run")["generation"] > done or get(base + "/api/run")["status"] == "finished",
+                 120.0, 0.05, what="the resumed run to advance")
         gens = get(base + f"/api/runs/{run_id}/generations")
         assert [g["generation"] for g in gens] == list(range(len(gens)))
     finally:
