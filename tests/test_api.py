@@ -6,9 +6,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from app.api import create_app
-from app.lab import Lab, LabOptions
-from app.store import Store
+from app.web.routes import create_app
+from app.lab.service import Lab, LabOptions
+from app.runs.store import Store
 from sim.parser import load_body
 from support import wait_until
 

@@ -266,9 +266,9 @@ def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
 def _view(tmp_path, body: str, token: str | None = None):
     import viser
 
-    from app.lab import Lab, LabOptions
-    from app.scene import LabView
-    from app.store import Store
+    from app.lab.service import Lab, LabOptions
+    from app.viewer.scene import LabView
+    from app.runs.store import Store
     from browser_support import free_port
 
     text = (REPO / "bodies" / f"{body}.body").read_text()
@@ -301,7 +301,7 @@ def test_token_gates_state_changing_controls(tmp_path):
 def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
     import numpy as np
 
-    from app.lab import LiveGeneration
+    from app.lab.service import LiveGeneration
     from evolution.evaluate import EpisodeEvaluator, EvalContext
     from evolution.individual import Individual
     from sim.settings import PhysicsSettings

@@ -12,10 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.runner import RunConfig, Runner, create_run
-from app.store import Store
+from app.runs.runner import RunConfig, Runner, create_run
+from app.runs.store import Store
 from evolution.evaluate import EpisodeEvaluator
-from evolution.evaluators import ProcessEvaluator, SerialEvaluator, make_evaluator
+from evolution.evaluation.factory import make_evaluator
+from evolution.evaluation.pool import ProcessEvaluator
+from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
 
 REPO = Path(__file__).resolve().parent.parent
@@ -182,7 +184,7 @@ def test_cli_errors_are_one_readable_line(tmp_path):
 
 
 def test_batch_retries_a_lost_task_then_records_it_failed():
-    from evolution.evaluators import MAX_ATTEMPTS, Batch
+    from evolution.evaluation.protocol import MAX_ATTEMPTS, Batch
     from evolution.fitness import Outcome
 
     seen = []

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from app.store import Store
+from app.runs.store import Store
 from support import free_port, wait_until
 
 REPO = Path(__file__).resolve().parent.parent

@@ -18,7 +18,7 @@ import dartpy as dart
 import numpy as np
 import pytest
 
-from app.cli import main as cli_main
+from app.cli.main import main as cli_main
 from sim.body import JointType, SegmentType
 from sim.controllers import HoldController, NoneController
 from sim.episode import Episode

@@ -8,7 +8,7 @@
    ``skeleton.setCommands`` and ``world.step()`` — exactly the same physical states, so the
    comparison is fair whatever the episodes do. Bare stepping is measured in one process
    and in ``--workers`` processes at once (the machine's real parallel capacity).
-3. The pool (:class:`evolution.evaluators.ProcessEvaluator`) with 1 and with ``--workers``
+3. The pool (:class:`evolution.evaluation.pool.ProcessEvaluator`) with 1 and with ``--workers``
    workers: evaluations/s, physics steps/s, speed-up, and the fraction of bare DART
    stepping × workers it keeps.
 4. Seconds per generation of the ``interactive`` and ``thesis`` presets: real generations
@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from evolution.evaluate import EpisodeEvaluator, EvalContext
-from evolution.evaluators import ProcessEvaluator
+from evolution.evaluation.pool import ProcessEvaluator
 from sim.parser import load_body
 from sim.rollout import run
 
@@ -141,8 +141,8 @@ def pool_throughput(ctx, genomes, workers: int, repeats: int) -> dict:
 
 def headless_run(body, preset: str, variant: str, seed: int, generations: int, workers: int) -> list[dict]:
     """A real run, as ``evolab run`` does it, in a throw-away store: its per-generation statistics."""
-    from app.runner import RunConfig, Runner, create_run
-    from app.store import Store
+    from app.runs.runner import RunConfig, Runner, create_run
+    from app.runs.store import Store
 
     with tempfile.TemporaryDirectory() as d:
         store = Store(d)

@@ -36,8 +36,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests"))
 
-from app.lab import Lab, LabOptions  # noqa: E402
-from app.store import Store  # noqa: E402
+from app.lab.service import Lab, LabOptions  # noqa: E402
+from app.runs.store import Store  # noqa: E402
 from bench_evolution import headless_run  # noqa: E402  (this folder is on sys.path when run as a script)
 from sim.parser import load_body  # noqa: E402
 
@@ -60,7 +60,7 @@ def lab_run(body, args, browser: str | None) -> tuple[list[dict], list[float], f
     """browser: None, "background" (lab tab behind another tab) or "foreground"."""
     import viser
 
-    from app.scene import LabView
+    from app.viewer.scene import LabView
     from browser_support import CHROMIUM, CHROMIUM_ARGS, free_port
 
     with tempfile.TemporaryDirectory() as d:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import os
 
-from .evaluate import EpisodeEvaluator, EvalContext
-from .evaluators import Batch, Cancelled
+from ..evaluate import EpisodeEvaluator, EvalContext
+from .protocol import Batch, Cancelled
 
 
 def _ray():

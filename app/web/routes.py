@@ -19,9 +19,9 @@ from pydantic import BaseModel, Field
 
 from sim.errors import BodyFileError
 
-from .lab import MAX_BODY_BYTES, Lab, LabError
-from .paths import STATIC
-from .version import code_version
+from ..lab.service import MAX_BODY_BYTES, Lab, LabError
+from ..runs.bodies import STATIC
+from ..runs.version import code_version
 
 
 # ---- models ------------------------------------------------------------------------
@@ -254,7 +254,7 @@ def actions(run_id: int, lab: Lab = Depends(get_lab)):
 
 @api.get("/runs/{run_id}/export")
 def export(run_id: int, generation: int | None = None, lab: Lab = Depends(get_lab)):
-    from .cli_runs import export_genome
+    from ..runs.export import export_genome
 
     _run_or_404(lab, run_id)
     try:

@@ -7,7 +7,7 @@ import subprocess
 from functools import lru_cache
 from importlib.metadata import PackageNotFoundError, version
 
-from .paths import REPO
+from .bodies import REPO
 
 
 @lru_cache(maxsize=1)

@@ -18,7 +18,7 @@ from sim.episode import Episode
 from sim.rollout import run
 from sim.settings import PhysicsSettings
 
-from .genome_file import read_genome_file
+from ..runs.genome_file import read_genome_file
 
 
 class _Frozen:
@@ -42,7 +42,7 @@ def simulate(
     genome_file: str | None = None,
     seconds: float | None = None,
 ) -> dict:
-    from .errors import UserError
+    from ..runs.errors import UserError
 
     from evolution.controller import NeuralController
     from evolution.settings import VARIANTS, ControllerSettings

@@ -1,113 +1,19 @@
-"""Evaluators: simulate a batch of genomes, serially, in a process pool, or on Ray.
+"""The process pool: one ``spawn``-ed worker process per core, each building its world once.
 
-All three give identical results for a given batch — an evaluation is a pure function of
-(genome, previous best) in a deterministic simulator — so a seed fixes a run whatever the
-backend and the number of workers. Results come back in batch order.
-
-* :class:`SerialEvaluator`: one world in this process.
-* :class:`ProcessEvaluator` (the default): one ``spawn``-ed worker process per core, each
-  building its world once; one task in flight per worker. A worker that dies is replaced
-  and its task sent again (a task that kills three workers is recorded as ``failed``).
-* :class:`evolution.ray_evaluator.RayEvaluator`: the same over a Ray cluster (``ray`` extra).
+One task in flight per worker. A worker that dies is replaced and its task sent again (a
+task that kills three workers is recorded as ``failed``). Hand-written because
+``concurrent.futures.ProcessPoolExecutor`` breaks the whole pool when one worker dies
+(``BrokenProcessPool``) and cannot keep a world built per worker across tasks.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
-from collections import deque
 from multiprocessing.connection import wait
-from typing import Callable, Protocol
 
-import numpy as np
-
-from .evaluate import EpisodeEvaluator, EvalContext
-from .fitness import Outcome
-from .individual import Evaluation
-
-Progress = Callable[[int, int], None]  # (done, total)
-Cancel = Callable[[], bool]  # True = abandon the batch
-MAX_ATTEMPTS = 3
-
-
-class Cancelled(Exception):
-    """The batch was abandoned because ``cancel()`` said so (results are discarded)."""
-
-
-class Evaluator(Protocol):
-    workers: int
-
-    def evaluate(self, genomes: list[np.ndarray], prev_best: float | None, record: bool = True,
-                 progress: Progress | None = None, cancel: Cancel | None = None) -> list[Evaluation]: ...
-
-    def close(self) -> None: ...
-
-
-class Batch:
-    """The bookkeeping of one batch on a parallel backend: which tasks are queued, how
-    often each was sent, the results in batch order, progress. A task whose worker died
-    goes back to the front of the queue; after MAX_ATTEMPTS it is recorded as failed."""
-
-    def __init__(self, n: int, prev_best: float | None, progress: Progress | None):
-        self.n = n
-        self.prev_best = prev_best
-        self.progress = progress
-        self.results: list[Evaluation | None] = [None] * n
-        self.attempts = [0] * n
-        self.queue: deque[int] = deque(range(n))
-        self.done = 0
-
-    @property
-    def finished(self) -> bool:
-        return self.done >= self.n
-
-    def take(self) -> int:
-        t = self.queue.popleft()
-        self.attempts[t] += 1
-        return t
-
-    def give_back(self, t: int) -> None:
-        """Sending failed before the task reached a worker: it does not count as an attempt."""
-        self.attempts[t] -= 1
-        self.queue.appendleft(t)
-
-    def result(self, t: int, ev: Evaluation) -> None:
-        self.results[t] = ev
-        self._count()
-
-    def lost(self, t: int) -> None:
-        """The worker evaluating task t died."""
-        if self.attempts[t] >= MAX_ATTEMPTS:
-            self.results[t] = Evaluation(0.0, Outcome.FAILED, 0, 0.0, self.prev_best)
-            self._count()
-        else:
-            self.queue.appendleft(t)
-
-    def _count(self) -> None:
-        self.done += 1
-        if self.progress:
-            self.progress(self.done, self.n)
-
-
-class SerialEvaluator:
-    def __init__(self, ctx: EvalContext):
-        self.ctx = ctx
-        self.workers = 1
-        self._ev = EpisodeEvaluator(ctx)
-
-    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
-        out = []
-        for i, g in enumerate(genomes):
-            if cancel is not None and cancel():
-                raise Cancelled()
-            out.append(self._ev.evaluate(g, prev_best, record))
-            if progress:
-                progress(i + 1, len(genomes))
-        return out
-
-    def close(self) -> None:
-        pass
-
+from ..evaluate import EpisodeEvaluator, EvalContext
+from .protocol import Batch, Cancelled
 
 # ---- process pool ------------------------------------------------------------------
 def _worker_main(conn, ctx: EvalContext) -> None:  # pragma: no cover - runs in the child
@@ -240,21 +146,3 @@ class ProcessEvaluator:
             self.close()
         except Exception:
             pass
-
-
-def make_evaluator(backend: str, ctx: EvalContext, workers: int | None = None, address: str | None = None):
-    """``serial``, ``process`` (default, one worker per core) or ``ray``."""
-    if backend == "serial":
-        return SerialEvaluator(ctx)
-    if backend == "process":
-        return ProcessEvaluator(ctx, workers)
-    if backend == "ray":
-        from .ray_evaluator import RayEvaluator
-
-        return RayEvaluator(ctx, workers, address)
-    raise ValueError(f"unknown backend {backend!r}; choose serial, process or ray")
-
-
-BACKENDS = ("serial", "process", "ray")
-
-__all__ = ["Evaluator", "SerialEvaluator", "ProcessEvaluator", "make_evaluator", "BACKENDS"]

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+from sim.body import Body
+from sim.parser import load_body as _parse_file
+
+REPO = Path(__file__).resolve().parents[2]
 BODIES = REPO / "bodies"
 STATIC = REPO / "static"
 DEFAULT_BODY = BODIES / "humanoid.body"
@@ -20,3 +23,8 @@ def resolve_body(name_or_path: str | Path) -> Path:
         if cand.exists():
             return cand
     return p
+
+
+def load_body(name_or_path: str | Path) -> Body:
+    """Parse a body file given by path or bundled name (BodyFileError with FILE:LINE:COLUMN)."""
+    return _parse_file(str(resolve_body(name_or_path)))

@@ -10,13 +10,13 @@ from evolution.settings import PRESETS, VARIANTS
 
 
 def _store(data: str):
-    from .store import Store
+    from ..runs.store import Store
 
     return Store(data)
 
 
 def _evaluator(args, ctx):
-    from evolution.evaluators import make_evaluator
+    from evolution.evaluation.factory import make_evaluator
 
     return make_evaluator(args.backend, ctx, args.workers, getattr(args, "ray_address", None))
 
@@ -57,11 +57,9 @@ class ProgressBar:
 
 
 def _drive(store, run_id, args, generations) -> int:
-    from .runner import Runner, RunListener
+    from ..runs.runner import RunConfig, Runner, RunListener
 
     rec = store.get_run(run_id)
-    from .runner import RunConfig
-
     cfg = RunConfig.from_record(rec)
     evaluator = _evaluator(args, cfg.eval_context())
     try:
@@ -89,11 +87,11 @@ def _drive(store, run_id, args, generations) -> int:
 
 
 def cmd_run(args) -> int:
-    from .cli import _load_body
-    from .errors import UserError
-    from .runner import RunConfig, create_run
+    from ..runs.bodies import load_body
+    from ..runs.errors import UserError
+    from ..runs.runner import RunConfig, create_run
 
-    body = _load_body(args.body)
+    body = load_body(args.body)
     try:
         cfg = RunConfig.from_preset(body.name, body.source, args.preset, args.variant, args.seed,
                                     args.generations, args.model)
@@ -108,8 +106,8 @@ def cmd_run(args) -> int:
 
 
 def cmd_resume(args) -> int:
-    from .errors import UserError
-    from .runner import RunBusy
+    from ..runs.errors import UserError
+    from ..runs.runner import RunBusy
 
     store = _store(args.data)
     rec = store.get_run(args.run_id)
@@ -137,50 +135,10 @@ def cmd_runs(args) -> int:
     return 0
 
 
-def export_genome(store, run_id: int, generation: int | None = None, index: int | None = None):
-    """The genome file of a stored individual (default: the elite of the last generation)."""
-    from evolution.fitness import FitnessRule
-    from evolution.settings import ControllerSettings
-    from sim.settings import PhysicsSettings
-
-    from .genome_file import GenomeFile
-
-    rec = store.get_run(run_id)
-    if rec is None:
-        raise KeyError(f"no run {run_id}")
-    gens = store.generations(run_id)
-    if not gens:
-        raise LookupError(f"run {run_id} has no complete generation yet")
-    g = gens[-1]["generation"] if generation is None else generation
-    if not 0 <= g < len(gens):
-        raise LookupError(f"run {run_id} has generations 0..{len(gens) - 1}, not {g}")
-    stats = gens[g]
-    idx = stats["elite_index"] if index is None else index
-    heads = store.heads(run_id, g)
-    if not 0 <= idx < len(heads):
-        raise LookupError(f"generation {g} has no individual {idx}")
-    h = heads[idx]
-    s = rec.settings
-    return GenomeFile(
-        genome=h["genome"],
-        body_name=rec.body_name,
-        body_text=rec.body_text,
-        variant=rec.variant,
-        physics=PhysicsSettings.from_dict(s["physics"]),
-        controller=ControllerSettings(**s["controller"]),
-        fitness_rule=FitnessRule(**s["fitness"]),
-        fitness=h["fitness"],
-        outcome=h["outcome"],
-        steps=h["steps"],
-        prev_best=h["prev_best"],
-        run_id=run_id,
-        generation=g,
-        index=idx,
-    )
-
-
 def cmd_export(args) -> int:
-    from .errors import UserError
+    from ..runs.errors import UserError
+
+    from ..runs.export import export_genome
 
     store = _store(args.data)
     try:
@@ -195,7 +153,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_serve(args) -> int:
-    from .server import serve
+    from .serve import serve
 
     return serve(args)
 

@@ -3,7 +3,7 @@ of any past generation, a filmstrip like the thesis' figures, the null-AI's fall
 the body editor's preview — all DART output, never faked.
 
 :class:`LabView` is what ``evolab serve`` builds: ``LabView(server, lab, token)``. It
-subscribes to the :class:`~app.lab.Lab`, builds the GUI panels (:mod:`app.gui`) and runs
+subscribes to the :class:`~app.lab.service.Lab`, builds the GUI panels (:mod:`app.viewer.gui`) and runs
 one animation thread.
 
 Population (thesis §8, Fig. 14's runs): the current generation's heads stand side by
@@ -53,26 +53,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .meshes import ShapeGroup, shape_groups, signature
+from .style import ELITE_COLOR, MARK_COLORS, MARK_WORDS, NEUTRAL_COLOR, NULL_COLOR, OUTCOME_COLORS
 
-OUTCOME_COLORS = {  # dark enough to stay distinct under the environment lighting
-    "completed": (30, 90, 210),
-    "dropped": (105, 115, 130),  # the commonest outcome early on: a quiet slate
-    "rejected": (190, 25, 25),
-    "stopped-late": (225, 115, 0),
-    "failed": (25, 25, 25),
-}
-ELITE_COLOR = (245, 195, 0)
-MARK_COLORS = {"favour": (20, 150, 50), "elite": (125, 25, 170), "veto": (240, 240, 240)}
-NEUTRAL_COLOR = (120, 144, 156)
-NULL_COLOR = (150, 150, 150)
-LEGEND_ITEMS = (("completed", OUTCOME_COLORS["completed"]), ("dropped", OUTCOME_COLORS["dropped"]),
-                ("rejected", OUTCOME_COLORS["rejected"]), ("stopped-late", OUTCOME_COLORS["stopped-late"]),
-                ("failed", OUTCOME_COLORS["failed"]), ("elite (best fitness)", ELITE_COLOR),
-                ("favoured", MARK_COLORS["favour"]), ("made elite", MARK_COLORS["elite"]),
-                ("vetoed", MARK_COLORS["veto"]))
-LEGEND = (" · ".join(f'<span style="color:rgb{c}">■</span> {name}' for name, c in LEGEND_ITEMS)
-          + " · lighter = selected")
-MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}
 PER_ROW = 10
 FILMSTRIP_DT = 0.8  # s between filmstrip poses, as in the thesis' figures
 
@@ -283,12 +265,12 @@ class Stage:
 
 
 class LabView:
-    """The Viser lab on a :class:`~app.lab.Lab`: scene, animation and GUI (SPEC §8).
+    """The Viser lab on a :class:`~app.lab.service.Lab`: scene, animation and GUI (SPEC §8).
 
     Attributes tests and tools may read: ``selected`` (index in the shown generation, or
     None), ``selected_generation``, ``tick_hz`` (measured animation rate), ``view``
     (population | showcase | preview | waiting), ``stage`` (its ``tableau`` and
-    ``instances``), ``gui`` (the :class:`~app.gui.LabGui` handles)."""
+    ``instances``), ``gui`` (the :class:`~app.viewer.gui.LabGui` handles)."""
 
     def __init__(self, server, lab, token: str | None = None, fps: float = 40.0):
         from .gui import LabGui

@@ -11,18 +11,11 @@ import json
 import sys
 from sim.errors import BodyFileError
 
-from .errors import UserError
+from ..runs.bodies import load_body
+from ..runs.errors import UserError
 
 
 # ---- helpers -----------------------------------------------------------------------
-def _load_body(path: str):
-    from sim.parser import load_body
-
-    from .paths import resolve_body
-
-    return load_body(str(resolve_body(path)))
-
-
 def _emit(data: dict, as_json: bool, text: str) -> None:
     if as_json:
         print(json.dumps(data, indent=2))
@@ -56,7 +49,7 @@ def body_summary(body, settings=None) -> dict:
 
 
 def cmd_check_body(args) -> int:
-    body = _load_body(args.file)
+    body = load_body(args.file)
     d = {"file": args.file, **body_summary(body)}
     text = (
         f"{args.file}: ok\n"
@@ -77,7 +70,7 @@ def cmd_check_body(args) -> int:
 def cmd_simulate(args) -> int:
     from .simulate import simulate
 
-    body = _load_body(args.file)
+    body = load_body(args.file)
     d = simulate(
         body,
         controller=args.controller,
@@ -129,9 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)
 
-    from . import cli_runs
+    from . import runs
 
-    cli_runs.add_commands(sub)
+    runs.add_commands(sub)
     return p
 
 

@@ -1,7 +1,7 @@
 """The lab's GUI panels (SPEC §7, §8): Run, Selection, Graphs, Body, Showcase.
 
 Built declaratively on ``server.gui`` (shared by every connected browser), wired to a
-:class:`~app.scene.LabView`. Graphs follow the thesis: best and mean fitness with the
+:class:`~app.viewer.scene.LabView`. Graphs follow the thesis: best and mean fitness with the
 null-AI's as a dashed line (Fig. 14a, Fig. 25); dropped and rejected fractions
 (Fig. 14b); the fraction of families that learned by mimicking (Fig. 14c); seconds per
 generation (Fig. 14d); several runs' best fitness on one graph (Fig. 25).
@@ -25,8 +25,8 @@ import numpy as np
 from evolution.settings import PRESETS, VARIANTS
 from sim.errors import BodyFileError
 
-from .lab import LabError
-from .scene import LEGEND, MARK_WORDS
+from ..lab.service import LabError
+from .style import LEGEND, MARK_WORDS
 
 MAX_COMPARE = 8
 NAME_RE = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")

@@ -36,12 +36,12 @@ def serve(args) -> int:
     import uvicorn
     import viser
 
-    from .api import create_app
-    from .cli import _load_body
-    from .errors import UserError
-    from .lab import Lab, LabOptions
-    from .scene import LabView
-    from .store import Store
+    from ..lab.service import Lab, LabOptions
+    from ..runs.bodies import load_body
+    from ..runs.errors import UserError
+    from ..runs.store import Store
+    from ..viewer.scene import LabView
+    from ..web.routes import create_app
 
     if not is_loopback(args.host) and not args.token:
         raise UserError(f"binding {args.host} (not loopback) requires --token; every state-changing call then needs it")
@@ -53,7 +53,7 @@ def serve(args) -> int:
     if args.port == args.viser_port:
         raise UserError("--port and --viser-port must differ")
 
-    body = _load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
+    body = load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
     store = Store(args.data)
     lab = Lab(store, LabOptions(body_name=body.name, body_text=body.source, preset=args.preset,
                                 variant=args.variant, seed=args.seed, workers=args.workers, backend=args.backend,

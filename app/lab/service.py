@@ -1,6 +1,6 @@
 """The lab: one process holding the current run, its evaluator and its background thread.
 
-The HTTP API (:mod:`app.api`) and the Viser GUI (:mod:`app.gui`) both talk to a
+The HTTP API (:mod:`app.web.routes`) and the Viser GUI (:mod:`app.viewer.gui`) both talk to a
 :class:`Lab`; neither ever blocks evaluation: the generation loop runs in its own thread
 and the workers in their own processes, and every query here returns a snapshot taken
 under a short lock. Listeners (the scene) are told when a generation completes, when
@@ -17,14 +17,14 @@ import time
 import traceback
 from dataclasses import dataclass, field
 
-from evolution.evaluators import make_evaluator
+from evolution.evaluation.factory import make_evaluator
 from evolution.individual import Individual
 from evolution.settings import PRESETS, VARIANTS
 from sim.body import Body
 from sim.parser import parse_body
 
-from .runner import ACTIONS, MODES, RunConfig, Runner, RunListener, create_run
-from .store import Store
+from ..runs.runner import ACTIONS, MODES, RunConfig, Runner, RunListener, create_run
+from ..runs.store import Store
 
 MAX_BODY_BYTES = 64 * 1024
 MAX_SEGMENTS = 64

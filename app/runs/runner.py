@@ -23,7 +23,7 @@ import numpy as np
 
 from evolution.breeding import Marks, breed, breed_aesthetic
 from evolution.evaluate import EpisodeEvaluator, EvalContext
-from evolution.evaluators import Cancelled, Evaluator
+from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.family import Generation
 from evolution.fitness import FitnessRule
 from evolution.individual import Individual

@@ -1,0 +1,1 @@
+"""The lab service: the one thing the UIs (web API, Viser viewer) talk to."""

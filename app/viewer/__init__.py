@@ -1,0 +1,1 @@
+"""The Viser lab: the stage and its tableaux, meshes, colours and the GUI panels."""

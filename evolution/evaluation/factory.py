@@ -1,0 +1,24 @@
+"""Choosing an evaluator by name: serial, process (the default) or Ray."""
+
+from __future__ import annotations
+
+from ..evaluate import EvalContext
+
+BACKENDS = ("serial", "process", "ray")
+
+
+def make_evaluator(backend: str, ctx: EvalContext, workers: int | None = None, address: str | None = None):
+    """``serial``, ``process`` (default, one worker per core) or ``ray``."""
+    if backend == "serial":
+        from .serial import SerialEvaluator
+
+        return SerialEvaluator(ctx)
+    if backend == "process":
+        from .pool import ProcessEvaluator
+
+        return ProcessEvaluator(ctx, workers)
+    if backend == "ray":
+        from .ray import RayEvaluator
+
+        return RayEvaluator(ctx, workers, address)
+    raise ValueError(f"unknown backend {backend!r}; choose {', '.join(BACKENDS)}")
