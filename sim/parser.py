@@ -444,6 +444,12 @@ class _Checker:
         self.link()
         self.check_cycles()
         self.check_connected()
+        if not self.parent:
+            raise p.error(
+                self.base_token,
+                f"a body needs at least one joint: the base segment {self.base} has no children,"
+                " so there is nothing to control",
+            )
         return self.body()
 
     def link(self) -> None:
@@ -527,30 +533,59 @@ class _Checker:
         return Body(p.name, self.base, segments, tuple(joints), source=p.text)
 
 
+MAX_SEGMENTS = 64
+"""The most segments a body file may have (every door: CLI, API, GUI)."""
+MAX_BODY_BYTES = 64 * 1024
+"""The largest body file, in UTF-8 bytes (every door: CLI, API, GUI)."""
+
+
+def _check_size(data: bytes, filename: str, max_bytes: int, total: int | None = None) -> None:
+    """Refuse more than ``max_bytes``, at the line and column where the limit is crossed."""
+    if len(data) > max_bytes:
+        before = data[:max_bytes]
+        line = before.count(b"\n") + 1
+        column = len(before[before.rfind(b"\n") + 1 :].decode("utf-8", errors="replace")) + 1
+        size = f"{total} bytes" if total and total > max_bytes else f"more than {max_bytes} bytes"
+        raise BodyFileError(
+            filename, line, column, f"body file too large: {size} (at most {max_bytes})"
+        )
+
+
 def parse_body(
-    text: str, filename: str = "<body>", *, name: str | None = None, max_segments: int = 64
+    text: str,
+    filename: str = "<body>",
+    *,
+    name: str | None = None,
+    max_segments: int = MAX_SEGMENTS,
+    max_bytes: int = MAX_BODY_BYTES,
 ) -> Body:
     """Parse a body file's text (thesis §5.2, App. B) into a :class:`Body`.
 
     ``name`` defaults to the stem of ``filename``; errors raise :class:`BodyFileError`
-    reported as ``filename:LINE:COLUMN: message``.
+    reported as ``filename:LINE:COLUMN: message``. A text over ``max_bytes`` (UTF-8) is
+    refused where the limit is crossed, before any parsing.
     """
     if name is None:
         name = PurePath(filename).stem
+    _check_size(text.encode("utf-8", errors="surrogatepass"), filename, max_bytes)
     return _Parser(text, filename, name, max_segments).system()
 
 
-def load_body(path: str | os.PathLike, *, max_segments: int = 64) -> Body:
+def load_body(
+    path: str | os.PathLike, *, max_segments: int = MAX_SEGMENTS, max_bytes: int = MAX_BODY_BYTES
+) -> Body:
     """Read and parse a UTF-8 body file (a leading byte-order mark is ignored)."""
     filename = str(path)
     try:
         with open(path, "rb") as f:
-            data = f.read()
+            data = f.read(max_bytes + 4)  # never more than the limit (and a BOM) from a huge file
+            total = os.fstat(f.fileno()).st_size
     except (OSError, ValueError) as exc:
         reason = getattr(exc, "strerror", None) or str(exc)
         raise BodyFileError(filename, 1, 1, f"cannot read the body file: {reason}") from None
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
+    _check_size(data, filename, max_bytes, total)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -560,4 +595,4 @@ def load_body(path: str | os.PathLike, *, max_segments: int = 64) -> Body:
         column = len(before[line_start:].decode("utf-8", errors="replace")) + 1
         message = f"the body file is not valid UTF-8: cannot decode byte 0x{data[exc.start]:02x}"
         raise BodyFileError(filename, line, column, message) from None
-    return parse_body(text, filename, max_segments=max_segments)
+    return parse_body(text, filename, max_segments=max_segments, max_bytes=max_bytes)

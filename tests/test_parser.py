@@ -544,3 +544,28 @@ def test_mutated_humanoid(text):
     if err is not None:
         n_lines = len(text.split("\n"))
         assert 1 <= err.line <= n_lines + 1
+
+
+# ---- limits and bodies that could not run (every door: CLI, API, GUI) --------------------
+def test_a_body_without_joints_is_refused_where_its_base_is_named():
+    one = "basesegment 0\nsegment\nsegmentID 0\nsegmentType 0\nsegmentDimension 1, 1, 1\nsegmentPosition 0, 1, 0\n"
+    with pytest.raises(BodyFileError) as e:
+        parse_body(one, "one.body")
+    assert (e.value.line, e.value.column) == (1, 13)
+    assert "needs at least one joint" in e.value.message
+
+
+def test_body_size_limit_in_text_and_files(tmp_path):
+    from sim.parser import MAX_BODY_BYTES
+
+    big = TINY + "# " + "x" * MAX_BODY_BYTES + "\n"
+    with pytest.raises(BodyFileError) as e:
+        parse_body(big, "big.body")
+    assert "body file too large" in e.value.message and f"at most {MAX_BODY_BYTES}" in e.value.message
+    assert e.value.line == TINY.count("\n") + 1  # where the limit is crossed
+    path = tmp_path / "big.body"
+    path.write_text(big, encoding="utf-8")
+    with pytest.raises(BodyFileError) as e:
+        load_body(path)
+    assert f"{len(big.encode())} bytes (at most {MAX_BODY_BYTES})" in e.value.message
+    assert parse_body(TINY, max_bytes=len(TINY)).dof == 4  # exactly at the limit is fine
