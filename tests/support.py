@@ -24,3 +24,18 @@ def wait_until(fn, timeout: float = 30.0, interval: float = 0.1, what: str = "co
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}" + (f" (last error: {last_exc!r})"
                                                                                    if last_exc else ""))
+
+
+def degenerate_body(n: int = 63) -> str:
+    """A valid body that is miserable to simulate: ``n`` boxes hinged at one point of the
+    base, all overlapping, so every step makes thousands of contacts (~10 s per control
+    step here)."""
+    lines = ["basesegment 0", "segment", "segmentID 0", "segmentType 0", "segmentDimension 1.0, 1.0, 1.0",
+             "segmentPosition 0.0, 1.0, 0.0", "segmentChildren"]
+    for i in range(1, n + 1):
+        lines += ["  child", f"    childID {i}", "    jointType 1", "    jointPosition 0.0, 1.0, 0.0",
+                  "    jointAxis 1.0, 0.0, 0.0", "    jointConstraint -90, 90"]
+    for i in range(1, n + 1):
+        lines += ["segment", f"segmentID {i}", "segmentType 0", "segmentDimension 0.5, 0.5, 0.5",
+                  "segmentPosition 0.0, -0.5, 0.0"]
+    return "\n".join(lines) + "\n"

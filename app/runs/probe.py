@@ -1,0 +1,80 @@
+"""Try a run's simulation completely before it replaces anything: build its world and its
+controller and run its null-AI episode (§8, Fig. 12), in a separate process with a time
+limit.
+
+The lab calls this before it stops the current run for a restart or a body edit, so a body
+that parses but cannot be simulated (or one whose episode would take minutes, e.g. dozens
+of segments jointed at one point making thousands of contacts) is refused with one
+readable message and the current run goes on untouched. The work runs in a ``spawn``-ed
+process, never in a request or GUI thread: dartpy does not release the GIL while it
+steps, so an episode in the server process would stall every other request. A probe that
+overruns its limit is killed.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import time
+from dataclasses import dataclass
+
+from evolution.evaluate import EpisodeEvaluator, EvalContext
+from evolution.individual import Evaluation
+
+DEFAULT_TIMEOUT = 20.0  # s; the humanoid's null-AI probe takes ~2 s here, most of it start-up
+
+
+class ProbeFailed(Exception):
+    """The run cannot be simulated; the message says why, in one line."""
+
+
+class ProbeTimeout(ProbeFailed):
+    """The probe overran its time limit (and was killed)."""
+
+
+@dataclass(frozen=True)
+class ProbeResult:
+    genome_length: int
+    null_evaluation: Evaluation  # with drawable frames
+    seconds: float
+
+
+def _probe_main(conn, ctx: EvalContext) -> None:  # pragma: no cover - runs in the child
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when the probe ends
+    try:
+        ev = EpisodeEvaluator(ctx)
+        null = ev.null_fitness()
+        conn.send(("ok", ev.genome_length, null))
+    except Exception as e:
+        conn.send(("error", f"{type(e).__name__}: {e}", None))
+    finally:
+        conn.close()
+
+
+def probe(ctx: EvalContext, timeout: float = DEFAULT_TIMEOUT) -> ProbeResult:
+    """Build the world and controller of ``ctx`` and run its null-AI episode in a child
+    process; ProbeFailed (ProbeTimeout after ``timeout`` s) if that does not work."""
+    t0 = time.perf_counter()
+    context = mp.get_context("spawn")
+    parent, child = context.Pipe(duplex=False)
+    proc = context.Process(target=_probe_main, args=(child, ctx), daemon=True, name="evolab-probe")
+    proc.start()
+    child.close()
+    try:
+        if not parent.poll(timeout):
+            raise ProbeTimeout(f"the body's null-AI episode did not finish within {timeout:.0f} s"
+                               " (too many contacts or segments to simulate at a useful speed)")
+        try:
+            status, value, null = parent.recv()
+        except EOFError:
+            proc.join(5)
+            raise ProbeFailed(f"the simulation process died (exit code {proc.exitcode})") from None
+        if status != "ok":
+            raise ProbeFailed(f"the simulation cannot run this body: {value}")
+        return ProbeResult(int(value), null, time.perf_counter() - t0)
+    finally:
+        parent.close()
+        if proc.is_alive():
+            proc.kill()
+        proc.join(5)

@@ -1,0 +1,40 @@
+"""A run is tried completely, in another process with a time limit, before it replaces anything."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from app.runs.probe import ProbeFailed, ProbeTimeout, probe
+from evolution.evaluate import EpisodeEvaluator, EvalContext
+from sim.settings import PhysicsSettings
+from support import degenerate_body
+
+SMALL = (Path(__file__).resolve().parent.parent / "bodies" / "small.body").read_text()
+
+
+def test_probe_equals_the_in_process_null_ai():
+    ctx = EvalContext(SMALL, "small", physics=PhysicsSettings(episode_steps=200))
+    r = probe(ctx, timeout=60)
+    local = EpisodeEvaluator(ctx)
+    null = local.null_fitness()
+    assert r.genome_length == local.genome_length
+    assert r.null_evaluation.fitness == null.fitness and r.null_evaluation.outcome == null.outcome
+    assert r.null_evaluation.frames is not None and r.null_evaluation.frames.shape == null.frames.shape
+
+
+def test_a_body_too_slow_to_simulate_is_stopped_at_the_limit():
+    ctx = EvalContext(degenerate_body(), "degenerate")
+    t0 = time.monotonic()
+    with pytest.raises(ProbeTimeout, match="did not finish within 3 s"):
+        probe(ctx, timeout=3)
+    assert time.monotonic() - t0 < 10  # killed, not waited for
+
+
+def test_a_controller_that_cannot_be_built_is_one_line():
+    ctx = replace(EvalContext(SMALL, "small"), variant="no-such-variant")
+    with pytest.raises(ProbeFailed, match="the simulation cannot run this body: ValueError: unknown variant"):
+        probe(ctx, timeout=60)
