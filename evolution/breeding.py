@@ -29,6 +29,9 @@ import numpy as np
 from .individual import Individual
 from .settings import EvolutionSettings
 
+MARKS = ("favour", "elite", "veto")
+ACTIONS = MARKS + ("clear",)  # what a person can do to an individual (SPEC §7)
+
 
 @dataclass
 class Marks:
@@ -48,7 +51,7 @@ class Marks:
         elif action == "veto":
             self.veto.append(ind)
         elif action != "clear":
-            raise ValueError(f"unknown action {action!r}; choose favour, elite, veto or clear")
+            raise ValueError(f"unknown action {action!r}; choose one of {', '.join(ACTIONS)}")
 
     def clear(self, ind: Individual) -> None:
         k = ind.key
@@ -58,7 +61,7 @@ class Marks:
 
     def mark_of(self, ind: Individual) -> str | None:
         k = ind.key
-        for name in ("favour", "elite", "veto"):
+        for name in MARKS:
             if any(i.key == k for i in getattr(self, name)):
                 return name
         return None

@@ -1,4 +1,8 @@
-"""The HTTP API with FastAPI's test client against a real lab (small body, smoke preset)."""
+"""The HTTP API with FastAPI's test client against a real lab (small body, smoke preset).
+
+Every test gets its own lab on its own store, started paused: generations happen only when
+a test asks for them with ``/api/run/step``, so no test depends on another's order or on
+how fast the machine evolves."""
 
 import json
 from pathlib import Path
@@ -6,9 +10,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from app.web.routes import create_app
-from app.lab.service import Lab, LabOptions
+from app.lab import Lab, LabOptions
 from app.runs.store import Store
+from app.web.app import create_app
 from sim.parser import load_body
 from support import wait_until
 
@@ -17,30 +21,36 @@ SMALL = load_body(REPO / "bodies" / "small.body")
 
 
 
-
-@pytest.fixture(scope="module")
-def lab(tmp_path_factory):
-    store = Store(tmp_path_factory.mktemp("api"))
+@pytest.fixture
+def lab(tmp_path):
+    store = Store(tmp_path)
     lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
-                                seed=7))
+                                seed=7, start_paused=True))
     lab.start()
     yield lab
     lab.shutdown()
     store.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def client(lab):
     with TestClient(create_app(lab, viser_url="http://127.0.0.1:1")) as c:
         yield c
 
 
 def completed(client, n=1):
-    def ok():
-        r = client.get("/api/run").json()
-        return r if r["generation"] >= n else None
+    """Drive the paused run to ``n`` completed generations with /step; the run as it then is."""
+    run = client.get("/api/run").json()
+    while run["generation"] < n:
+        before = run["generation"]
+        assert client.post("/api/run/step").status_code == 200
 
-    return wait_until(ok, 60.0, what=f"{n} completed generation(s)")
+        def stepped():
+            r = client.get("/api/run").json()
+            return r if r["generation"] == before + 1 and r["status"] == "paused" else None
+
+        run = wait_until(stepped, 60.0, what=f"generation {before} to complete")
+    return run
 
 
 def test_health(client):
@@ -75,7 +85,7 @@ def test_selection_good_and_bad(client, lab):
     g = run["generation"] - 1
     r = client.post("/api/selection", json={"individual": f"{g}-1", "action": "favour"})
     assert r.status_code == 200, r.text
-    assert r.json()["mark"] in ("favour", None)  # None if the next breeding already consumed it
+    assert r.json()["mark"] == "favour"  # pending: the run is paused, nothing is bred meanwhile
     acts = client.get(f"/api/runs/{run['id']}/actions").json()
     assert any(a["generation"] == g and a["index"] == 1 and a["action"] == "favour" for a in acts)
     inds = client.get(f"/api/runs/{run['id']}/generations/{g}/individuals").json()
@@ -117,8 +127,8 @@ def test_body_get_validate_and_bad_put_keeps_the_run(client):
     assert after["id"] == before["id"] and after["error"] is None
     assert client.put("/api/body", json={"text": "x" * 70000}).status_code == 422  # over the size limit
     assert client.put("/api/body", json={"name": "../evil", "text": body["text"]}).status_code == 422
-    wait_until(lambda: client.get("/api/run").json()["generation"] > before["generation"] or
-             client.get("/api/run").json()["status"] == "finished", 60.0, what="the run to keep advancing")
+    advanced = completed(client, before["generation"] + 1)  # the run keeps advancing
+    assert advanced["id"] == before["id"]
 
 
 def test_pause_resume_step_mode(client, lab):
@@ -130,7 +140,7 @@ def test_pause_resume_step_mode(client, lab):
     assert client.post("/api/run/mode", json={"mode": "whim"}).status_code == 422
     assert client.post("/api/run/mode", json={"mode": "fitness"}).status_code == 200
     assert client.post("/api/run/step").status_code == 200
-    assert client.post("/api/run/resume").status_code in (200, 409)
+    assert client.post("/api/run/resume").status_code == 200
     assert client.get("/api/run").json()["paused"] is False
 
 
@@ -139,7 +149,7 @@ def test_export(client):
     r = client.get(f"/api/runs/{run['id']}/export")
     assert r.status_code == 200 and "attachment" in r.headers["content-disposition"]
     gf = json.loads(r.content)
-    assert gf["format"] == "evolab-genome/1" and gf["body_name"] == "small" and gf["genome_length"] > 0
+    assert gf["format"] == "evolab-genome/2" and gf["config"]["body_name"] == "small" and gf["genome_length"] > 0
     assert client.get("/api/runs/999/export").status_code == 404
     assert client.get(f"/api/runs/{run['id']}/export?generation=555").status_code == 404
 
@@ -180,5 +190,5 @@ def test_token_guards_state_changes(lab):
         assert c.post("/api/run/pause").status_code == 401
         assert c.post("/api/run/pause", headers={"X-Evolab-Token": "wrong"}).status_code == 401
         assert c.post("/api/run/pause", headers={"X-Evolab-Token": "s3cret"}).status_code == 200
-        assert c.post("/api/run/resume?token=s3cret").status_code in (200, 409)
+        assert c.post("/api/run/resume?token=s3cret").status_code == 200
         assert c.put("/api/body", json={"text": "x"}).status_code == 401

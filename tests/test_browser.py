@@ -266,24 +266,25 @@ def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
 def _view(tmp_path, body: str, token: str | None = None):
     import viser
 
-    from app.lab.service import Lab, LabOptions
-    from app.viewer.scene import LabView
+    from app.lab import Lab, LabOptions
     from app.runs.store import Store
+    from app.viewer.view import LabView
     from browser_support import free_port
 
     text = (REPO / "bodies" / f"{body}.body").read_text()
-    lab = Lab(Store(tmp_path), LabOptions(body_name=body, body_text=text, preset="smoke"))
+    store = Store(tmp_path)
+    lab = Lab(store, LabOptions(body_name=body, body_text=text, preset="smoke"))
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    return lab, server, LabView(server, lab, token=token)
+    return lab, server, LabView(server, lab, token=token), store
 
 
 def test_token_gates_state_changing_controls(tmp_path):
     from types import SimpleNamespace
 
-    lab, server, view = _view(tmp_path, "small", token="s3cret")
+    lab, server, view, store = _view(tmp_path, "small", token="s3cret")
     try:
         called = []
-        control = view.gui._control(lambda e: called.append(e.client_id) or "done")
+        control = view.gui.control(lambda e: called.append(e.client_id) or "done")
         control(SimpleNamespace(client_id=7, client=None))
         assert called == [] and not view.allowed(None)
         view._tokens[7] = SimpleNamespace(value="wrong")
@@ -295,26 +296,29 @@ def test_token_gates_state_changing_controls(tmp_path):
     finally:
         view.close()
         server.stop()
-        lab.store.close()
+        lab.shutdown()
+        store.close()
 
 
 def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
     import numpy as np
 
-    from app.lab.service import LiveGeneration
+    from app.lab import GenerationCompleted, GenerationStats, LiveGeneration
     from evolution.evaluate import EpisodeEvaluator, EvalContext
     from evolution.individual import Individual
     from sim.settings import PhysicsSettings
 
-    lab, server, view = _view(tmp_path, "quadruped")
+    lab, server, view, store = _view(tmp_path, "quadruped")
     try:
         ev = EpisodeEvaluator(EvalContext((REPO / "bodies" / "quadruped.body").read_text(), "quadruped",
                                           physics=PhysicsSettings(episode_steps=60)))
         rng = np.random.default_rng(1)
         evals = [ev.attach_frames(ev.evaluate(rng.standard_normal(ev.genome_length))) for _ in range(3)]
-        heads = [Individual(np.zeros(1), e) for e in evals]
-        live = LiveGeneration(1, 0, heads, {"elite_index": 2}, ev.body, [None, "favour", None])
-        view._on_event("generation", live)
+        heads = tuple(Individual(np.zeros(1), e) for e in evals)
+        stats = GenerationStats(generation=0, best=evals[2].fitness, mean=0.0, median=0.0, dropped=0.0,
+                                rejected=0.0, learned_by_mimicking=0.0, evaluations=3, seconds=0.0, elite_index=2)
+        live = LiveGeneration(1, 0, heads, stats, ev.body, (None, "favour", None))
+        view._on_event(GenerationCompleted(live))
         tab = view.stage.tableau
         assert tab.kind == "population" and len(tab.frames) == 3
         keys = {g.key for g, _ in view.stage._meshes}
@@ -328,4 +332,5 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
     finally:
         view.close()
         server.stop()
-        lab.store.close()
+        lab.shutdown()
+        store.close()

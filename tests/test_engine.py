@@ -7,12 +7,14 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from app.runs.runner import RunConfig, Runner, create_run
+from app.runs.config import RunConfig
+from app.runs.runner import Runner
 from app.runs.store import Store
 from evolution.evaluate import EpisodeEvaluator
 from evolution.evaluation.factory import make_evaluator
@@ -44,13 +46,13 @@ def small_config(seed=3, generations=4, variant="sin"):
 def run_headless(tmp_path, backend, workers=2, seed=3, generations=4, variant="sin"):
     store = Store(tmp_path / backend)
     cfg = small_config(seed, generations, variant)
-    run_id = create_run(store, cfg)
+    run_id = store.create_run(cfg)
     ev = make_evaluator(backend, cfg.eval_context(), workers)
     try:
         Runner(store, run_id, ev).run()
     finally:
         ev.close()
-    gens = store.generations(run_id)
+    gens = [asdict(g) for g in store.generations(run_id)]
     store.close()
     return gens
 

@@ -145,3 +145,22 @@ def test_lower_layers_know_nothing_of_higher_ones():
                 assert not d.startswith(("app.web", "app.viewer", "app.cli")), f"{mod} imports {d}"
             if mod.startswith(("app.web", "app.viewer")):
                 assert not d.startswith("app.cli"), f"{mod} imports {d}"
+
+
+def test_the_uis_reach_below_only_through_the_lab():
+    """app.web and app.viewer import nothing of app but app.lab (and themselves): no reaching
+    into the store or the runner, and neither UI into the other."""
+    g = import_graph()
+    for ui in ("app.web", "app.viewer"):
+        for mod, deps in g.items():
+            if mod == ui or mod.startswith(ui + "."):
+                for d in deps:
+                    if d == "app" or d.startswith("app."):
+                        assert d.startswith((ui, "app.lab")), f"{mod} imports {d}"
+
+
+def test_only_serve_wires_the_lab_the_web_and_the_viewer_together():
+    g = import_graph()
+    wiring = [m for m, deps in g.items()
+              if {"app.web", "app.viewer"} <= {".".join(d.split(".")[:2]) for d in deps}]
+    assert wiring == ["app.cli.serve"], wiring

@@ -1,136 +1,33 @@
 """The ``evolab`` command line: check-body, simulate, run, runs, resume, export, serve.
 
 Every user error (a broken body file, a bad option, an unknown run) is one readable line on
-stderr and exit status 1 (2 for usage errors, from argparse) — never a traceback.
+stderr and exit status 1 (2 for usage errors, from argparse) — never a traceback. Each
+command module declares its arguments next to its command: :mod:`.bodies` (check-body,
+simulate), :mod:`.runs` (run, resume, runs, export), :mod:`.serve` (serve).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+
 from sim.errors import BodyFileError
 
-from ..runs.bodies import load_body
 from ..runs.errors import UserError
+from . import bodies, runs, serve
 
 
-# ---- helpers -----------------------------------------------------------------------
-def _emit(data: dict, as_json: bool, text: str) -> None:
-    if as_json:
-        print(json.dumps(data, indent=2))
-    else:
-        print(text)
-
-
-def _fmt(v, digits=3):
-    if v is None:
-        return "never"
-    if isinstance(v, float):
-        return f"{v:.{digits}f}"
-    return str(v)
-
-
-# ---- check-body --------------------------------------------------------------------
-def body_summary(body, settings=None) -> dict:
-    from sim.settings import PhysicsSettings
-
-    s = settings or PhysicsSettings()
-    return {
-        "name": body.name,
-        "segments": len(body.segments),
-        "joints": {"ball": body.n_ball, "hinge": body.n_hinge, "total": len(body.joints)},
-        "dof": body.dof,
-        "mass_kg": round(body.file_mass(s.head_density) * s.mass_scale, 3),
-        "standing_height_m": round(body.standing_height * s.unit_length, 4),
-        "base_segment": body.base,
-        "reference_segment": body.reference,
-    }
-
-
-def cmd_check_body(args) -> int:
-    body = load_body(args.file)
-    d = {"file": args.file, **body_summary(body)}
-    text = (
-        f"{args.file}: ok\n"
-        f"  segments          {d['segments']}\n"
-        f"  joints            {d['joints']['total']} ({d['joints']['ball']} ball-and-socket, "
-        f"{d['joints']['hinge']} hinge)\n"
-        f"  DOF               {d['dof']}\n"
-        f"  total mass        {d['mass_kg']:.1f} kg\n"
-        f"  standing height   {d['standing_height_m']:.3f} m\n"
-        f"  base segment      {d['base_segment']}\n"
-        f"  reference segment {d['reference_segment']} (highest at rest)"
-    )
-    _emit(d, args.json, text)
-    return 0
-
-
-# ---- simulate ----------------------------------------------------------------------
-def cmd_simulate(args) -> int:
-    from .simulate import simulate
-
-    body = load_body(args.file)
-    d = simulate(
-        body,
-        controller=args.controller,
-        variant=args.variant,
-        seed=args.seed,
-        genome_file=args.genome,
-        seconds=args.seconds,
-    )
-    d = {"file": args.file, **d}
-    lines = [f"{args.file}: controller {d['controller']}" + (f", variant {d['variant']}" if d.get("variant") else "")]
-    for key, label in [
-        ("input_size", "input size"),
-        ("genome_length", "genome length"),
-        ("seed", "seed"),
-        ("fell_at", "below 75 % at (s)"),
-        ("min_height", "min height"),
-        ("final_height", "final height"),
-        ("distance", "forward distance (units)"),
-        ("fitness", "fitness"),
-        ("recorded_fitness", "recorded fitness"),
-        ("outcome", "outcome"),
-        ("steps", "steps"),
-        ("wall_seconds", "wall seconds"),
-        ("real_time_factor", "real-time factor"),
-    ]:
-        if key in d:
-            lines.append(f"  {label:<26}{_fmt(d[key], 6 if 'fitness' in key else 3)}")
-    _emit(d, args.json, "\n".join(lines))
-    return 0
-
-
-# ---- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="evolab", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-
-    c = sub.add_parser("check-body", help="parse and summarise a body file")
-    c.add_argument("file")
-    c.add_argument("--json", action="store_true")
-    c.set_defaults(func=cmd_check_body)
-
-    s = sub.add_parser("simulate", help="run one episode of a controller")
-    s.add_argument("file")
-    s.add_argument("--controller", choices=["none", "hold", "random"], default=None)
-    s.add_argument("--variant", default="sin")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--genome", default=None, help="replay a genome file written by `evolab export`")
-    s.add_argument("--seconds", type=float, default=None)
-    s.add_argument("--json", action="store_true")
-    s.set_defaults(func=cmd_simulate)
-
-    from . import runs
-
+    bodies.add_commands(sub)
     runs.add_commands(sub)
+    serve.add_command(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except BodyFileError as e:

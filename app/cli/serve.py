@@ -1,7 +1,9 @@
-"""``evolab serve``: one process, one command — evolution in the background, the Viser lab
-and the FastAPI app. Resumes the newest unfinished run in the data directory or starts one
-on the defaults (humanoid, ``interactive``, ``sin``). Ctrl-C stops cleanly: everything
-completed is committed; the generation in flight is recomputed, identically, on resume.
+"""``evolab serve``: the composition root. One process, one command — evolution in the
+background, the Viser lab and the FastAPI app, wired to one :class:`~app.lab.Lab` on one
+store. Resumes the newest unfinished run in the data directory (the one the user was last
+on: a run replaced by a restart is marked stopped and is older) or starts one on the
+defaults (humanoid, ``interactive``, ``sin``). Ctrl-C stops cleanly: everything completed
+is committed; the generation in flight is recomputed, identically, on resume.
 """
 
 from __future__ import annotations
@@ -9,6 +11,11 @@ from __future__ import annotations
 import ipaddress
 import socket
 import sys
+
+from evolution.evaluation.factory import BACKENDS
+from evolution.settings import PRESETS, VARIANTS
+
+from ..runs.errors import UserError
 
 LOOPBACK_NAMES = {"localhost"}
 
@@ -32,17 +39,7 @@ def _port_free(host: str, port: int) -> bool:
     return True
 
 
-def serve(args) -> int:
-    import uvicorn
-    import viser
-
-    from ..lab.service import Lab, LabOptions
-    from ..runs.bodies import load_body
-    from ..runs.errors import UserError
-    from ..runs.store import Store
-    from ..viewer.scene import LabView
-    from ..web.routes import create_app
-
+def _check(args) -> None:
     if not is_loopback(args.host) and not args.token:
         raise UserError(f"binding {args.host} (not loopback) requires --token; every state-changing call then needs it")
     for name, port in (("--port", args.port), ("--viser-port", args.viser_port)):
@@ -53,11 +50,23 @@ def serve(args) -> int:
     if args.port == args.viser_port:
         raise UserError("--port and --viser-port must differ")
 
+
+def serve(args) -> int:
+    import uvicorn
+    import viser
+
+    from ..lab import Lab, LabOptions
+    from ..runs.bodies import load_body
+    from ..runs.store import Store
+    from ..viewer.view import LabView
+    from ..web.app import create_app
+
+    _check(args)
     body = load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
     store = Store(args.data)
     lab = Lab(store, LabOptions(body_name=body.name, body_text=body.source, preset=args.preset,
                                 variant=args.variant, seed=args.seed, workers=args.workers, backend=args.backend,
-                                ray_address=args.ray_address, new_run=args.new))
+                                ray_address=args.ray_address, new_run=args.new, start_paused=args.paused))
     viser_server = viser.ViserServer(host=args.host, port=args.viser_port, verbose=False)
     viser_server.gui.configure_theme(dark_mode=False, control_width="large")
     view = LabView(viser_server, lab, token=args.token)
@@ -69,7 +78,7 @@ def serve(args) -> int:
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", access_log=False,
                             lifespan="off")  # no startup hooks; and Ctrl-C then ends without a traceback
     server = uvicorn.Server(config)
-    print(f"evolab: run {run_id} ({lab.run_info().get('status')}) in {store.path}", flush=True)
+    print(f"evolab: run {run_id} ({lab.snapshot().status}) in {store.path}", flush=True)
     print(f"evolab: lab (Viser)  {viser_url}", flush=True)
     print(f"evolab: API          {api_url}  (docs {api_url}/docs)", flush=True)
     try:
@@ -83,3 +92,27 @@ def serve(args) -> int:
         viser_server.stop()
         store.close()
     return 0
+
+
+def cmd_serve(args) -> int:
+    return serve(args)
+
+
+def add_command(sub) -> None:
+    sv = sub.add_parser("serve", help="the lab: evolution in the background, Viser UI and HTTP API")
+    sv.add_argument("--body", default="humanoid", help="a body file, or a bundled name (humanoid, quadruped, small)")
+    sv.add_argument("--preset", choices=list(PRESETS), default="interactive")
+    sv.add_argument("--variant", choices=VARIANTS, default="sin")
+    sv.add_argument("--seed", type=int, default=0)
+    sv.add_argument("--data", default="runs")
+    sv.add_argument("--workers", type=int, default=None)
+    sv.add_argument("--backend", choices=BACKENDS, default="process")
+    sv.add_argument("--ray-address", default=None)
+    sv.add_argument("--host", default="127.0.0.1")
+    sv.add_argument("--port", type=int, default=8000)
+    sv.add_argument("--viser-port", type=int, default=8080)
+    sv.add_argument("--token", default=None, help="required for non-loopback hosts; then every state-changing"
+                                                  " API call needs it (header X-Evolab-Token or ?token=)")
+    sv.add_argument("--new", action="store_true", help="start a new run even if an unfinished one exists")
+    sv.add_argument("--paused", action="store_true", help="start with the run paused (step or resume it)")
+    sv.set_defaults(func=cmd_serve)

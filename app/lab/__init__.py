@@ -1,1 +1,26 @@
-"""The lab service: the one thing the UIs (web API, Viser viewer) talk to."""
+"""The lab service: the one thing the UIs (web API, Viser viewer) import.
+
+:class:`Lab` holds the current run and its loop (:mod:`.service`); queries return the
+frozen records of :mod:`.views`; listeners get the events of :mod:`.events` on their own
+thread; refusals are the domain errors of :mod:`.errors`. The choice lists the UIs offer
+are re-exported from where they are defined.
+"""
+
+from evolution.evaluation.factory import BACKENDS
+from evolution.settings import MODELS, PRESETS, VARIANTS
+
+from ..runs.config import ACTIONS, MODES, Action, Mode
+from .body_input import BODY_NAME, MAX_BODY_BYTES, MAX_SEGMENTS
+from .errors import Conflict, InvalidRequest, LabError, NotFound, Starting
+from .events import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
+from .service import Lab, LabOptions
+from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, LiveGeneration, Progress, RunSnapshot,
+                    RunSummary, SelectionResult, Trajectory)
+
+__all__ = [
+    "ACTIONS", "BACKENDS", "BODY_NAME", "MAX_BODY_BYTES", "MAX_SEGMENTS", "MODELS", "MODES", "PRESETS", "VARIANTS",
+    "Action", "ActionRecord", "BodyView", "Conflict", "GenerationCompleted", "GenerationStats", "IndividualView",
+    "InvalidRequest", "Lab", "LabError", "LabOptions", "LiveGeneration", "MarksChanged", "Mode", "NotFound",
+    "Progress", "ProgressMoved", "RunChanged", "RunSnapshot", "RunSummary", "SelectionResult", "Starting",
+    "StatusChanged", "Trajectory",
+]

@@ -1,12 +1,19 @@
-"""The lab: one process holding the current run, its evaluator and its background thread.
+"""The lab: one process holding the current run, its evaluator and its generation loop.
 
-The HTTP API (:mod:`app.web.routes`) and the Viser GUI (:mod:`app.viewer.gui`) both talk to a
-:class:`Lab`; neither ever blocks evaluation: the generation loop runs in its own thread
-and the workers in their own processes, and every query here returns a snapshot taken
-under a short lock. Listeners (the scene) are told when a generation completes, when
-progress moves, when marks change and when the run is replaced.
+The HTTP API (:mod:`app.web`) and the Viser viewer (:mod:`app.viewer`) both talk to a
+:class:`Lab` and to nothing below it. Queries return frozen records
+(:mod:`app.lab.views`) read from the store's read-only connection or taken under a short
+lock, so they never wait for evaluation. Events (:mod:`app.lab.events`) reach the
+listeners on the event bus's thread, never on the evolution thread.
 
-An invalid body never stops or corrupts the running run: it is parsed (and rejected with
+Lifecycle: one lock serialises everything that starts, stops or replaces a loop — start,
+restart (stop → create → start), resume and step (which may start a loop on a finished
+run) — and the controls that act on the current runner. The runner, its evaluator and
+its thread are published together (:class:`_Current`); a replaced run's loop is stopped
+and joined, its evaluator closed (always), and the run marked ``stopped`` in the store,
+so the next ``evolab serve`` resumes the run the user was last on.
+
+An invalid body never stops or corrupts the running run: it is checked (and rejected with
 ``FILE:LINE:COLUMN``) before anything is touched.
 """
 
@@ -15,31 +22,36 @@ from __future__ import annotations
 import threading
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
+from typing import Callable
 
 from evolution.evaluation.factory import make_evaluator
-from evolution.individual import Individual
-from evolution.settings import PRESETS, VARIANTS
+from evolution.evaluation.protocol import Evaluator
+from evolution.individual import Evaluation, Individual
 from sim.body import Body
 from sim.parser import parse_body
+from sim.settings import PhysicsSettings
 
-from ..runs.runner import ACTIONS, MODES, RunConfig, Runner, RunListener, create_run
+from ..runs.config import RunConfig
+from ..runs.export import export_genome
+from ..runs.genome_file import GenomeFile
+from ..runs.records import GenerationStats
+from ..runs.runner import Runner, RunListener
 from ..runs.store import Store
+from ..runs.version import code_version
+from .body_input import parse_body_input
+from .errors import Conflict, InvalidRequest, NotFound, Starting
+from .events import EventBus, GenerationCompleted, Listener, MarksChanged, ProgressMoved, RunChanged, StatusChanged
+from .views import (ActionRecord, BodyView, IndividualView, LiveGeneration, Progress, RunSnapshot, RunSummary,
+                    SelectionResult, Trajectory)
 
-MAX_BODY_BYTES = 64 * 1024
-MAX_SEGMENTS = 64
-
-
-class LabError(Exception):
-    """A request the lab cannot honour; ``status`` is the HTTP status it maps to."""
-
-    def __init__(self, message: str, status: int = 400):
-        super().__init__(message)
-        self.status = status
+STOP_TIMEOUT = 120.0  # s to wait for a replaced run's loop (the generation in flight is abandoned)
 
 
-@dataclass
+@dataclass(frozen=True)
 class LabOptions:
+    """How ``evolab serve`` set the lab up: the default run, the evaluator."""
+
     body_name: str = "humanoid"
     body_text: str = ""
     preset: str = "interactive"
@@ -49,256 +61,354 @@ class LabOptions:
     backend: str = "process"
     ray_address: str | None = None
     new_run: bool = False
+    start_paused: bool = False
 
 
-@dataclass
-class LiveGeneration:
-    """A completed generation as the scene shows it."""
+@dataclass(frozen=True)
+class _Current:
+    """The current run: published as one, under the lab's lock."""
 
     run_id: int
-    generation: int
-    heads: list[Individual]
-    stats: dict
+    runner: Runner
+    evaluator: Evaluator
     body: Body
-    marks: list[str | None] = field(default_factory=list)
+    parent_run: int | None
+    thread: threading.Thread
 
 
 class _Relay(RunListener):
-    def __init__(self, lab: "Lab"):
-        self.lab = lab
+    """The runner's callbacks (on its thread): publish, never wait."""
+
+    def __init__(self, lab: "Lab", run_id: int):
+        self.lab, self.run_id = lab, run_id
 
     def on_progress(self, generation, done, total, elapsed):
-        self.lab._emit("progress", generation, done, total, elapsed)
+        self.lab._events.publish(ProgressMoved(self.run_id, generation, done, total, elapsed))
 
     def on_generation(self, generation, stats, heads):
-        self.lab._on_generation(generation, stats, heads)
+        self.lab._on_generation(self.run_id, generation, stats, heads)
 
     def on_status(self, status):
-        self.lab._emit("status", status)
-
-
-def parse_body_text(text: str, name: str = "body") -> Body:
-    """Parse a body given over the API/GUI with the lab's size limits (BodyFileError on error)."""
-    if len(text.encode("utf-8")) > MAX_BODY_BYTES:
-        raise LabError(f"body file too large: {len(text.encode('utf-8'))} bytes (at most {MAX_BODY_BYTES})", 413)
-    return parse_body(text, f"{name}.body", name=name, max_segments=MAX_SEGMENTS)
+        self.lab._push_status()
 
 
 class Lab:
-    def __init__(self, store: Store, options: LabOptions):
-        self.store = store
+    def __init__(self, store: Store, options: LabOptions,
+                 evaluator_factory: Callable[..., Evaluator] = make_evaluator):
+        self._store = store
         self.options = options
-        self._lock = threading.RLock()
-        self._listeners: list = []
-        self.runner: Runner | None = None
-        self._thread: threading.Thread | None = None
-        self._evaluator = None
-        self.live: LiveGeneration | None = None
-        self.body: Body | None = None
-        self.error: str | None = None
+        self._make_evaluator = evaluator_factory
+        self._lifecycle = threading.RLock()
+        self._lock = threading.Lock()  # _current, _live, _error
+        self._status_lock = threading.Lock()
+        self._current: _Current | None = None
+        self._live: LiveGeneration | None = None
+        self._error: str | None = None
+        self._last_status: RunSnapshot | None = None
+        self._events = EventBus()
+        self.version = code_version()
         self.started = time.time()
 
     # ---- listeners ------------------------------------------------------------------
-    def subscribe(self, fn) -> None:
-        """fn(event, *args): events progress, status, generation, marks, run."""
-        self._listeners.append(fn)
+    def subscribe(self, fn: Listener) -> None:
+        """``fn(event)`` for every event (:mod:`app.lab.events`), on the event thread."""
+        self._events.subscribe(fn)
 
-    def _emit(self, event: str, *args) -> None:
-        for fn in list(self._listeners):
-            try:
-                fn(event, *args)
-            except Exception:  # a broken listener must not stop evolution
-                traceback.print_exc()
+    def flush_events(self, timeout: float = 30.0) -> bool:
+        """Wait until every event so far has been delivered to the listeners."""
+        return self._events.flush(timeout)
 
     # ---- lifecycle --------------------------------------------------------------------
     def start(self) -> int:
         """Resume the newest unfinished run, or start a new one on the options."""
-        rec = None if self.options.new_run else self.store.newest_unfinished()
-        if rec is not None:
-            run_id = rec.id
-        else:
-            body = parse_body_text(self.options.body_text, self.options.body_name)
-            cfg = RunConfig.from_preset(body.name, body.source, self.options.preset, self.options.variant,
-                                        self.options.seed)
-            run_id = create_run(self.store, cfg)
-        self._start_run(run_id)
-        return run_id
-
-    def _start_run(self, run_id: int) -> None:
-        rec = self.store.get_run(run_id)
-        cfg = RunConfig.from_record(rec)
-        evaluator = make_evaluator(self.options.backend, cfg.eval_context(), self.options.workers,
-                                   self.options.ray_address)
-        runner = Runner(self.store, run_id, evaluator, _Relay(self))
-        body = parse_body(cfg.body_text, cfg.body_name)
-        with self._lock:
-            self.runner = runner
-            self._evaluator = evaluator
-            self.body = body
-            self.error = None
-            self.live = None
-            if runner.heads is not None:
-                g = runner.next_generation - 1
-                self.live = LiveGeneration(run_id, g, runner.heads, runner.last_stats or {}, body)
-                self.live.marks = self._marks_for(runner, g, len(runner.heads))
-        runner.ensure_null_fitness()
-        self._emit("run", run_id)
-        if self.live is not None:
-            self._emit("generation", self.live)
-        t = threading.Thread(target=self._loop, args=(runner,), name=f"evolab-run-{run_id}", daemon=True)
-        self._thread = t
-        t.start()
-
-    def _loop(self, runner: Runner, generations: int | None = None) -> None:
-        try:
-            runner.run(generations)
-        except Exception as e:  # keep the lab up and say what happened
-            self.error = f"{type(e).__name__}: {e}"
-            traceback.print_exc()
-            self._emit("status", f"error: {self.error}")
-
-    def _ensure_running(self, generations: int) -> None:
-        """Start the loop again on a run that finished or stopped (the lab keeps evolving
-        when asked: a finished run is extended by ``generations``)."""
-        with self._lock:
-            runner, thread = self.runner, self._thread
-            if runner is None or (thread is not None and thread.is_alive()):
-                return
-            t = threading.Thread(target=self._loop, args=(runner, generations), daemon=True,
-                                 name=f"evolab-run-{runner.run_id}")
-            self._thread = t
-            t.start()
-
-    def _stop_current(self, timeout: float = 60.0) -> None:
-        with self._lock:
-            runner, thread, evaluator = self.runner, self._thread, self._evaluator
-        if runner is not None:
-            runner.stop()
-        if thread is not None:
-            thread.join(timeout)
-        if evaluator is not None:
-            try:
-                evaluator.close()
-            except Exception:
-                pass
+        with self._lifecycle:
+            rec = None if self.options.new_run else self._store.newest_unfinished()
+            if rec is not None:
+                run_id = rec.id
+            else:
+                o = self.options
+                body = parse_body_input(o.body_text, o.body_name)
+                run_id = self._store.create_run(self._config(body, o.preset, o.variant, o.seed))
+            self._start_run(run_id, paused=self.options.start_paused)
+            return run_id
 
     def shutdown(self) -> None:
         """Stop cleanly: the generation in flight is abandoned (resume recomputes it exactly),
         everything completed is already committed."""
-        self._stop_current()
-
-    # ---- events from the runner ------------------------------------------------------
-    def _marks_for(self, runner: Runner, g: int, n: int) -> list[str | None]:
-        return [runner.mark_of(g, i) for i in range(n)]
-
-    def _on_generation(self, generation: int, stats: dict, heads: list[Individual]) -> None:
-        with self._lock:
-            runner = self.runner
-            live = LiveGeneration(runner.run_id, generation, heads, stats, self.body)
-            live.marks = self._marks_for(runner, generation, len(heads))
-            self.live = live
-        self._emit("generation", live)
-
-    # ---- queries ----------------------------------------------------------------------
-    def run_info(self) -> dict:
-        with self._lock:
-            r = self.runner
-            if r is None:
-                return {"id": None, "status": "starting"}
-            rec = self.store.get_run(r.run_id)
-            stats = r.last_stats
-            return {
-                "id": r.run_id,
-                "status": r.status,
-                "paused": r.paused,
-                "mode": r.mode,
-                "generation": r.next_generation,  # completed generations
-                "in_flight": r.next_generation if r.status == "running" else None,
-                "progress": {"done": r.progress[0], "total": r.progress[1]},
-                "best": stats["best"] if stats else None,
-                "null_fitness": r.null_fitness,
-                "body": rec.body_name,
-                "variant": rec.variant,
-                "preset": rec.preset,
-                "seed": rec.seed,
-                "generations_target": r.target,
-                "settings": rec.settings,
-                "parent_run": rec.parent_run,
-                "error": self.error,
-            }
-
-    def body_text(self) -> tuple[str, str]:
-        with self._lock:
-            return (self.body.name, self.body.source) if self.body else (self.options.body_name, self.options.body_text)
-
-    # ---- controls ---------------------------------------------------------------------
-    def _runner(self) -> Runner:
-        r = self.runner
-        if r is None:
-            raise LabError("the lab is starting; try again in a moment", 503)
-        return r
-
-    def pause(self) -> None:
-        self._runner().pause()
-        self._emit("status", "paused")
-
-    def resume(self) -> None:
-        """Resume a paused run; a finished run goes on for another preset's worth of generations."""
-        r = self._runner()
-        r.resume()
-        self._ensure_running(r.settings.generations)
-
-    def step(self) -> None:
-        """One generation (also while paused; in aesthetic mode: breed from the picks)."""
-        r = self._runner()
-        r.step()
-        self._ensure_running(1)
-
-    def set_mode(self, mode: str) -> None:
-        if mode not in MODES:
-            raise LabError(f"unknown mode {mode!r}; choose {' or '.join(MODES)}", 422)
-        self._runner().set_mode(mode)
-        self._emit("status", f"mode {mode}")
-
-    def select(self, run_id: int | None, generation: int, index: int, action: str) -> dict:
-        """A human action on an individual of the current run (SPEC §7)."""
-        r = self._runner()
-        if action not in ACTIONS:
-            raise LabError(f"unknown action {action!r}; choose one of {', '.join(ACTIONS)}", 422)
-        if run_id is not None and run_id != r.run_id:
-            raise LabError(f"run {run_id} is not the current run ({r.run_id}); marks act on the current run", 409)
-        try:
-            aid = r.mark(generation, index, action)
-        except IndexError as e:
-            raise LabError(str(e), 404) from None
-        with self._lock:
-            if self.live is not None and self.live.generation == generation:
-                self.live.marks = self._marks_for(r, generation, len(self.live.heads))
-        self._emit("marks", generation, index, action)
-        return {"action_id": aid, "run_id": r.run_id, "generation": generation, "index": index,
-                "action": action, "mark": r.mark_of(generation, index)}
-
-    def validate_body(self, text: str, name: str = "body") -> Body:
-        return parse_body_text(text, name)
+        with self._lifecycle:
+            self._stop_current()
+        self._events.close()
 
     def restart(self, body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
                 variant: str | None = None, seed: int | None = None) -> int:
-        """A new run (the old one stays in the store, reachable); validated before anything
-        stops, so a bad request leaves the current run running."""
+        """A new run (the old one stays in the store, reachable, marked stopped); checked
+        before anything stops, so a bad request leaves the current run running."""
+        with self._lifecycle:
+            cur = self._current
+            old = self._store.get_run(cur.run_id).config if cur is not None else None
+            name = body_name or (cur.body.name if cur else self.options.body_name)
+            text = body_text if body_text is not None else (cur.body.source if cur else self.options.body_text)
+            body = parse_body_input(text, name)
+            config = self._config(body, preset or (old.preset if old else self.options.preset),
+                                  variant or (old.variant if old else self.options.variant),
+                                  seed if seed is not None else (old.seed if old else self.options.seed))
+            self._stop_current()
+            run_id = self._store.create_run(config, parent_run=cur.run_id if cur else None)
+            self._start_run(run_id)
+            return run_id
+
+    @staticmethod
+    def _config(body: Body, preset: str, variant: str, seed: int) -> RunConfig:
+        try:
+            return RunConfig.from_preset(body.name, body.source, preset, variant, seed)
+        except ValueError as e:  # an unknown preset or variant, a negative seed
+            raise InvalidRequest(str(e)) from None
+
+    def _start_run(self, run_id: int, paused: bool = False) -> None:
+        """Build and start the run's loop (the caller holds the lifecycle lock)."""
+        rec = self._store.get_run(run_id)
+        cfg = rec.config
+        body = parse_body(cfg.body_text, cfg.body_name)
+        evaluator = self._make_evaluator(self.options.backend, cfg.eval_context(), self.options.workers,
+                                         self.options.ray_address)
+        try:
+            runner = Runner(self._store, run_id, evaluator, _Relay(self, run_id))
+            runner.ensure_null_fitness()
+        except BaseException:
+            evaluator.close()
+            raise
+        if paused:
+            runner.pause()
+        live = None
+        if runner.heads is not None:
+            live = self._live_of(runner, runner.next_generation - 1, runner.last_stats, runner.heads, body)
+        cur = _Current(run_id, runner, evaluator, body, rec.parent_run, self._thread(runner, None))
         with self._lock:
-            cur = self.store.get_run(self.runner.run_id) if self.runner else None
-        name = body_name or (self.body.name if self.body else self.options.body_name)
-        text = body_text if body_text is not None else (self.body.source if self.body else self.options.body_text)
-        body = parse_body_text(text, name)
-        preset = preset or (cur.preset if cur else self.options.preset)
-        variant = variant or (cur.variant if cur else self.options.variant)
-        seed = self.options.seed if seed is None and cur is None else (cur.seed if seed is None else seed)
-        if preset not in PRESETS:
-            raise LabError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}", 422)
-        if variant not in VARIANTS:
-            raise LabError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}", 422)
-        cfg = RunConfig.from_preset(body.name, body.source, preset, variant, int(seed))
-        self._stop_current()
-        run_id = create_run(self.store, cfg, parent_run=cur.id if cur else None)
-        self._start_run(run_id)
-        return run_id
+            self._current, self._live, self._error = cur, live, None
+        self._events.publish(RunChanged(run_id))
+        if live is not None:
+            self._events.publish(GenerationCompleted(live))
+        cur.thread.start()
+        self._push_status()
+
+    def _thread(self, runner: Runner, generations: int | None) -> threading.Thread:
+        return threading.Thread(target=self._loop, args=(runner, generations), daemon=True,
+                                name=f"evolab-run-{runner.run_id}")
+
+    def _loop(self, runner: Runner, generations: int | None) -> None:
+        try:
+            runner.run(generations)
+        except Exception as e:  # keep the lab up and say what happened
+            traceback.print_exc()
+            with self._lock:
+                if self._current is not None and self._current.runner is runner:
+                    self._error = f"{type(e).__name__}: {e}"
+        self._push_status()
+
+    def _start_loop(self, cur: _Current, generations: int | None) -> None:
+        """A new loop on the current runner, whose previous loop has decided to end (the
+        caller holds the lifecycle lock)."""
+        cur.thread.join()  # it has decided to end: only its last status write is left
+        nxt = replace(cur, thread=self._thread(cur.runner, generations))
+        with self._lock:
+            self._current, self._error = nxt, None
+        nxt.thread.start()
+
+    def _stop_current(self) -> None:
+        cur = self._current
+        if cur is None:
+            return
+        cur.runner.stop()
+        try:
+            cur.thread.join(STOP_TIMEOUT)
+        finally:
+            cur.evaluator.close()  # always; a loop still running then fails at once and ends
+        cur.thread.join(10.0)
+        if cur.thread.is_alive():
+            raise Conflict(f"run {cur.run_id} has not stopped yet; try again in a moment")
+        if not cur.runner.finished:
+            self._store.set_status(cur.run_id, "stopped", None)
+
+    def _require(self) -> _Current:
+        cur = self._current
+        if cur is None:
+            raise Starting("the lab is starting; try again in a moment")
+        return cur
+
+    # ---- controls ---------------------------------------------------------------------
+    def pause(self) -> None:
+        """Pause after the generation in flight."""
+        with self._lifecycle:
+            self._require().runner.pause()
+        self._push_status()
+
+    def resume(self) -> None:
+        """Resume a paused run; a finished run goes on for another preset's worth of generations."""
+        with self._lifecycle:
+            cur = self._require()
+            if not cur.runner.resume():
+                r = cur.runner
+                self._start_loop(cur, r.settings.generations if r.finished else None)
+        self._push_status()
+
+    def step(self) -> None:
+        """One generation (also while paused or finished; in aesthetic mode: breed from the picks)."""
+        with self._lifecycle:
+            cur = self._require()
+            if not cur.runner.step():
+                self._start_loop(cur, 1)
+        self._push_status()
+
+    def set_mode(self, mode: str) -> None:
+        with self._lifecycle:
+            try:
+                self._require().runner.set_mode(mode)
+            except ValueError as e:
+                raise InvalidRequest(str(e)) from None
+        self._push_status()
+
+    def mark(self, run_id: int | None, generation: int, index: int, action: str) -> SelectionResult:
+        """A human action on an individual of the current run (SPEC §7)."""
+        with self._lifecycle:
+            cur = self._require()
+            if run_id is not None and run_id != cur.run_id:
+                raise Conflict(f"run {run_id} is not the current run ({cur.run_id}); marks act on the current run")
+            try:
+                key = cur.runner.key_of(generation, index)
+                aid = cur.runner.mark(generation, index, action)
+            except IndexError as e:
+                raise NotFound(str(e)) from None
+            except ValueError as e:
+                raise InvalidRequest(str(e)) from None
+            pending = cur.runner.pending_marks()
+            with self._lock:
+                live = self._live
+                if live is not None and live.run_id == cur.run_id:
+                    live = self._live = replace(live, marks=tuple(pending.get(h.key) for h in live.heads))
+                else:
+                    live = None
+        self._events.publish(MarksChanged(live, generation, index, action))
+        return SelectionResult(aid, cur.run_id, generation, index, action, pending.get(key))
+
+    def validate_body(self, text: str, name: str = "body") -> Body:
+        """Check a body as the lab would take it; changes nothing."""
+        return parse_body_input(text, name)
+
+    # ---- events from the runner (its thread) ---------------------------------------------
+    def _live_of(self, runner: Runner, generation: int, stats: GenerationStats | None, heads, body: Body):
+        pending = runner.pending_marks()
+        return LiveGeneration(runner.run_id, generation, tuple(heads), stats, body,
+                              tuple(pending.get(h.key) for h in heads))
+
+    def _on_generation(self, run_id: int, generation: int, stats: GenerationStats, heads: list[Individual]) -> None:
+        with self._lock:
+            cur = self._current
+            if cur is None or cur.run_id != run_id:
+                return
+        live = self._live_of(cur.runner, generation, stats, heads, cur.body)
+        with self._lock:
+            self._live = live
+        self._events.publish(GenerationCompleted(live))
+        self._push_status()
+
+    def _push_status(self) -> None:
+        with self._status_lock:
+            snap = self.snapshot()
+            line = snap.status_line()
+            if line == self._last_status:
+                return
+            self._last_status = line
+            self._events.publish(StatusChanged(snap))
+
+    # ---- queries ------------------------------------------------------------------------
+    def snapshot(self) -> RunSnapshot:
+        with self._lock:
+            cur, error = self._current, self._error
+        if cur is None:
+            return RunSnapshot(error=error)
+        r, cfg = cur.runner, cur.runner.config
+        stats = r.last_stats
+        return RunSnapshot(
+            id=cur.run_id, status=r.status, paused=r.paused, mode=r.mode, generation=r.next_generation,
+            in_flight=r.next_generation if r.status == "running" else None, progress=Progress(*r.progress),
+            best=stats.best if stats else None, null_fitness=r.null_fitness, body=cfg.body_name,
+            variant=cfg.variant, preset=cfg.preset, seed=cfg.seed, generations_target=r.target,
+            settings=cfg.settings(), parent_run=cur.parent_run, error=error)
+
+    @property
+    def current_run_id(self) -> int | None:
+        cur = self._current
+        return cur.run_id if cur else None
+
+    def live(self) -> LiveGeneration | None:
+        """The latest completed generation of the current run (heads with their replays)."""
+        with self._lock:
+            return self._live
+
+    def body(self) -> BodyView:
+        """The current run's body file (before the first run: the one it will start with)."""
+        cur = self._current
+        if cur is None:
+            return BodyView(self.options.body_name, self.options.body_text)
+        return BodyView.of(cur.body)
+
+    def current_body(self) -> Body | None:
+        cur = self._current
+        return cur.body if cur else None
+
+    def physics(self) -> PhysicsSettings:
+        cur = self._current
+        return cur.runner.config.physics if cur else PhysicsSettings()
+
+    def null_evaluation(self) -> Evaluation | None:
+        """The null-AI's evaluation of the current run (motors off, §8 Fig. 12), with poses."""
+        cur = self._current
+        return cur.runner.null_evaluation if cur else None
+
+    def runs(self) -> list[RunSummary]:
+        """Every run in the store, newest first."""
+        return self._store.list_runs()
+
+    def run_summary(self, run_id: int) -> RunSummary:
+        s = self._store.run_summary(run_id)
+        if s is None:
+            raise NotFound(f"no run {run_id}")
+        return s
+
+    def generations(self, run_id: int) -> list[GenerationStats]:
+        self.run_summary(run_id)
+        return self._store.generations(run_id)
+
+    def actions(self, run_id: int) -> list[ActionRecord]:
+        self.run_summary(run_id)
+        return self._store.actions(run_id)
+
+    def individuals(self, run_id: int, generation: int) -> list[IndividualView]:
+        """The heads of a completed generation with their marks and every action on them."""
+        gens = self.generations(run_id)
+        if not 0 <= generation < len(gens):
+            raise NotFound(f"run {run_id} has no complete generation {generation} (complete: 0..{len(gens) - 1})"
+                           if gens else f"run {run_id} has no complete generation yet")
+        elite = gens[generation].elite_index
+        acts: dict[int, list[str]] = {}
+        for a in self._store.actions(run_id):
+            if a.generation == generation:
+                acts.setdefault(a.index, []).append(a.action)
+        cur = self._current
+        pending = cur.runner.pending_marks() if cur is not None and cur.run_id == run_id else {}
+        return [IndividualView(id=f"{generation}-{h.index}", index=h.index, origin=h.origin, fitness=h.fitness,
+                               outcome=h.outcome, steps=h.steps, wall_seconds=h.wall_seconds, elite=h.index == elite,
+                               mark=pending.get(h.genome_key), actions=tuple(acts.get(h.index, ())))
+                for h in self._store.heads(run_id, generation, with_genomes=False)]
+
+    def elite_trajectory(self, run_id: int, generation: int) -> Trajectory | None:
+        """The recorded replay of a generation's elite (kept for every generation)."""
+        return self._store.trajectory(run_id, generation, kind="elite")
+
+    def export(self, run_id: int, generation: int | None = None) -> GenomeFile:
+        """The genome file of a generation's elite (default: the last complete generation)."""
+        try:
+            return export_genome(self._store, run_id, generation)
+        except LookupError as e:  # KeyError too: no such run
+            raise NotFound(str(e).strip("'\"")) from None
+

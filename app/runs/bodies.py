@@ -1,30 +1,40 @@
-"""Where the repository's own files live (bodies/, static/) and how body names resolve."""
+"""The bundled body files and how body names resolve.
+
+The bodies ship inside the package (``app/runs/bundled/``: the repository's ``bodies/``
+directory, linked in the checkout and copied into a wheel as package data), found with
+:mod:`importlib.resources`, so an installed evolab finds them wherever it runs.
+"""
 
 from __future__ import annotations
 
+from importlib.resources import files
 from pathlib import Path
 
 from sim.body import Body
-from sim.parser import load_body as _parse_file
+from sim.parser import load_body as parse_file
 
-REPO = Path(__file__).resolve().parents[2]
-BODIES = REPO / "bodies"
-STATIC = REPO / "static"
-DEFAULT_BODY = BODIES / "humanoid.body"
+BUNDLED = Path(str(files(__package__) / "bundled"))
+DEFAULT_BODY = "humanoid"
+
+
+def bundled_names() -> list[str]:
+    """The names of the bundled bodies (``humanoid``, ``quadruped``, ``small``)."""
+    return sorted(p.stem for p in BUNDLED.glob("*.body"))
 
 
 def resolve_body(name_or_path: str | Path) -> Path:
-    """A path as given if it exists, else ``bodies/<name>.body`` (so ``--body quadruped``
-    works), else the path as given (the parser then reports that it cannot be read)."""
+    """A path as given if it exists, else the bundled ``<name>.body`` (so ``--body quadruped``
+    works), else the path as given (reading it then reports that it cannot be read)."""
     p = Path(name_or_path)
     if p.exists():
         return p
-    for cand in (BODIES / p, BODIES / f"{p}.body"):
-        if cand.exists():
-            return cand
+    if p.parent == Path("."):  # a bare name
+        for cand in (BUNDLED / p.name, BUNDLED / f"{p.name}.body"):
+            if cand.is_file():
+                return cand
     return p
 
 
 def load_body(name_or_path: str | Path) -> Body:
     """Parse a body file given by path or bundled name (BodyFileError with FILE:LINE:COLUMN)."""
-    return _parse_file(str(resolve_body(name_or_path)))
+    return parse_file(str(resolve_body(name_or_path)))

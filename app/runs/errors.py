@@ -1,5 +1,17 @@
-"""Errors of the app layer that reach the user as one readable line."""
+"""Errors of the headless runs layer."""
 
 
 class UserError(Exception):
     """A problem with what the user asked for; the CLI prints it as one line and exits 1."""
+
+
+class RunBusy(RuntimeError):
+    """Another live process owns this run."""
+
+
+class AlreadyRunning(RuntimeError):
+    """This runner's generation loop is already running: a second start is refused."""
+
+
+class NoPicks(Exception):
+    """Aesthetic mode (SPEC §7) with nothing picked yet: the next generation cannot be bred."""

@@ -1,36 +1,34 @@
 """The genome file that ``evolab export`` writes and ``evolab simulate --genome`` replays.
 
-Format ``evolab-genome/1``: one JSON object with the body (name and full text), the
-variant, the physics, controller and fitness settings, the recorded evaluation (fitness,
-outcome, steps and the comparative early-out's reference ``prev_best``, so that a replay
-stops exactly where the evaluation did), and the genome itself as little-endian float64
-bytes in base64 (``genome_b64``, ``genome_length`` values): bit-exact, unlike decimal text.
+Format ``evolab-genome/2``: one JSON object with the run's configuration (the one record of
+:class:`~app.runs.config.RunConfig`: body name and text, variant, preset, seed, evolution,
+physics, controller and fitness settings), where the individual comes from, the recorded
+evaluation (fitness, outcome, steps and the comparative early-out's reference
+``prev_best``, so that a replay stops exactly where the evaluation did), and the genome
+itself as little-endian float64 bytes in base64 (``genome_b64``, ``genome_length``
+values): bit-exact, unlike decimal text. Files of format ``evolab-genome/1`` (flat body,
+variant, physics, controller and ``fitness_rule`` keys) are still read.
 """
 
 from __future__ import annotations
 
 import base64
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
-from evolution.fitness import FitnessRule
-from evolution.settings import ControllerSettings
-from sim.settings import PhysicsSettings
+from .config import RunConfig
+from .errors import UserError
 
-FORMAT = "evolab-genome/1"
+FORMAT = "evolab-genome/2"
+OLD_FORMAT = "evolab-genome/1"
 
 
-@dataclass
+@dataclass(frozen=True)
 class GenomeFile:
     genome: np.ndarray
-    body_name: str
-    body_text: str
-    variant: str
-    physics: PhysicsSettings
-    controller: ControllerSettings
-    fitness_rule: FitnessRule
+    config: RunConfig
     fitness: float | None = None
     outcome: str | None = None
     steps: int | None = None
@@ -38,6 +36,14 @@ class GenomeFile:
     run_id: int | None = None
     generation: int | None = None
     index: int | None = None
+
+    # what a replay needs, by name
+    body_name = property(lambda self: self.config.body_name)
+    body_text = property(lambda self: self.config.body_text)
+    variant = property(lambda self: self.config.variant)
+    physics = property(lambda self: self.config.physics)
+    controller = property(lambda self: self.config.controller)
+    fitness_rule = property(lambda self: self.config.fitness)
 
     def to_json(self) -> str:
         g = np.ascontiguousarray(self.genome, dtype="<f8")
@@ -47,12 +53,7 @@ class GenomeFile:
                 "run_id": self.run_id,
                 "generation": self.generation,
                 "index": self.index,
-                "body_name": self.body_name,
-                "body_text": self.body_text,
-                "variant": self.variant,
-                "physics": self.physics.to_dict(),
-                "controller": asdict(self.controller),
-                "fitness_rule": asdict(self.fitness_rule),
+                "config": self.config.to_dict(),
                 "fitness": self.fitness,
                 "outcome": self.outcome,
                 "steps": self.steps,
@@ -65,10 +66,16 @@ class GenomeFile:
         )
 
 
-def read_genome_file(path: str) -> GenomeFile:
-    """Read and check a genome file; problems raise the CLI's UserError with the reason."""
-    from .errors import UserError
+def _config_of(d: dict) -> RunConfig:
+    if d["format"] == OLD_FORMAT:  # the flat keys of format 1
+        return RunConfig.from_dict({"body_name": d["body_name"], "body_text": d["body_text"],
+                                    "variant": d["variant"], "physics": d["physics"],
+                                    "controller": d["controller"], "fitness": d["fitness_rule"]})
+    return RunConfig.from_dict(d["config"])
 
+
+def read_genome_file(path: str) -> GenomeFile:
+    """Read and check a genome file; problems raise UserError with the reason."""
     try:
         with open(path, encoding="utf-8") as f:
             d = json.load(f)
@@ -76,28 +83,15 @@ def read_genome_file(path: str) -> GenomeFile:
         raise UserError(f"cannot read genome file {path}: {e.strerror or e}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise UserError(f"{path} is not a genome file (not JSON: {e})") from None
-    if not isinstance(d, dict) or d.get("format") != FORMAT:
+    if not isinstance(d, dict) or d.get("format") not in (FORMAT, OLD_FORMAT):
         raise UserError(f"{path} is not a genome file (expected format {FORMAT!r})")
     try:
         raw = base64.b64decode(d["genome_b64"], validate=True)
         genome = np.frombuffer(raw, dtype="<f8").astype(np.float64)
         if genome.shape[0] != d["genome_length"]:
             raise ValueError(f"genome_length {d['genome_length']} but {genome.shape[0]} values")
-        return GenomeFile(
-            genome=genome,
-            body_name=d["body_name"],
-            body_text=d["body_text"],
-            variant=d["variant"],
-            physics=PhysicsSettings.from_dict(d["physics"]),
-            controller=ControllerSettings(**d["controller"]),
-            fitness_rule=FitnessRule(**d["fitness_rule"]),
-            fitness=d.get("fitness"),
-            outcome=d.get("outcome"),
-            steps=d.get("steps"),
-            prev_best=d.get("prev_best"),
-            run_id=d.get("run_id"),
-            generation=d.get("generation"),
-            index=d.get("index"),
-        )
+        return GenomeFile(genome=genome, config=_config_of(d), fitness=d.get("fitness"), outcome=d.get("outcome"),
+                          steps=d.get("steps"), prev_best=d.get("prev_best"), run_id=d.get("run_id"),
+                          generation=d.get("generation"), index=d.get("index"))
     except (KeyError, TypeError, ValueError) as e:
         raise UserError(f"{path}: malformed genome file ({type(e).__name__}: {e})") from None

@@ -1,15 +1,21 @@
 """Run orchestration: the generation loop between the strategy, an evaluator and the store.
 
-A run is created from a :class:`RunConfig` and then driven by a :class:`Runner`, which
-can start from scratch or resume from the store's last complete generation (RNG state
-included, so the resumed run produces exactly the statistics of an uninterrupted one).
+A run is created from a :class:`~app.runs.config.RunConfig` (``Store.create_run``) and then
+driven by a :class:`Runner`, which can start from scratch or resume from the store's last
+complete generation (RNG state included, so the resumed run produces exactly the
+statistics of an uninterrupted one).
 Per generation::
 
     breed the heads (§7.1.3, human marks applied) → Generation rounds (§6.2) on the
     evaluator → statistics → one atomic commit (stats, heads, elite trajectory, checkpoint)
 
 The runner is thread-safe for the lab: controls (pause, resume, step, stop, marks, mode)
-may be called from other threads while :meth:`Runner.run` loops in its own.
+may be called from other threads while :meth:`Runner.run` loops in its own. One runner runs
+at most one loop: a second :meth:`Runner.run` while one is going raises
+:class:`~app.runs.errors.AlreadyRunning`. The loop's decision to end and the controls that
+ask for more generations (:meth:`Runner.step`, :meth:`Runner.resume`) take the same lock,
+so a control either reaches the running loop (its return value says so) or finds it ended.
+Status changes are reported once each (``RunListener.on_status``), not on every poll.
 """
 
 from __future__ import annotations
@@ -17,99 +23,19 @@ from __future__ import annotations
 import os
 import threading
 import time
-from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from evolution.breeding import Marks, breed, breed_aesthetic
-from evolution.evaluate import EpisodeEvaluator, EvalContext
+from evolution.breeding import ACTIONS, MARKS, Marks, breed, breed_aesthetic
+from evolution.evaluate import EpisodeEvaluator
 from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.family import Generation
-from evolution.fitness import FitnessRule
 from evolution.individual import Individual
-from evolution.settings import VARIANTS, ControllerSettings, EvolutionSettings, preset
-from sim.parser import parse_body
-from sim.settings import PhysicsSettings
 
+from .config import MODES
+from .errors import AlreadyRunning, NoPicks, RunBusy
+from .records import GenerationStats
 from .store import Store
-from .version import code_version
-
-ACTIONS = ("favour", "elite", "veto", "clear")
-MODES = ("fitness", "aesthetic")
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """Everything that defines a run (and is stored with it)."""
-
-    body_name: str
-    body_text: str
-    variant: str = "sin"
-    preset: str = "interactive"
-    seed: int = 0
-    evolution: EvolutionSettings = field(default_factory=EvolutionSettings)
-    physics: PhysicsSettings = field(default_factory=PhysicsSettings)
-    controller: ControllerSettings = field(default_factory=ControllerSettings)
-    fitness: FitnessRule = field(default_factory=FitnessRule)
-    record_every: int = 2
-
-    def __post_init__(self):
-        if self.variant not in VARIANTS:
-            raise ValueError(f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
-        parse_body(self.body_text, self.body_name)  # raises BodyFileError with line:column
-
-    @classmethod
-    def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str = "sin",
-                    seed: int = 0, generations: int | None = None, model: str = "family") -> "RunConfig":
-        p = preset(preset_name)
-        evo = p.evolution.plain_ga() if model == "ga" else p.evolution
-        if generations is not None:
-            evo = replace(evo, generations=generations)
-        physics = PhysicsSettings(**p.physics_overrides())
-        return cls(body_name, body_text, variant, preset_name, seed, evo, physics)
-
-    def eval_context(self) -> EvalContext:
-        return EvalContext(self.body_text, self.body_name, self.variant, self.physics, self.controller,
-                           self.fitness, self.record_every)
-
-    def settings_dict(self) -> dict:
-        return {
-            "evolution": self.evolution.to_dict(),
-            "physics": self.physics.to_dict(),
-            "controller": asdict(self.controller),
-            "fitness": asdict(self.fitness),
-            "record_every": self.record_every,
-        }
-
-    @classmethod
-    def from_record(cls, rec) -> "RunConfig":
-        s = rec.settings
-        return cls(
-            body_name=rec.body_name,
-            body_text=rec.body_text,
-            variant=rec.variant,
-            preset=rec.preset,
-            seed=rec.seed,
-            evolution=EvolutionSettings.from_dict(s["evolution"]),
-            physics=PhysicsSettings.from_dict(s["physics"]),
-            controller=ControllerSettings(**s["controller"]),
-            fitness=FitnessRule(**s["fitness"]),
-            record_every=s.get("record_every", 2),
-        )
-
-
-def create_run(store: Store, config: RunConfig, parent_run: int | None = None) -> int:
-    return store.create_run(
-        body_name=config.body_name,
-        body_text=config.body_text,
-        variant=config.variant,
-        preset=config.preset,
-        seed=config.seed,
-        settings=config.settings_dict(),
-        code_version=code_version(),
-        generations_target=config.evolution.generations,
-        parent_run=parent_run,
-    )
 
 
 class RunListener:
@@ -117,13 +43,9 @@ class RunListener:
 
     def on_progress(self, generation: int, done: int, total: int, elapsed: float) -> None: ...
 
-    def on_generation(self, generation: int, stats: dict, heads: list[Individual]) -> None: ...
+    def on_generation(self, generation: int, stats: GenerationStats, heads: list[Individual]) -> None: ...
 
     def on_status(self, status: str) -> None: ...
-
-
-class RunBusy(RuntimeError):
-    """Another live process owns this run."""
 
 
 def _pid_alive(pid: int | None) -> bool:
@@ -147,7 +69,7 @@ class Runner:
             raise RunBusy(f"run {run_id} is being run by process {rec.owner_pid}")
         self.store = store
         self.run_id = run_id
-        self.config = RunConfig.from_record(rec)
+        self.config = rec.config
         self.settings = self.config.evolution
         self.evaluator = evaluator
         self.listener = listener or RunListener()
@@ -159,9 +81,10 @@ class Runner:
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._step_budget = 0
+        self._running = False
         self.status = "idle"
         self.progress = (0, 0)  # evaluations done / expected in the generation in flight
-        self.last_stats: dict | None = None
+        self.last_stats: GenerationStats | None = None
         self.null_fitness = rec.null_fitness
         self.null_evaluation = None
         self._load()
@@ -187,8 +110,8 @@ class Runner:
         self.marks = Marks()
         self._pending_actions: list[int] = []
         for a in self.store.actions(self.run_id):
-            if a["applied_generation"] is None:
-                self._apply_action(a["generation"], a["index"], a["action"], a["id"])
+            if a.applied_generation is None:
+                self._apply_action(a.generation, a.index, a.action, a.id)
 
     def _individual(self, generation: int, index: int) -> Individual:
         if self.heads is not None and generation == self.next_generation - 1:
@@ -218,16 +141,19 @@ class Runner:
             self._pending_actions.append(aid)
             return aid
 
-    def mark_of(self, generation: int, index: int) -> str | None:
+    def key_of(self, generation: int, index: int) -> str:
+        """The genome key of individual ``index`` of a completed generation (IndexError if none)."""
         with self._lock:
-            try:
-                return self.marks.mark_of(self._individual(generation, index))
-            except IndexError:
-                return None
+            return self._individual(generation, index).key
+
+    def pending_marks(self) -> dict[str, str]:
+        """The marks waiting for the next breeding, by genome key (marks name individuals)."""
+        with self._lock:
+            return {i.key: name for name in MARKS for i in getattr(self.marks, name)}
 
     def set_mode(self, mode: str) -> None:
         if mode not in MODES:
-            raise ValueError(f"unknown mode {mode!r}; choose fitness or aesthetic")
+            raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
         with self._lock:
             self.mode = mode
 
@@ -235,15 +161,20 @@ class Runner:
     def pause(self) -> None:
         self._paused.set()
 
-    def resume(self) -> None:
-        self._paused.clear()
-        self._wake.set()
+    def resume(self) -> bool:
+        """Unpause. True if the running loop goes on; False if no loop runs (start one)."""
+        with self._lock:
+            self._paused.clear()
+            self._wake.set()
+            return self._running
 
-    def step(self) -> None:
-        """Run one generation (also while paused; in aesthetic mode: breed from the picks)."""
+    def step(self) -> bool:
+        """One more generation (also while paused or at the target; in aesthetic mode: breed
+        from the picks). True if the running loop will run it; False if no loop runs."""
         with self._lock:
             self._step_budget += 1
-        self._wake.set()
+            self._wake.set()
+            return self._running
 
     def stop(self) -> None:
         self._stop.set()
@@ -254,13 +185,32 @@ class Runner:
         return self._paused.is_set()
 
     @property
-    def stopping(self) -> bool:
-        return self._stop.is_set()
+    def running(self) -> bool:
+        """A generation loop is running (it has not decided to end)."""
+        with self._lock:
+            return self._running
+
+    @property
+    def finished(self) -> bool:
+        return self.next_generation >= self.target
 
     # ---- the loop -------------------------------------------------------------------
     def _set_status(self, status: str) -> None:
-        self.status = status
-        self.listener.on_status(status)
+        if status != self.status:
+            self.status = status
+            self.listener.on_status(status)
+
+    def _go_on(self) -> bool:
+        """The loop's decision to run another generation, taken under the controls' lock;
+        a step asked for at the target extends the target by one (SPEC §7: "breed now")."""
+        with self._lock:
+            if not self._stop.is_set() and self.next_generation >= self.target and self._step_budget > 0:
+                self.target = self.next_generation + 1
+                self.store.set_target(self.run_id, self.target)
+            if self._stop.is_set() or self.next_generation >= self.target:
+                self._running = False
+                return False
+            return True
 
     def ensure_null_fitness(self) -> float:
         if self.null_fitness is None or self.null_evaluation is None:
@@ -289,15 +239,19 @@ class Runner:
 
     def run(self, generations: int | None = None) -> str:
         """Loop until the target number of generations (``generations`` more if given) or
-        :meth:`stop`. Returns the final status."""
-        if generations is not None:
-            self.target = self.next_generation + generations
-            self.store.set_target(self.run_id, self.target)
-        self.store.set_status(self.run_id, "running", os.getpid())
-        self._set_status("running")
-        self.ensure_null_fitness()
+        :meth:`stop`. Returns the final status. Refuses to start a second loop."""
+        with self._lock:
+            if self._running:
+                raise AlreadyRunning(f"run {self.run_id}: its generation loop is already running")
+            self._running = True
+            if generations is not None:
+                self.target = self.next_generation + generations
+                self.store.set_target(self.run_id, self.target)
         try:
-            while self.next_generation < self.target and not self._stop.is_set():
+            self.store.set_status(self.run_id, "running", os.getpid())
+            self._set_status("running")
+            self.ensure_null_fitness()
+            while self._go_on():
                 if not self._may_proceed():
                     break
                 self._set_status("running")
@@ -306,6 +260,8 @@ class Runner:
                 except Cancelled:
                     break
         finally:
+            with self._lock:
+                self._running = False
             final = "finished" if self.next_generation >= self.target else ("paused" if self.paused else "stopped")
             self.store.set_status(self.run_id, final, None)
             self._set_status(final)
@@ -322,7 +278,7 @@ class Runner:
             elif self.mode == "aesthetic":
                 picks = list(self.marks.favour) + list(self.marks.elite)
                 if not picks:
-                    raise ValueError("aesthetic mode: favour (pick) at least one individual, then breed")
+                    raise NoPicks("aesthetic mode: favour (pick) at least one individual, then breed")
                 heads = breed_aesthetic(picks, s, self.rng, self.genome_length)
             else:
                 heads = breed(self.heads, s, self.rng, self.marks, self.genome_length)
@@ -332,15 +288,15 @@ class Runner:
             members, rounds = (1, 1) if self.mode == "aesthetic" else (s.members, s.rounds)
             return heads, members, rounds, applied
 
-    def run_generation(self) -> dict:
+    def run_generation(self) -> GenerationStats | None:
         g = self.next_generation
         t0 = time.perf_counter()
         try:
             heads, members, rounds, applied = self._breed()
-        except ValueError as e:  # aesthetic mode without picks: wait for them
+        except NoPicks as e:  # aesthetic mode without picks: wait for them
             self._set_status(f"waiting: {e}")
             self._paused.set()
-            return {}
+            return None
         gen = Generation(heads, self.settings, self.rng, members, rounds)
         prev = self.prev_best if g > 0 else None
         families = len(heads)
@@ -373,11 +329,12 @@ class Runner:
             head_changes=sum(gen.head_changes),
         )
         checkpoint = {"rng": self.rng.bit_generator.state, "prev_best": stats["best"], "mode": self.mode}
-        self.store.commit_generation(self.run_id, g, stats, heads, elite, checkpoint, applied)
+        record = GenerationStats(generation=g, **stats)
+        self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied)
         with self._lock:
             self.heads = heads
             self.prev_best = stats["best"]
             self.next_generation = g + 1
-            self.last_stats = {"generation": g, **stats}
-        self.listener.on_generation(g, self.last_stats, heads)
-        return self.last_stats
+            self.last_stats = record
+        self.listener.on_generation(g, record, heads)
+        return record

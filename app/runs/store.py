@@ -1,14 +1,16 @@
-"""The SQLite store of runs (stdlib ``sqlite3``, WAL): everything a run needs to be explained,
-replayed and resumed.
+"""The run store: one SQLite database per data directory (``DIR/evolab.sqlite``, WAL).
 
-One file, ``<data>/evolab.sqlite``. Per run: settings, body text, seed, code version;
-per generation: statistics, every head's genome and evaluation, the elite's recorded
-trajectory; the latest generation's head trajectories (for the lab's scene); the
-checkpoint to resume from (RNG state, pending human marks); every human action.
+Per run: its :class:`~app.runs.config.RunConfig` (body text, settings, seed), the code
+version, its status; per completed generation, in ONE transaction: the statistics, every
+head's genome and evaluation, the elite's recorded trajectory (kept), the heads'
+trajectories (latest generation only), the checkpoint (RNG state) and the human actions it
+applied. After a kill at any moment the store holds whole generations only.
 
-A generation is committed in one transaction (:meth:`Store.commit_generation`), so after a
-``kill -9`` at any moment the store holds whole generations only, and the checkpoint is
-that of the last of them.
+Two connections: writes go through one read-write connection (one lock); reads through
+their own read-only connection, so a query never waits behind a generation's commit (WAL
+lets a reader see the last committed state while a writer commits). Rows are mapped by
+column name into the frozen records of :mod:`app.runs.records`. The schema is versioned:
+:mod:`app.runs.migrations`.
 """
 
 from __future__ import annotations
@@ -18,124 +20,21 @@ import os
 import sqlite3
 import threading
 import time
-from dataclasses import dataclass
+from contextlib import contextmanager
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
 from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 
+from .config import IDENTITY_KEYS, RunConfig
+from .migrations import migrate
+from .records import ActionRecord, GenerationStats, HeadRecord, RunRecord, RunSummary, Trajectory
+from .version import code_version
+
 DB_NAME = "evolab.sqlite"
-
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS runs (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    created REAL NOT NULL,
-    updated REAL NOT NULL,
-    status TEXT NOT NULL,
-    body_name TEXT NOT NULL,
-    body_text TEXT NOT NULL,
-    variant TEXT NOT NULL,
-    preset TEXT NOT NULL,
-    seed INTEGER NOT NULL,
-    settings TEXT NOT NULL,
-    code_version TEXT NOT NULL,
-    generations_target INTEGER NOT NULL,
-    generations_done INTEGER NOT NULL DEFAULT 0,
-    null_fitness REAL,
-    parent_run INTEGER,
-    owner_pid INTEGER,
-    note TEXT
-);
-CREATE TABLE IF NOT EXISTS generations (
-    run_id INTEGER NOT NULL,
-    generation INTEGER NOT NULL,
-    stats TEXT NOT NULL,
-    PRIMARY KEY (run_id, generation)
-);
-CREATE TABLE IF NOT EXISTS genomes (
-    key TEXT PRIMARY KEY,
-    length INTEGER NOT NULL,
-    data BLOB NOT NULL
-);
-CREATE TABLE IF NOT EXISTS heads (
-    run_id INTEGER NOT NULL,
-    generation INTEGER NOT NULL,
-    idx INTEGER NOT NULL,
-    origin TEXT NOT NULL,
-    genome_key TEXT NOT NULL,
-    fitness REAL NOT NULL,
-    outcome TEXT NOT NULL,
-    steps INTEGER NOT NULL,
-    wall_seconds REAL NOT NULL,
-    prev_best REAL,
-    PRIMARY KEY (run_id, generation, idx)
-);
-CREATE TABLE IF NOT EXISTS trajectories (
-    run_id INTEGER NOT NULL,
-    generation INTEGER NOT NULL,
-    idx INTEGER NOT NULL,
-    kind TEXT NOT NULL,            -- 'elite' (kept) or 'head' (latest generation only)
-    frame_dt REAL NOT NULL,
-    shape TEXT NOT NULL,
-    frames BLOB NOT NULL,
-    PRIMARY KEY (run_id, generation, idx, kind)
-);
-CREATE TABLE IF NOT EXISTS checkpoints (
-    run_id INTEGER PRIMARY KEY,
-    generation INTEGER NOT NULL,
-    state TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS actions (
-    id INTEGER PRIMARY KEY AUTOINCREMENT,
-    run_id INTEGER NOT NULL,
-    generation INTEGER NOT NULL,
-    idx INTEGER NOT NULL,
-    action TEXT NOT NULL,
-    created REAL NOT NULL,
-    applied_generation INTEGER
-);
-"""
-
-UNFINISHED = ("running", "paused", "stopped", "created")
-
-
-@dataclass
-class RunRecord:
-    id: int
-    created: float
-    updated: float
-    status: str
-    body_name: str
-    body_text: str
-    variant: str
-    preset: str
-    seed: int
-    settings: dict
-    code_version: str
-    generations_target: int
-    generations_done: int
-    null_fitness: float | None
-    parent_run: int | None
-    owner_pid: int | None
-    note: str | None
-
-    def summary(self) -> dict:
-        return {
-            "id": self.id,
-            "status": self.status,
-            "generations_done": self.generations_done,
-            "generations_target": self.generations_target,
-            "body": self.body_name,
-            "variant": self.variant,
-            "preset": self.preset,
-            "seed": self.seed,
-            "created": self.created,
-            "updated": self.updated,
-            "parent_run": self.parent_run,
-            "null_fitness": self.null_fitness,
-        }
 
 
 def encode_frames(frames: np.ndarray) -> tuple[str, bytes]:
@@ -147,104 +46,108 @@ def decode_frames(shape: str, blob: bytes) -> np.ndarray:
     return np.frombuffer(blob, dtype=np.float32).reshape(json.loads(shape)).copy()
 
 
+def _connect(target: str, uri: bool = False) -> sqlite3.Connection:
+    db = sqlite3.connect(target, uri=uri, check_same_thread=False, isolation_level=None, timeout=30)
+    db.row_factory = sqlite3.Row
+    return db
+
+
 class Store:
-    """Thread-safe access to one data directory's database (one connection, one lock)."""
+    """Thread-safe access to one data directory's database."""
 
     def __init__(self, data_dir: str | os.PathLike):
         self.dir = Path(data_dir)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.path = self.dir / DB_NAME
-        self._lock = threading.RLock()
-        self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None, timeout=30)
+        self._lock = threading.RLock()  # the write connection
+        self._read_lock = threading.Lock()  # the read connection
+        self._db = _connect(str(self.path))
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=NORMAL")
         self._db.execute("PRAGMA foreign_keys=ON")
         with self._lock:
-            self._db.executescript(SCHEMA)
+            self.migrated_from = migrate(self._db)
+        self._reader = _connect(f"file:{quote(str(self.path.resolve()))}?mode=ro", uri=True)
 
     def close(self) -> None:
+        with self._read_lock:
+            self._reader.close()
         with self._lock:
             self._db.close()
 
-    # ---- low level ----------------------------------------------------------------
-    def _q(self, sql: str, args=()) -> list[sqlite3.Row]:
-        with self._lock:
-            cur = self._db.execute(sql, args)
-            return cur.fetchall()
-
-    class _Tx:
-        def __init__(self, store):
-            self.store = store
-
-        def __enter__(self):
-            self.store._lock.acquire()
-            self.store._db.execute("BEGIN IMMEDIATE")
-            return self.store._db
-
-        def __exit__(self, exc_type, exc, tb):
+    # ---- low level ------------------------------------------------------------------
+    @contextmanager
+    def _reading(self):
+        """One consistent snapshot on the read-only connection."""
+        with self._read_lock:
+            self._reader.execute("BEGIN")
             try:
-                self.store._db.execute("COMMIT" if exc_type is None else "ROLLBACK")
+                yield self._reader
             finally:
-                self.store._lock.release()
-            return False
+                self._reader.execute("COMMIT")
 
+    def _q(self, sql: str, args=()) -> list[sqlite3.Row]:
+        with self._reading() as db:
+            return db.execute(sql, args).fetchall()
+
+    @contextmanager
     def transaction(self):
-        return Store._Tx(self)
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                yield self._db
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+            self._db.execute("COMMIT")
 
-    # ---- runs -----------------------------------------------------------------------
-    def create_run(
-        self,
-        *,
-        body_name: str,
-        body_text: str,
-        variant: str,
-        preset: str,
-        seed: int,
-        settings: dict,
-        code_version: str,
-        generations_target: int,
-        parent_run: int | None = None,
-    ) -> int:
+    # ---- runs -------------------------------------------------------------------------
+    def create_run(self, config: RunConfig, parent_run: int | None = None) -> int:
+        """A new run (status ``created``), stored with the code version that creates it."""
+        d = config.to_dict()
+        ident = [d[k] for k in IDENTITY_KEYS]
         now = time.time()
         with self.transaction() as db:
             cur = db.execute(
-                "INSERT INTO runs (created, updated, status, body_name, body_text, variant, preset, seed,"
-                " settings, code_version, generations_target, parent_run) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
-                (now, now, "created", body_name, body_text, variant, preset, seed, json.dumps(settings),
-                 code_version, generations_target, parent_run),
+                f"INSERT INTO runs (created, updated, status, {', '.join(IDENTITY_KEYS)}, settings, code_version,"
+                " generations_target, parent_run) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+                (now, now, "created", *ident, json.dumps(config.settings()), code_version(),
+                 config.evolution.generations, parent_run),
             )
             return int(cur.lastrowid)
 
-    _RUN_COLS = (
-        "id, created, updated, status, body_name, body_text, variant, preset, seed, settings, code_version,"
-        " generations_target, generations_done, null_fitness, parent_run, owner_pid, note"
-    )
+    @staticmethod
+    def _record(r: sqlite3.Row) -> RunRecord:
+        config = RunConfig.from_dict({**{k: r[k] for k in IDENTITY_KEYS}, **json.loads(r["settings"])})
+        return RunRecord(r["id"], r["created"], r["updated"], r["status"], config, r["code_version"],
+                         r["generations_target"], r["generations_done"], r["null_fitness"], r["parent_run"],
+                         r["owner_pid"])
 
-    def _run(self, row) -> RunRecord:
-        r = list(row)
-        r[9] = json.loads(r[9])
-        return RunRecord(*r)
+    @staticmethod
+    def _summary(r: sqlite3.Row) -> RunSummary:
+        return RunSummary(r["id"], r["status"], r["generations_done"], r["generations_target"], r["body_name"],
+                          r["variant"], r["preset"], r["seed"], r["created"], r["updated"], r["parent_run"],
+                          r["null_fitness"])
 
     def get_run(self, run_id: int) -> RunRecord | None:
-        rows = self._q(f"SELECT {self._RUN_COLS} FROM runs WHERE id=?", (run_id,))
-        return self._run(rows[0]) if rows else None
+        rows = self._q("SELECT * FROM runs WHERE id=?", (run_id,))
+        return self._record(rows[0]) if rows else None
 
-    def list_runs(self) -> list[RunRecord]:
+    def run_summary(self, run_id: int) -> RunSummary | None:
+        rows = self._q("SELECT * FROM runs WHERE id=?", (run_id,))
+        return self._summary(rows[0]) if rows else None
+
+    def list_runs(self) -> list[RunSummary]:
         """Newest first."""
-        return [self._run(r) for r in self._q(f"SELECT {self._RUN_COLS} FROM runs ORDER BY id DESC")]
+        return [self._summary(r) for r in self._q("SELECT * FROM runs ORDER BY id DESC")]
 
-    def newest_unfinished(self) -> RunRecord | None:
-        for r in self.list_runs():
-            if r.status in UNFINISHED and r.generations_done < r.generations_target:
-                return r
-        return None
+    def newest_unfinished(self) -> RunSummary | None:
+        return next((r for r in self.list_runs() if r.unfinished), None)
 
-    def set_status(self, run_id: int, status: str, owner_pid: int | None = None, note: str | None = None) -> None:
+    def set_status(self, run_id: int, status: str, owner_pid: int | None = None) -> None:
         with self.transaction() as db:
-            db.execute(
-                "UPDATE runs SET status=?, updated=?, owner_pid=?, note=COALESCE(?, note) WHERE id=?",
-                (status, time.time(), owner_pid, note, run_id),
-            )
+            db.execute("UPDATE runs SET status=?, updated=?, owner_pid=? WHERE id=?",
+                       (status, time.time(), owner_pid, run_id))
 
     def set_target(self, run_id: int, target: int) -> None:
         with self.transaction() as db:
@@ -254,30 +157,28 @@ class Store:
         with self.transaction() as db:
             db.execute("UPDATE runs SET null_fitness=? WHERE id=?", (value, run_id))
 
-    # ---- generations ------------------------------------------------------------------
+    # ---- generations --------------------------------------------------------------------
     def commit_generation(
         self,
         run_id: int,
-        generation: int,
-        stats: dict,
+        stats: GenerationStats,
         heads: list[Individual],
         elite_index: int,
         checkpoint: dict,
         applied_actions: list[int] = (),
     ) -> None:
         """Everything about one completed generation, atomically."""
+        generation = stats.generation
+        record = stats.to_dict()
+        del record["generation"]
         with self.transaction() as db:
-            db.execute(
-                "INSERT INTO generations (run_id, generation, stats) VALUES (?,?,?)",
-                (run_id, generation, json.dumps(stats)),
-            )
+            db.execute("INSERT INTO generations (run_id, generation, stats) VALUES (?,?,?)",
+                       (run_id, generation, json.dumps(record)))
             for i, h in enumerate(heads):
                 ev = h.evaluation
                 g = np.ascontiguousarray(h.genome, dtype=np.float64)
-                db.execute(
-                    "INSERT OR IGNORE INTO genomes (key, length, data) VALUES (?,?,?)",
-                    (h.key, g.shape[0], g.tobytes()),
-                )
+                db.execute("INSERT OR IGNORE INTO genomes (key, length, data) VALUES (?,?,?)",
+                           (h.key, g.shape[0], g.tobytes()))
                 db.execute(
                     "INSERT INTO heads (run_id, generation, idx, origin, genome_key, fitness, outcome, steps,"
                     " wall_seconds, prev_best) VALUES (?,?,?,?,?,?,?,?,?,?)",
@@ -290,105 +191,79 @@ class Store:
                 if ev.frames is None:
                     continue
                 shape, blob = encode_frames(ev.frames)
-                kinds = ["head"] + (["elite"] if i == elite_index else [])
-                for kind in kinds:
+                for kind in ["head"] + (["elite"] if i == elite_index else []):
                     db.execute(
                         "INSERT INTO trajectories (run_id, generation, idx, kind, frame_dt, shape, frames)"
                         " VALUES (?,?,?,?,?,?,?)",
                         (run_id, generation, i, kind, ev.frame_dt, shape, blob),
                     )
-            db.execute(
-                "INSERT OR REPLACE INTO checkpoints (run_id, generation, state) VALUES (?,?,?)",
-                (run_id, generation, json.dumps(checkpoint)),
-            )
+            db.execute("INSERT OR REPLACE INTO checkpoints (run_id, generation, state) VALUES (?,?,?)",
+                       (run_id, generation, json.dumps(checkpoint)))
             for aid in applied_actions:
                 db.execute("UPDATE actions SET applied_generation=? WHERE id=?", (generation, aid))
-            db.execute(
-                "UPDATE runs SET generations_done=?, updated=? WHERE id=?", (generation + 1, time.time(), run_id)
-            )
+            db.execute("UPDATE runs SET generations_done=?, updated=? WHERE id=?",
+                       (generation + 1, time.time(), run_id))
 
-    def generations(self, run_id: int) -> list[dict]:
+    def generations(self, run_id: int) -> list[GenerationStats]:
         rows = self._q("SELECT generation, stats FROM generations WHERE run_id=? ORDER BY generation", (run_id,))
-        return [{"generation": g, **json.loads(s)} for g, s in rows]
+        return [GenerationStats.from_dict({"generation": r["generation"], **json.loads(r["stats"])}) for r in rows]
 
     def checkpoint(self, run_id: int) -> tuple[int, dict] | None:
         rows = self._q("SELECT generation, state FROM checkpoints WHERE run_id=?", (run_id,))
-        return (rows[0][0], json.loads(rows[0][1])) if rows else None
+        return (rows[0]["generation"], json.loads(rows[0]["state"])) if rows else None
 
-    def heads(self, run_id: int, generation: int, with_genomes: bool = True) -> list[dict]:
-        rows = self._q(
-            "SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best,"
-            + (" g.data" if with_genomes else " NULL")
-            + " FROM heads h JOIN genomes g ON g.key = h.genome_key"
-            " WHERE h.run_id=? AND h.generation=? ORDER BY h.idx",
-            (run_id, generation),
-        )
-        out = []
-        for idx, origin, key, fit, outcome, steps, wall, prev, data in rows:
-            d = {
-                "index": idx,
-                "origin": origin,
-                "genome_key": key,
-                "fitness": fit,
-                "outcome": outcome,
-                "steps": steps,
-                "wall_seconds": wall,
-                "prev_best": prev,
-            }
-            if with_genomes:
-                d["genome"] = np.frombuffer(data, dtype=np.float64).copy()
-            out.append(d)
-        return out
+    _HEAD_SQL = ("SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best{}"
+                 " FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
+
+    @staticmethod
+    def _head(r: sqlite3.Row, with_genome: bool) -> HeadRecord:
+        genome = np.frombuffer(r["data"], dtype=np.float64).copy() if with_genome else None
+        return HeadRecord(r["idx"], r["origin"], r["genome_key"], r["fitness"], r["outcome"], r["steps"],
+                          r["wall_seconds"], r["prev_best"], genome)
+
+    def heads(self, run_id: int, generation: int, with_genomes: bool = True) -> list[HeadRecord]:
+        sql = (self._HEAD_SQL.format(", g.data", " JOIN genomes g ON g.key = h.genome_key") if with_genomes
+               else self._HEAD_SQL.format("", ""))
+        return [self._head(r, with_genomes) for r in self._q(sql, (run_id, generation))]
 
     def head_individuals(self, run_id: int, generation: int) -> list[Individual]:
         """The heads of a stored generation as Individuals (frames attached where stored)."""
-        frames = {
-            idx: (dt, decode_frames(shape, blob))
-            for idx, dt, shape, blob in self._q(
-                "SELECT idx, frame_dt, shape, frames FROM trajectories WHERE run_id=? AND generation=? AND kind='head'",
-                (run_id, generation),
-            )
-        }
+        with self._reading() as db:
+            frames = {
+                r["idx"]: (r["frame_dt"], decode_frames(r["shape"], r["frames"]))
+                for r in db.execute("SELECT idx, frame_dt, shape, frames FROM trajectories"
+                                    " WHERE run_id=? AND generation=? AND kind='head'", (run_id, generation))
+            }
+            sql = self._HEAD_SQL.format(", g.data", " JOIN genomes g ON g.key = h.genome_key")
+            heads = [self._head(r, True) for r in db.execute(sql, (run_id, generation))]
         out = []
-        for d in self.heads(run_id, generation):
-            dt, fr = frames.get(d["index"], (0.0, None))
-            ev = Evaluation(d["fitness"], Outcome(d["outcome"]), d["steps"], d["wall_seconds"], d["prev_best"], fr, dt)
-            out.append(Individual(d["genome"], ev, d["origin"]))
+        for h in heads:
+            dt, fr = frames.get(h.index, (0.0, None))
+            ev = Evaluation(h.fitness, Outcome(h.outcome), h.steps, h.wall_seconds, h.prev_best, fr, dt)
+            out.append(Individual(h.genome, ev, h.origin))
         return out
 
     def trajectory(self, run_id: int, generation: int, idx: int | None = None, kind: str = "elite"):
-        """(index, frame_dt, frames) of a stored trajectory, or None."""
-        if idx is None:
-            rows = self._q(
-                "SELECT idx, frame_dt, shape, frames FROM trajectories WHERE run_id=? AND generation=? AND kind=?",
-                (run_id, generation, kind),
-            )
-        else:
-            rows = self._q(
-                "SELECT idx, frame_dt, shape, frames FROM trajectories"
-                " WHERE run_id=? AND generation=? AND kind=? AND idx=?",
-                (run_id, generation, kind, idx),
-            )
+        """A stored :class:`~app.runs.records.Trajectory`, or None."""
+        sql = "SELECT idx, frame_dt, shape, frames FROM trajectories WHERE run_id=? AND generation=? AND kind=?"
+        args: tuple = (run_id, generation, kind)
+        if idx is not None:
+            sql, args = sql + " AND idx=?", args + (idx,)
+        rows = self._q(sql, args)
         if not rows:
             return None
-        idx, dt, shape, blob = rows[0]
-        return idx, dt, decode_frames(shape, blob)
+        r = rows[0]
+        return Trajectory(r["idx"], r["frame_dt"], decode_frames(r["shape"], r["frames"]))
 
-    # ---- human actions ----------------------------------------------------------------
+    # ---- human actions ------------------------------------------------------------------
     def add_action(self, run_id: int, generation: int, idx: int, action: str) -> int:
         with self.transaction() as db:
-            cur = db.execute(
-                "INSERT INTO actions (run_id, generation, idx, action, created) VALUES (?,?,?,?,?)",
-                (run_id, generation, idx, action, time.time()),
-            )
+            cur = db.execute("INSERT INTO actions (run_id, generation, idx, action, created) VALUES (?,?,?,?,?)",
+                             (run_id, generation, idx, action, time.time()))
             return int(cur.lastrowid)
 
-    def actions(self, run_id: int) -> list[dict]:
-        rows = self._q(
-            "SELECT id, generation, idx, action, created, applied_generation FROM actions WHERE run_id=? ORDER BY id",
-            (run_id,),
-        )
-        return [
-            {"id": a, "generation": g, "index": i, "action": act, "created": c, "applied_generation": ap}
-            for a, g, i, act, c, ap in rows
-        ]
+    def actions(self, run_id: int) -> list[ActionRecord]:
+        rows = self._q("SELECT id, generation, idx, action, created, applied_generation FROM actions"
+                       " WHERE run_id=? ORDER BY id", (run_id,))
+        return [ActionRecord(r["id"], r["generation"], r["idx"], r["action"], r["created"], r["applied_generation"])
+                for r in rows]

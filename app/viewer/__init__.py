@@ -1,1 +1,3 @@
-"""The Viser lab: the stage and its tableaux, meshes, colours and the GUI panels."""
+"""The Viser lab: the view (``view``), its stage (``stage``), what the stage shows
+(``tableaux``), the meshes (``meshes``), colours and legend (``style``), and the GUI panels,
+one module per tab (``gui/``). It imports nothing of ``app`` but :mod:`app.lab`."""

@@ -2,22 +2,35 @@
 
 from __future__ import annotations
 
+from evolution.fitness import Outcome
+
 OUTCOME_COLORS = {  # dark enough to stay distinct under the environment lighting
-    "completed": (30, 90, 210),
-    "dropped": (105, 115, 130),  # the commonest outcome early on: a quiet slate
-    "rejected": (190, 25, 25),
-    "stopped-late": (225, 115, 0),
-    "failed": (25, 25, 25),
+    Outcome.COMPLETED.value: (30, 90, 210),
+    Outcome.DROPPED.value: (105, 115, 130),  # the commonest outcome early on: a quiet slate
+    Outcome.REJECTED.value: (190, 25, 25),
+    Outcome.STOPPED_LATE.value: (225, 115, 0),
+    Outcome.FAILED.value: (25, 25, 25),
 }
 ELITE_COLOR = (245, 195, 0)
 MARK_COLORS = {"favour": (20, 150, 50), "elite": (125, 25, 170), "veto": (240, 240, 240)}
 NEUTRAL_COLOR = (120, 144, 156)
 NULL_COLOR = (150, 150, 150)
-LEGEND_ITEMS = (("completed", OUTCOME_COLORS["completed"]), ("dropped", OUTCOME_COLORS["dropped"]),
-                ("rejected", OUTCOME_COLORS["rejected"]), ("stopped-late", OUTCOME_COLORS["stopped-late"]),
-                ("failed", OUTCOME_COLORS["failed"]), ("elite (best fitness)", ELITE_COLOR),
-                ("favoured", MARK_COLORS["favour"]), ("made elite", MARK_COLORS["elite"]),
-                ("vetoed", MARK_COLORS["veto"]))
+MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.breeding.MARKS
+LEGEND_ITEMS = (tuple(OUTCOME_COLORS.items()) + (("elite (best fitness)", ELITE_COLOR),)
+                + tuple((MARK_WORDS[m], c) for m, c in MARK_COLORS.items()))
 LEGEND = (" · ".join(f'<span style="color:rgb{c}">■</span> {name}' for name, c in LEGEND_ITEMS)
           + " · lighter = selected")
-MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}
+
+
+def lighten(c, amount: float = 0.5) -> tuple[int, int, int]:
+    return tuple(int(round(v + (255 - v) * amount)) for v in c)
+
+
+def individual_color(outcome: str, elite: bool, mark: str | None, selected: bool) -> tuple[int, int, int]:
+    """Outcome as base colour, the elite gold, a human mark overriding both; lighter when selected."""
+    c = OUTCOME_COLORS.get(outcome, NEUTRAL_COLOR)
+    if elite:
+        c = ELITE_COLOR
+    if mark in MARK_COLORS:
+        c = MARK_COLORS[mark]
+    return lighten(c) if selected else c

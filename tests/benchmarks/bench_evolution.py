@@ -141,19 +141,22 @@ def pool_throughput(ctx, genomes, workers: int, repeats: int) -> dict:
 
 def headless_run(body, preset: str, variant: str, seed: int, generations: int, workers: int) -> list[dict]:
     """A real run, as ``evolab run`` does it, in a throw-away store: its per-generation statistics."""
-    from app.runs.runner import RunConfig, Runner, create_run
+    from dataclasses import asdict
+
+    from app.runs.config import RunConfig
+    from app.runs.runner import Runner
     from app.runs.store import Store
 
     with tempfile.TemporaryDirectory() as d:
         store = Store(d)
         cfg = RunConfig.from_preset(body.name, body.source, preset, variant, seed, generations)
-        rid = create_run(store, cfg)
+        rid = store.create_run(cfg)
         ev = ProcessEvaluator(cfg.eval_context(), workers)
         try:
             Runner(store, rid, ev).run()
         finally:
             ev.close()
-        gens = store.generations(rid)
+        gens = [asdict(g) for g in store.generations(rid)]
         store.close()
     return gens
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import asdict
 import statistics
 import sys
 import tempfile
@@ -36,7 +37,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO / "tests"))
 
-from app.lab.service import Lab, LabOptions  # noqa: E402
+from app.lab import Lab, LabOptions  # noqa: E402
 from app.runs.store import Store  # noqa: E402
 from bench_evolution import headless_run  # noqa: E402  (this folder is on sys.path when run as a script)
 from sim.parser import load_body  # noqa: E402
@@ -60,7 +61,7 @@ def lab_run(body, args, browser: str | None) -> tuple[list[dict], list[float], f
     """browser: None, "background" (lab tab behind another tab) or "foreground"."""
     import viser
 
-    from app.viewer.scene import LabView
+    from app.viewer.view import LabView
     from browser_support import CHROMIUM, CHROMIUM_ARGS, free_port
 
     with tempfile.TemporaryDirectory() as d:
@@ -103,7 +104,7 @@ def lab_run(body, args, browser: str | None) -> tuple[list[dict], list[float], f
                     fps = page.evaluate(FPS_JS)  # frames the browser draws while evolution runs
                 time.sleep(0.2)
             lab.shutdown()
-            gens = store.generations(run_id)[: args.generations]
+            gens = [asdict(g) for g in store.generations(run_id)[: args.generations]]
         finally:
             done.set()
             if chromium is not None:

@@ -1,0 +1,92 @@
+"""``evolab check-body`` (parse and summarise a body file) and ``evolab simulate`` (one
+episode of a reference controller, a random genome or a saved one)."""
+
+from __future__ import annotations
+
+from evolution.settings import VARIANTS
+from sim.controllers import REFERENCE_CONTROLLERS
+from sim.settings import PhysicsSettings
+
+from ..runs.bodies import load_body
+from .output import emit, fmt
+
+
+def body_summary(body, settings: PhysicsSettings | None = None) -> dict:
+    s = settings or PhysicsSettings()
+    return {
+        "name": body.name,
+        "segments": len(body.segments),
+        "joints": {"ball": body.n_ball, "hinge": body.n_hinge, "total": len(body.joints)},
+        "dof": body.dof,
+        "mass_kg": round(body.file_mass(s.head_density) * s.mass_scale, 3),
+        "standing_height_m": round(body.standing_height * s.unit_length, 4),
+        "base_segment": body.base,
+        "reference_segment": body.reference,
+    }
+
+
+def cmd_check_body(args) -> int:
+    body = load_body(args.file)
+    d = {"file": args.file, **body_summary(body)}
+    text = (
+        f"{args.file}: ok\n"
+        f"  segments          {d['segments']}\n"
+        f"  joints            {d['joints']['total']} ({d['joints']['ball']} ball-and-socket, "
+        f"{d['joints']['hinge']} hinge)\n"
+        f"  DOF               {d['dof']}\n"
+        f"  total mass        {d['mass_kg']:.1f} kg\n"
+        f"  standing height   {d['standing_height_m']:.3f} m\n"
+        f"  base segment      {d['base_segment']}\n"
+        f"  reference segment {d['reference_segment']} (highest at rest)"
+    )
+    emit(d, args.json, text)
+    return 0
+
+
+SIMULATE_LINES = [
+    ("input_size", "input size"),
+    ("genome_length", "genome length"),
+    ("seed", "seed"),
+    ("fell_at", "below 75 % at (s)"),
+    ("min_height", "min height"),
+    ("final_height", "final height"),
+    ("distance", "forward distance (units)"),
+    ("fitness", "fitness"),
+    ("recorded_fitness", "recorded fitness"),
+    ("outcome", "outcome"),
+    ("steps", "steps"),
+    ("wall_seconds", "wall seconds"),
+    ("real_time_factor", "real-time factor"),
+]
+
+
+def cmd_simulate(args) -> int:
+    from .simulate import simulate
+
+    body = load_body(args.file)
+    d = simulate(body, controller=args.controller, variant=args.variant, seed=args.seed, genome_file=args.genome,
+                 seconds=args.seconds)
+    d = {"file": args.file, **d}
+    lines = [f"{args.file}: controller {d['controller']}" + (f", variant {d['variant']}" if d.get("variant") else "")]
+    for key, label in SIMULATE_LINES:
+        if key in d:
+            lines.append(f"  {label:<26}{fmt(d[key], 6 if 'fitness' in key else 3)}")
+    emit(d, args.json, "\n".join(lines))
+    return 0
+
+
+def add_commands(sub) -> None:
+    c = sub.add_parser("check-body", help="parse and summarise a body file (a path or a bundled name)")
+    c.add_argument("file")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_check_body)
+
+    s = sub.add_parser("simulate", help="run one episode of a controller")
+    s.add_argument("file")
+    s.add_argument("--controller", choices=[*REFERENCE_CONTROLLERS, "random"], default=None)
+    s.add_argument("--variant", choices=VARIANTS, default="sin")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--genome", default=None, help="replay a genome file written by `evolab export`")
+    s.add_argument("--seconds", type=float, default=None)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_simulate)

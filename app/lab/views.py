@@ -1,0 +1,127 @@
+"""What the lab's queries return: frozen records, one declaration per shape.
+
+The stored shapes (run summaries, generation statistics, actions, trajectories) are the
+store's records, re-exported here so that the UIs import them from the lab alone; the
+shapes below are the lab's own compositions. The HTTP API derives its response schemas
+from these classes (:mod:`app.web.schemas`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from evolution.individual import Individual
+from sim.body import Body
+
+from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
+
+__all__ = ["ActionRecord", "BodyView", "GenerationStats", "IndividualView", "LiveGeneration", "Progress",
+           "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Evaluations done / expected in the generation in flight (SPEC §8)."""
+
+    done: int
+    total: int
+
+
+@dataclass(frozen=True)
+class RunSnapshot:
+    """The current run as the UIs show it (``status`` "starting" before there is one)."""
+
+    id: int | None = None
+    status: str = "starting"
+    paused: bool = False
+    mode: str = "fitness"
+    generation: int = 0  # completed generations
+    in_flight: int | None = None  # the generation being evaluated
+    progress: Progress | None = None
+    best: float | None = None
+    null_fitness: float | None = None
+    body: str | None = None
+    variant: str | None = None
+    preset: str | None = None
+    seed: int | None = None
+    generations_target: int | None = None
+    settings: dict | None = None
+    parent_run: int | None = None
+    error: str | None = None
+
+    def status_line(self) -> "RunSnapshot":
+        """What a status display shows (progress and the in-flight counter left out):
+        the lab pushes a status event only when this changes."""
+        return RunSnapshot(self.id, self.status, self.paused, self.mode, self.generation, None, None, self.best,
+                           self.null_fitness, self.body, self.variant, self.preset, self.seed,
+                           self.generations_target, None, self.parent_run, self.error)
+
+
+@dataclass(frozen=True)
+class IndividualView:
+    """A family head of a completed generation (§7.1.4) with its human marks (SPEC §7).
+
+    ``mark`` is the mark pending for the next breeding (current run only); ``actions``
+    every stored action on it. The walking measures (``upright_s``, ``forward_m``,
+    ``gait``) are None where they were not recorded."""
+
+    id: str  # "GENERATION-INDEX"
+    index: int
+    origin: str
+    fitness: float
+    outcome: str
+    steps: int
+    wall_seconds: float
+    elite: bool
+    mark: str | None = None
+    actions: tuple[str, ...] = ()
+    upright_s: float | None = None
+    forward_m: float | None = None
+    gait: dict | None = None
+
+
+@dataclass(frozen=True)
+class SelectionResult:
+    """A stored human action and the mark it leaves pending."""
+
+    action_id: int
+    run_id: int
+    generation: int
+    index: int
+    action: str
+    mark: str | None
+
+
+@dataclass(frozen=True)
+class BodyView:
+    """A body file and what it describes."""
+
+    name: str
+    text: str
+    segments: int | None = None
+    joints: int | None = None
+    dof: int | None = None
+
+    @classmethod
+    def of(cls, body: Body, text: str | None = None) -> "BodyView":
+        return cls(body.name, body.source if text is None else text, len(body.segments), len(body.joints), body.dof)
+
+
+@dataclass(frozen=True)
+class LiveGeneration:
+    """The latest completed generation of the current run, as the scene shows it."""
+
+    run_id: int
+    generation: int
+    heads: tuple[Individual, ...]
+    stats: GenerationStats | None
+    body: Body
+    marks: tuple[str | None, ...] = ()
+
+    @property
+    def elite_index(self) -> int | None:
+        if self.stats is not None:
+            return self.stats.elite_index
+        if not self.heads:
+            return None
+        return max(range(len(self.heads)), key=lambda i: self.heads[i].fitness)

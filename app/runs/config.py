@@ -1,0 +1,107 @@
+"""The run configuration: everything that defines a run, as ONE record with one dict form.
+
+:class:`RunConfig` is what the store keeps for every run, what a genome file carries and
+what the evaluators are built from (:meth:`RunConfig.eval_context`). Its dict form
+(:meth:`RunConfig.to_dict` / :meth:`RunConfig.from_dict`) is the only serialisation::
+
+    {"body_name", "body_text", "variant", "preset", "seed",          # the run's identity
+     "evolution": {...}, "physics": {...}, "controller": {...},       # its settings
+     "fitness": {...}, "record_every": k}
+
+The store keeps the identity keys as columns (they are listed and filtered) and the rest,
+:data:`SETTINGS_KEYS`, as one JSON object (``runs.settings``). Keys missing from an older
+record take the defaults of the dataclasses; unknown keys are refused.
+
+Human actions (§8.1.1; SPEC §7) come from :mod:`evolution.breeding`; the selection modes
+are the runner's: ``fitness`` (the thesis' lottery, marks steering it) and ``aesthetic``
+(the person's picks are the parents).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Literal
+
+from evolution.breeding import ACTIONS
+from evolution.evaluate import EvalContext
+from evolution.fitness import FitnessRule
+from evolution.settings import VARIANTS, ControllerSettings, EvolutionSettings, preset
+from sim.settings import PhysicsSettings, settings_from_dict
+
+MODES = ("fitness", "aesthetic")
+Mode = Literal[MODES]  # type: ignore[valid-type]  (built from the tuple: one list of names)
+Action = Literal[ACTIONS]  # type: ignore[valid-type]
+
+IDENTITY_KEYS = ("body_name", "body_text", "variant", "preset", "seed")
+SETTINGS_KEYS = ("evolution", "physics", "controller", "fitness", "record_every")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything that defines a run (and is stored with it)."""
+
+    body_name: str
+    body_text: str
+    variant: str = "sin"
+    preset: str = "interactive"
+    seed: int = 0
+    evolution: EvolutionSettings = field(default_factory=EvolutionSettings)
+    physics: PhysicsSettings = field(default_factory=PhysicsSettings)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    fitness: FitnessRule = field(default_factory=FitnessRule)
+    record_every: int = 2  # pose frames every k control steps (50 Hz at 10 ms)
+
+    def __post_init__(self):
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, found {self.seed!r}")
+
+    @classmethod
+    def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str = "sin",
+                    seed: int = 0, generations: int | None = None, model: str = "family") -> "RunConfig":
+        """A run of a named size (SPEC §9); ``model`` "ga" is the plain GA of the same budget."""
+        p = preset(preset_name)
+        evo = p.evolution.plain_ga() if model == "ga" else p.evolution
+        if generations is not None:
+            evo = replace(evo, generations=generations)
+        physics = PhysicsSettings(**p.physics_overrides())
+        return cls(body_name, body_text, variant, preset_name, seed, evo, physics)
+
+    def eval_context(self) -> EvalContext:
+        """What an evaluator (and each of its workers) builds its world from."""
+        return EvalContext(self.body_text, self.body_name, self.variant, self.physics, self.controller,
+                           self.fitness, self.record_every)
+
+    # ---- the one dict form -------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "body_name": self.body_name,
+            "body_text": self.body_text,
+            "variant": self.variant,
+            "preset": self.preset,
+            "seed": self.seed,
+            "evolution": asdict(self.evolution),
+            "physics": asdict(self.physics),
+            "controller": asdict(self.controller),
+            "fitness": asdict(self.fitness),
+            "record_every": self.record_every,
+        }
+
+    def settings(self) -> dict:
+        """The settings part of :meth:`to_dict` (what the store keeps as JSON)."""
+        d = self.to_dict()
+        return {k: d[k] for k in SETTINGS_KEYS}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "RunConfig":
+        unknown = set(d) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown run settings: {', '.join(sorted(unknown))}")
+        parts = {
+            "evolution": lambda v: settings_from_dict(EvolutionSettings, v, "evolution"),
+            "physics": lambda v: settings_from_dict(PhysicsSettings, v, "physics"),
+            "controller": lambda v: settings_from_dict(ControllerSettings, v, "controller"),
+            "fitness": lambda v: settings_from_dict(FitnessRule, v, "fitness"),
+        }
+        return cls(**{k: parts[k](v) if k in parts else v for k, v in d.items()})

@@ -1,0 +1,143 @@
+"""The store's schema as an ordered list of migrations (SQLite ``PRAGMA user_version``).
+
+A database at version *v* has had ``MIGRATIONS[:v]`` applied; opening it applies the rest,
+each in its own transaction together with the new version number, so a crash leaves the
+store at a version it really has. Version 0 is also what every store written before this
+list existed reports (main 8c37aa8 and older): their tables are exactly migration 1's,
+which creates them only if they do not exist.
+
+To change the schema, append one function ``def _N_what(db): ...`` to ``MIGRATIONS`` (never
+edit or reorder a released one), e.g. a nullable JSON column::
+
+    def _3_heads_metrics(db):
+        db.execute("ALTER TABLE heads ADD COLUMN metrics TEXT")
+
+A store whose version is newer than this list is refused (``StoreTooNew``) rather than
+written by code that does not know its tables.
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from typing import Callable
+
+
+class StoreTooNew(RuntimeError):
+    """The database was written by a newer evolab (its schema version is unknown here)."""
+
+
+def columns(db: sqlite3.Connection, table: str) -> list[str]:
+    return [r[1] for r in db.execute(f"PRAGMA table_info({table})")]
+
+
+def _script(db: sqlite3.Connection, sql: str) -> None:
+    """Statement by statement (``executescript`` would commit the migration's transaction)."""
+    for statement in sql.split(";\n"):
+        if statement.strip():
+            db.execute(statement)
+
+
+def _1_initial(db: sqlite3.Connection) -> None:
+    """The schema of main 8c37aa8."""
+    _script(db, """
+CREATE TABLE IF NOT EXISTS runs (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    created REAL NOT NULL,
+    updated REAL NOT NULL,
+    status TEXT NOT NULL,
+    body_name TEXT NOT NULL,
+    body_text TEXT NOT NULL,
+    variant TEXT NOT NULL,
+    preset TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    settings TEXT NOT NULL,
+    code_version TEXT NOT NULL,
+    generations_target INTEGER NOT NULL,
+    generations_done INTEGER NOT NULL DEFAULT 0,
+    null_fitness REAL,
+    parent_run INTEGER,
+    owner_pid INTEGER,
+    note TEXT
+);
+CREATE TABLE IF NOT EXISTS generations (
+    run_id INTEGER NOT NULL,
+    generation INTEGER NOT NULL,
+    stats TEXT NOT NULL,
+    PRIMARY KEY (run_id, generation)
+);
+CREATE TABLE IF NOT EXISTS genomes (
+    key TEXT PRIMARY KEY,
+    length INTEGER NOT NULL,
+    data BLOB NOT NULL
+);
+CREATE TABLE IF NOT EXISTS heads (
+    run_id INTEGER NOT NULL,
+    generation INTEGER NOT NULL,
+    idx INTEGER NOT NULL,
+    origin TEXT NOT NULL,
+    genome_key TEXT NOT NULL,
+    fitness REAL NOT NULL,
+    outcome TEXT NOT NULL,
+    steps INTEGER NOT NULL,
+    wall_seconds REAL NOT NULL,
+    prev_best REAL,
+    PRIMARY KEY (run_id, generation, idx)
+);
+CREATE TABLE IF NOT EXISTS trajectories (
+    run_id INTEGER NOT NULL,
+    generation INTEGER NOT NULL,
+    idx INTEGER NOT NULL,
+    kind TEXT NOT NULL,            -- 'elite' (kept) or 'head' (latest generation only)
+    frame_dt REAL NOT NULL,
+    shape TEXT NOT NULL,
+    frames BLOB NOT NULL,
+    PRIMARY KEY (run_id, generation, idx, kind)
+);
+CREATE TABLE IF NOT EXISTS checkpoints (
+    run_id INTEGER PRIMARY KEY,
+    generation INTEGER NOT NULL,
+    state TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS actions (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    run_id INTEGER NOT NULL,
+    generation INTEGER NOT NULL,
+    idx INTEGER NOT NULL,
+    action TEXT NOT NULL,
+    created REAL NOT NULL,
+    applied_generation INTEGER
+);
+""")
+
+
+def _2_drop_runs_note(db: sqlite3.Connection) -> None:
+    """``runs.note`` was never written."""
+    if "note" in columns(db, "runs"):
+        db.execute("ALTER TABLE runs DROP COLUMN note")
+
+
+MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
+    _1_initial,
+    _2_drop_runs_note,
+)
+VERSION = len(MIGRATIONS)
+
+
+def migrate(db: sqlite3.Connection) -> int:
+    """Bring ``db`` (autocommit connection) to :data:`VERSION`; returns the version it had."""
+    start = db.execute("PRAGMA user_version").fetchone()[0]
+    if start > VERSION:
+        raise StoreTooNew(f"this store has schema version {start}; this evolab knows up to {VERSION}")
+    while True:
+        db.execute("BEGIN IMMEDIATE")  # one process migrates; the others then see its version
+        try:
+            v = db.execute("PRAGMA user_version").fetchone()[0]
+            if v >= VERSION:
+                db.execute("COMMIT")
+                return start
+            MIGRATIONS[v](db)
+            db.execute(f"PRAGMA user_version = {v + 1}")
+            db.execute("COMMIT")
+        except BaseException:
+            db.execute("ROLLBACK")
+            raise

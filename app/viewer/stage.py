@@ -1,0 +1,163 @@
+"""The stage: the batched meshes, labels and ground of one scene, and the arrays they replay.
+
+Drawing: all boxes of all individuals are ONE batched mesh (per-instance position,
+orientation, per-axis scale and colour); spheres are another; capped cylinders one
+batched mesh per distinct size (their caps must not be squashed). Per tableau the poses
+are precomputed into arrays (F_max, N·S_group, 3|4), so an animation tick is one slice
+assignment per batched mesh. Clicking a body reports it (viser 1.1.1 gives the batched
+mesh's ``instance_index``; instance // segments-in-that-mesh is the track).
+
+A stage draws on a viser ``scene`` (``server.scene`` for every browser, or one client's
+``client.scene``), so one stage per client is possible.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from .meshes import ShapeGroup, shape_groups, signature
+from .tableaux import Tableau, stack_tracks
+
+
+class Stage:
+    """The batched meshes, the labels and the ground of the scene, and the arrays they replay.
+
+    :meth:`show` swaps in a tableau (meshes are rebuilt only when the shapes or the number
+    of instances change); :meth:`tick` writes the poses of the frame due at a wall time."""
+
+    def __init__(self, scene, atomic, on_pick):
+        self.scene = scene  # viser's SceneApi: server.scene (shared) or client.scene (one browser's)
+        self.atomic = atomic  # the matching server.atomic / client.atomic
+        self.on_pick = on_pick  # fn(track_index, client)
+        self._lock = threading.RLock()
+        self._meshes: list[tuple[ShapeGroup, object]] = []
+        self._labels: list = []
+        self._sig = None
+        self._pos: list[np.ndarray] = []
+        self._quat: list[np.ndarray] = []
+        self._n_frames = 1
+        self._dt = 0.02
+        self._t0 = time.perf_counter()
+        self._last_k = -1
+        self.tableau: Tableau | None = None
+        self.instances = 0
+        self.ground = scene.add_grid("/ground", width=10.0, height=10.0, plane="xy", cell_size=0.25,
+                                            section_size=1.0, plane_color=(236, 239, 241), plane_opacity=0.6)
+
+    # ---- building ---------------------------------------------------------------------
+    def _rebuild(self, groups: list[ShapeGroup], n: int, stacked: np.ndarray, colors: np.ndarray) -> None:
+        for _, h in self._meshes:
+            h.remove()
+        self._meshes = []
+        for g in groups:
+            pos, quat = self._slices(stacked, g)
+            scales = None if g.scales is None else np.tile(g.scales, (n, 1))
+            h = self.scene.add_batched_meshes_simple(
+                f"/lab/{g.key}", g.vertices, g.faces, batched_wxyzs=quat[0], batched_positions=pos[0],
+                batched_scales=scales, batched_colors=np.repeat(colors, len(g.segments), axis=0),
+                flat_shading=g.flat_shading, lod="off", cast_shadow=True, receive_shadow=True)
+            h.on_click(self._click_handler(len(g.segments)))
+            self._meshes.append((g, h))
+
+    def _click_handler(self, per_individual: int):
+        def handler(event) -> None:
+            idx = event.instance_index
+            if idx is None:
+                return
+            self.on_pick(int(idx) // per_individual, event.client)
+
+        return handler
+
+    @staticmethod
+    def _slices(stacked: np.ndarray, g: ShapeGroup) -> tuple[np.ndarray, np.ndarray]:
+        sub = stacked[:, :, g.segments]  # (F, N, Sb, 7)
+        f = sub.shape[0]
+        pos = np.ascontiguousarray(sub[..., :3].reshape(f, -1, 3))
+        quat = np.ascontiguousarray(sub[..., 3:].reshape(f, -1, 4))
+        return pos, quat
+
+    def show(self, tab: Tableau) -> None:
+        groups = shape_groups(tab.geometry)
+        n = len(tab.frames)
+        stacked = stack_tracks(tab.frames, tab.offsets)
+        arrays = [self._slices(stacked, g) for g in groups]
+        sig = signature(groups, n)
+        with self._lock:
+            if sig != self._sig:
+                self._rebuild(groups, n, stacked, tab.colors)
+                self._sig = sig
+            self._pos = [a[0] for a in arrays]
+            self._quat = [a[1] for a in arrays]
+            self._n_frames = stacked.shape[0]
+            self._dt = tab.frame_dt or 0.02
+            self._t0 = time.perf_counter()
+            self._last_k = -1
+            self.tableau = tab
+            self.instances = n * sum(len(g.segments) for g in groups)
+            self._set_colors(tab.colors)
+            self._set_labels(tab.labels)
+            lo, hi = tab.bounds
+            c = (lo + hi) / 2.0
+            self.ground.position = (float(c[0]), float(c[1]), 0.0)
+            self.ground.width = float(max(4.0, hi[0] - lo[0] + 3.0))
+            self.ground.height = float(max(4.0, hi[1] - lo[1] + 3.0))
+            self.tick(time.perf_counter())
+
+    def _set_colors(self, colors: np.ndarray) -> None:
+        for g, h in self._meshes:
+            h.batched_colors = np.repeat(np.asarray(colors, np.uint8), len(g.segments), axis=0)
+
+    def set_colors(self, colors: np.ndarray) -> None:
+        with self._lock:
+            if self.tableau is not None:
+                self.tableau.colors = colors
+            self._set_colors(colors)
+
+    def _set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
+        while len(self._labels) > len(labels):
+            self._labels.pop().remove()
+        for i, (text, pos) in enumerate(labels):
+            p = tuple(float(v) for v in pos)
+            if i < len(self._labels):
+                self._labels[i].text = text
+                self._labels[i].position = p
+            else:
+                self._labels.append(self.scene.add_label(f"/lab/labels/{i}", text, position=p,
+                                                                anchor="bottom-center", font_screen_scale=0.8))
+
+    def set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
+        with self._lock:
+            if self.tableau is not None:
+                self.tableau.labels = labels
+            self._set_labels(labels)
+
+    # ---- animation ------------------------------------------------------------------------
+    def tick(self, now: float) -> bool:
+        """Write the poses of the frame due at wall time ``now``; False if nothing to do."""
+        with self._lock:
+            if not self._meshes:
+                return False
+            k = int((now - self._t0) / self._dt) % self._n_frames
+            if k == self._last_k:
+                return True
+            self._last_k = k
+            with self.atomic():
+                for (g, h), pos, quat in zip(self._meshes, self._pos, self._quat):
+                    h.batched_positions = pos[k]
+                    h.batched_wxyzs = quat[k]
+            return True
+
+    @property
+    def loop_seconds(self) -> float:
+        return self._n_frames * self._dt
+
+    def close(self) -> None:
+        with self._lock:
+            for _, h in self._meshes:
+                h.remove()
+            for h in self._labels:
+                h.remove()
+            self._meshes, self._labels, self._sig = [], [], None

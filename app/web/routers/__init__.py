@@ -1,0 +1,1 @@
+"""One router per resource: health, the current run, the stored runs, the body, selection."""

@@ -1,0 +1,27 @@
+"""Human selection (SPEC §7): favour, elite, veto or clear an individual of the current run."""
+
+from fastapi import APIRouter, Depends, HTTPException
+
+from ...lab import Lab
+from ..deps import CHANGES, get_lab
+from ..schemas import SelectionRequest, SelectionResult
+
+router = APIRouter(prefix="/api", tags=["selection"])
+
+
+def _individual(req: SelectionRequest) -> tuple[int, int]:
+    if req.individual is not None:
+        try:
+            g, i = req.individual.split("-")
+            return int(g), int(i)
+        except ValueError:
+            raise HTTPException(422, f"individual must look like 'GENERATION-INDEX', found {req.individual!r}")
+    if req.generation is None or req.index is None:
+        raise HTTPException(422, "give 'individual' ('GENERATION-INDEX') or both 'generation' and 'index'")
+    return req.generation, req.index
+
+
+@router.post("/selection", response_model=SelectionResult, dependencies=CHANGES)
+def selection(req: SelectionRequest, lab: Lab = Depends(get_lab)):
+    g, i = _individual(req)
+    return lab.mark(req.run_id, g, i, req.action)

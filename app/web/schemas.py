@@ -1,0 +1,70 @@
+"""The API's shapes. Responses are the lab's frozen records themselves (FastAPI derives
+their JSON schemas from the dataclasses); the few shapes of the API's own are below, and
+the request bodies, whose choices are the lab's lists (never retyped).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Literal
+
+from pydantic import BaseModel, Field
+
+from ..lab import (ACTIONS, PRESETS, VARIANTS, Action, ActionRecord, BodyView, GenerationStats, IndividualView,
+                   Mode, RunSnapshot, RunSummary, SelectionResult)
+
+Preset = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
+Variant = Literal[VARIANTS]  # type: ignore[valid-type]
+
+__all__ = ["ACTIONS", "Ack", "ActionRecord", "BodyText", "BodyView", "GenerationStats", "Health", "IndividualView",
+           "ModeRequest", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest", "SelectionResult"]
+
+
+# ---- responses of the API's own ---------------------------------------------------------
+@dataclass(frozen=True)
+class RunInfo(RunSnapshot):
+    """The current run, and where its viewer is."""
+
+    viser_url: str | None = None
+
+    @classmethod
+    def of(cls, snap: RunSnapshot, viser_url: str | None) -> "RunInfo":
+        return cls(**{f.name: getattr(snap, f.name) for f in fields(snap)}, viser_url=viser_url)
+
+
+@dataclass(frozen=True)
+class Health:
+    status: str
+    version: str
+    run_id: int | None
+
+
+@dataclass(frozen=True)
+class Ack:
+    ok: bool = True
+    run_id: int | None = None
+    message: str | None = None
+
+
+# ---- requests -----------------------------------------------------------------------------
+class SelectionRequest(BaseModel):
+    individual: str | None = Field(None, description="'GENERATION-INDEX', e.g. '3-5'")
+    generation: int | None = None
+    index: int | None = None
+    run_id: int | None = None
+    action: Action
+
+
+class BodyText(BaseModel):
+    name: str | None = Field(None, description="letters, digits, '_', '.', '-' (at most 64)")
+    text: str
+
+
+class RestartRequest(BaseModel):
+    preset: Preset | None = None
+    variant: Variant | None = None
+    seed: int | None = None
+
+
+class ModeRequest(BaseModel):
+    mode: Mode
