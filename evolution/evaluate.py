@@ -10,7 +10,7 @@ never stops the run.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,27 +34,6 @@ class EvalContext:
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     fitness: FitnessRule = field(default_factory=FitnessRule)
     record_every: int = 2  # pose frames every k control steps (50 Hz at dt 0.01); 0 = none
-
-    def to_dict(self) -> dict:
-        return {
-            "variant": self.variant,
-            "physics": self.physics.to_dict(),
-            "controller": asdict(self.controller),
-            "fitness": asdict(self.fitness),
-            "record_every": self.record_every,
-        }
-
-    @classmethod
-    def from_dict(cls, d: dict, body_text: str, body_name: str) -> "EvalContext":
-        return cls(
-            body_text=body_text,
-            body_name=body_name,
-            variant=d["variant"],
-            physics=PhysicsSettings.from_dict(d["physics"]),
-            controller=ControllerSettings(**d["controller"]),
-            fitness=FitnessRule(**d["fitness"]),
-            record_every=d.get("record_every", 2),
-        )
 
 
 class EpisodeEvaluator:

@@ -9,7 +9,9 @@ Genome layout (the thesis' "opinions", §6.2): one flat float64 vector
     [ W1 (n_hidden, n_in) row-major | b1 (n_hidden) | W2 (n_out, n_hidden) row-major | b2 (n_out) ]
 
 of length n_hidden·n_in + n_hidden + n_out·n_hidden + n_out.  :func:`unpack` returns
-views into the genome; :func:`pack` inverts it bitwise.
+views into the genome; :func:`pack` inverts it bitwise.  Controllers run the fused policy
+(:mod:`evolution.policy`); :class:`Network` and :func:`forward` are its reference: the
+test oracles it is checked against, used nowhere else.
 """
 
 from __future__ import annotations
@@ -109,7 +111,7 @@ def _sigmoid_inplace(z: np.ndarray) -> np.ndarray:
 
 
 class Network:
-    """The controller network for one genome (§7.2.4).
+    """The reference network for one genome (§7.2.4), the test oracle of :mod:`evolution.policy`.
 
     Holds views into ``genome`` (not a copy: changing the genome changes the network)
     and preallocated hidden and output buffers.  ``forward(x)`` returns the internal

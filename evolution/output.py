@@ -12,7 +12,9 @@ whose three components are the desired angular velocities of the joint's three a
 finite) outputs (0, 0, 0), without division warnings.
 
 :func:`joint_vectors` is the allocating functional form; :class:`OutputDecoder` is the
-allocation-free hot-path form.  Both use :func:`_vectors_into`.
+allocation-free form.  Both use :func:`_vectors_into`.  Controllers run the fused policy
+(:mod:`evolution.policy`); these two are its reference: the test oracles it is checked
+against (``tests/test_network.py``), used nowhere else.
 """
 
 from __future__ import annotations
@@ -97,7 +99,8 @@ def joint_vectors(nodes, out: np.ndarray | None = None) -> np.ndarray:
 
 
 class OutputDecoder:
-    """Hot-path decoder: network output nodes → desired joint velocities (§7.2.3, §5.3).
+    """Reference decoder, the test oracle of :mod:`evolution.policy`: network output nodes
+    → desired joint velocities (§7.2.3, §5.3).
 
     ``joint_dofs`` lists each joint's DOF count, 3 (ball joint) or 1 (hinge), in the
     order of the network's 27-node blocks.  :meth:`decode` writes, per joint,

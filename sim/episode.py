@@ -191,9 +191,5 @@ class Episode:
         self._skel.setPositions(self.bw.rest_positions)
         return frames
 
-    @property
-    def base_height(self) -> float:
-        return float(self._base.getCOM()[2])
-
 
 __all__ = ["Episode", "ROOT_DOFS"]

@@ -62,7 +62,6 @@ class BodyWorld:
     upper: np.ndarray  # (body.dof,) rad
     rest_positions: np.ndarray  # (ROOT_DOFS + dart dofs,) generalised coordinates at rest
     reference_index: int  # index into body_nodes of the reference segment
-    base_index: int  # 0
     rest_reference_height: float  # m, COM height of the reference segment at rest
     rest_base_com: np.ndarray  # (3,) m
     masses: np.ndarray  # (n_segments,) kg, tree order
@@ -267,7 +266,6 @@ def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorl
         upper=np.array(upper),
         rest_positions=np.array(skel.getPositions(), dtype=float),
         reference_index=ref_index,
-        base_index=0,
         rest_reference_height=float(body_nodes[ref_index].getCOM()[2]),
         rest_base_com=np.array(base_bn.getCOM(), dtype=float),
         masses=np.array(masses),

@@ -1,5 +1,5 @@
 """Helpers for the browser tests: a real ``evolab serve`` subprocess, Debian's headless
-Chromium through Playwright, a tiny PNG decoder (zlib only) and the page-side JavaScript
+Chromium through Playwright, screenshot statistics (Pillow) and the page-side JavaScript
 that projects a scene instance to the screen.
 
 No fixed sleeps for readiness: everything polls a condition with a deadline.
@@ -7,16 +7,18 @@ No fixed sleeps for readiness: everything polls a condition with a deadline.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import signal
-import struct
 import subprocess
 import sys
 import urllib.error
 import urllib.request
-import zlib
 from pathlib import Path
+
+import numpy as np
+from PIL import Image
 
 REPO = Path(__file__).resolve().parent.parent
 CHROMIUM = "/usr/bin/chromium"
@@ -116,71 +118,25 @@ class LabServer:
         self._log.close()
 
 
-# ---- PNG (the subset Chromium's screenshots use: 8-bit RGB/RGBA, non-interlaced) ----------
-def decode_png(data: bytes) -> tuple[int, int, int, bytes]:
-    """(width, height, channels, raw pixel bytes row-major) of an 8-bit RGB(A) PNG."""
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
-    pos, idat, width = 8, [], None
-    while pos < len(data):
-        (n,) = struct.unpack(">I", data[pos:pos + 4])
-        kind = data[pos + 4:pos + 8]
-        chunk = data[pos + 8:pos + 8 + n]
-        pos += 12 + n
-        if kind == b"IHDR":
-            width, height, depth, ctype, _, _, interlace = struct.unpack(">IIBBBBB", chunk)
-            assert depth == 8 and ctype in (2, 6) and interlace == 0, "unsupported PNG flavour"
-            channels = 3 if ctype == 2 else 4
-        elif kind == b"IDAT":
-            idat.append(chunk)
-        elif kind == b"IEND":
-            break
-    raw = zlib.decompress(b"".join(idat))
-    stride = width * channels
-    out = bytearray(height * stride)
-    prev = bytearray(stride)
-    for y in range(height):
-        f = raw[y * (stride + 1)]
-        line = bytearray(raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)])
-        if f == 1:
-            for i in range(channels, stride):
-                line[i] = (line[i] + line[i - channels]) & 255
-        elif f == 2:
-            for i in range(stride):
-                line[i] = (line[i] + prev[i]) & 255
-        elif f == 3:
-            for i in range(stride):
-                left = line[i - channels] if i >= channels else 0
-                line[i] = (line[i] + ((left + prev[i]) >> 1)) & 255
-        elif f == 4:
-            for i in range(stride):
-                a = line[i - channels] if i >= channels else 0
-                b = prev[i]
-                c = prev[i - channels] if i >= channels else 0
-                p = a + b - c
-                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-                line[i] = (line[i] + pred) & 255
-        out[y * stride:(y + 1) * stride] = line
-        prev = line
-    return width, height, channels, bytes(out)
+# ---- screenshots ----------------------------------------------------------------------------
+def decode_png(data: bytes) -> np.ndarray:
+    """(height, width, 3) uint8 RGB pixels of a PNG (Pillow)."""
+    with Image.open(io.BytesIO(data)) as im:
+        return np.asarray(im.convert("RGB"))
 
 
 def region_stats(png: bytes, box: tuple[int, int, int, int], step: int = 2) -> dict:
     """Distinct colours and the share of pixels unlike the region's most common colour
     (the background) in ``box`` = (x0, y0, x1, y1), sampling every ``step`` pixels."""
-    w, h, ch, px = decode_png(png)
+    px = decode_png(png)
+    h, w = px.shape[:2]
     x0, y0, x1, y1 = max(0, box[0]), max(0, box[1]), min(w, box[2]), min(h, box[3])
-    counts: dict[tuple, int] = {}
-    for y in range(y0, y1, step):
-        row = y * w * ch
-        for x in range(x0, x1, step):
-            i = row + x * ch
-            c = (px[i], px[i + 1], px[i + 2])
-            counts[c] = counts.get(c, 0) + 1
-    total = sum(counts.values())
-    bg, nbg = max(counts.items(), key=lambda kv: kv[1])
-    far = sum(n for c, n in counts.items() if sum(abs(a - b) for a, b in zip(c, bg)) > 60)
-    return {"distinct": len(counts), "background": bg, "non_background": far / total, "samples": total}
+    sample = px[y0:y1:step, x0:x1:step].reshape(-1, 3).astype(int)
+    colors, counts = np.unique(sample, axis=0, return_counts=True)
+    bg = colors[np.argmax(counts)]
+    far = np.abs(sample - bg).sum(axis=1) > 60
+    return {"distinct": len(colors), "background": tuple(int(v) for v in bg), "non_background": float(far.mean()),
+            "samples": len(sample), "size": (w, h)}
 
 
 # ---- page-side JavaScript ------------------------------------------------------------------

@@ -24,3 +24,21 @@ def wait_until(fn, timeout: float = 30.0, interval: float = 0.1, what: str = "co
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}" + (f" (last error: {last_exc!r})"
                                                                                    if last_exc else ""))
+
+
+def newest_run_done(db_path) -> int:
+    """``generations_done`` of the newest run in a store, read on a read-only connection that
+    takes no lock a stopped writer could be holding (0 while there is no run yet)."""
+    import sqlite3
+    from pathlib import Path
+
+    if not Path(db_path).exists():
+        return 0
+    db = sqlite3.connect(f"file:{db_path}?mode=ro", uri=True, timeout=5)
+    try:
+        row = db.execute("SELECT generations_done FROM runs ORDER BY id DESC LIMIT 1").fetchone()
+        return row[0] if row else 0
+    except sqlite3.OperationalError:  # the schema is not there yet
+        return 0
+    finally:
+        db.close()

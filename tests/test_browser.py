@@ -244,7 +244,9 @@ def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
     out = Path(os.environ.get("EVOLAB_SCREENSHOT") or tmp_path / "lab.png")
     out.parent.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(out))
-    assert out.stat().st_size > 10_000
+    saved = region_stats(out.read_bytes(), (0, 60, PANEL_LEFT, VIEWPORT["height"]))
+    assert saved["size"] == (VIEWPORT["width"], VIEWPORT["height"])  # the whole page, as a PNG
+    assert saved["distinct"] > 40 and saved["non_background"] > 0.01, saved  # the humanoids are in it
 
     # the comparison (Fig. 25): by default every run of the store, then the ones asked for
     runs = sorted(r["id"] for r in lab.get("/api/runs"))
@@ -294,9 +296,9 @@ def test_token_gates_state_changing_controls(tmp_path):
         control(SimpleNamespace(client_id=7, client=None))
         assert called == [7] and view.gui.message.content == "done"
     finally:
+        lab.shutdown()
         view.close()
         server.stop()
-        lab.shutdown()
         store.close()
 
 
@@ -330,7 +332,7 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         view._on_pick(0)
         assert view.selected == 0 and texts[0] != view.stage.tableau.labels[0][0]
     finally:
+        lab.shutdown()
         view.close()
         server.stop()
-        lab.shutdown()
         store.close()

@@ -37,6 +37,35 @@ def test_input_sizes_and_genome_lengths_match_the_readme():
         assert c.shape.n_hidden == hidden and c.shape.n_out == NODES_PER_JOINT * len(HUMANOID.joints)
 
 
+def expected_input_size(body, variant: str, cs: ControllerSettings) -> int:
+    """Input sizes from the body's structure (§7.2.4; SPEC §4), independent of the code that
+    builds the inputs: S − 1 segments relative to the base, 3 numbers per position and per
+    velocity; one number per DOF for angles, velocities and the previous output; the
+    weighted qualitative encodings use (n + 1)³ cells for a 3-vector or a ball joint's
+    three DOFs (spatial, §7.2.2) and n + 1 cells for a scalar or a hinge (§7.2.1)."""
+    rel = len(body.segments) - 1
+    cells1, cells3 = cs.subdivisions + 1, (cs.subdivisions + 1) ** 3
+    per_joint_qual = body.n_ball * cells3 + body.n_hinge * cells1
+    return {
+        "sin": cs.sin_subdivisions + 1,
+        "quant-vector": 3 * rel + 3 * rel + body.dof,
+        "qual-vector": cells3 * rel + cells3 * rel + per_joint_qual,
+        "quant-joint": 3 * body.dof,
+        "qual-joint": 3 * per_joint_qual,
+    }[variant]
+
+
+@pytest.mark.parametrize("name", ["humanoid", "small", "quadruped"])
+def test_input_sizes_and_genome_lengths_follow_the_formula(name):
+    body = load_body(REPO / "bodies" / f"{name}.body")
+    cs = ControllerSettings()
+    for v in ("sin", "quant-vector", "qual-vector", "quant-joint", "qual-joint"):
+        c = NeuralController(body, v)
+        n_in, n_out = expected_input_size(body, v, cs), NODES_PER_JOINT * len(body.joints)
+        assert c.input_size == n_in, (name, v)
+        assert c.genome_length == (n_in + 1) * cs.hidden + (cs.hidden + 1) * n_out, (name, v)  # weights + biases
+
+
 def test_hidden_and_output_layers_are_the_same_for_all_variants():
     shapes = {(NeuralController(HUMANOID, v).shape.n_hidden, NeuralController(HUMANOID, v).shape.n_out)
               for v in VARIANTS}

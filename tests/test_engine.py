@@ -21,6 +21,7 @@ from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
+from support import newest_run_done
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
@@ -119,26 +120,25 @@ def test_kill_9_mid_run_then_resume_gives_the_uninterrupted_statistics(tmp_path)
     proc = subprocess.Popen(EVOLAB + ["run"] + [str(a) for a in args] + ["--data", str(data)],
                             cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
+        # look only while the run and its workers are stopped (SIGSTOP): what we see is what we kill
         deadline = time.monotonic() + 120
         done = 0
         while time.monotonic() < deadline:
-            if (data / "evolab.sqlite").exists():
-                s = Store(data)
-                runs = s.list_runs()
-                done = runs[0].generations_done if runs else 0
-                s.close()
-                if done >= 3:
-                    break
+            os.killpg(proc.pid, signal.SIGSTOP)
+            done = newest_run_done(data / "evolab.sqlite")
+            if done >= 3:
+                break
+            os.killpg(proc.pid, signal.SIGCONT)
             time.sleep(0.02)
-        assert done >= 3, "the run never got going"
-        os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, mid-generation
+        assert 3 <= done < 7, f"the run was seen at {done} complete generations"
+        os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, mid-run
         proc.wait(10)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     s = Store(data)
     rec = s.list_runs()[0]
-    assert rec.status == "running" and rec.generations_done < 7  # interrupted, nothing marked finished
+    assert rec.status == "running" and rec.generations_done == done  # interrupted where seen, nothing finished
     partial = rec.generations_done
     assert len(s.generations(rec.id)) == partial  # whole generations only
     s.close()

@@ -92,9 +92,12 @@ def test_reject_threshold_is_exactly_70_percent_of_steps():
 
 def test_blow_up_is_failed_with_zero_fitness():
     m = FitnessMonitor(100)
-    feed(m, [1.0] * 50, blown={20})
-    fit, outcome = m.finish(20, True)
-    assert (fit, outcome) == (0.0, Outcome.FAILED)
+    assert feed(m, [1.0] * 50, blown={20}) == 20  # the monitor itself stops at the blow-up
+    assert (m.fitness, m.outcome, m.steps) == (0.0, Outcome.FAILED, 20)  # the 19 good steps are forfeit
+    assert m.finish(m.steps, False) == (0.0, Outcome.FAILED)  # whatever the caller then says
+    healthy = FitnessMonitor(100)
+    feed(healthy, [1.0] * 20)
+    assert healthy.fitness > 0 and healthy.outcome is None
 
 
 def test_distance_term_rewards_forward_motion():

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from app.runs.store import Store
-from support import free_port, wait_until
+from support import free_port, newest_run_done, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -69,13 +69,15 @@ def test_sigkill_during_a_generation_then_serve_again_resumes(tmp_path):
                           and r["status"] == "running")(get(base + "/api/run")), 120.0, 0.05,
                    what="a generation in flight")
         before = get(base + "/api/run")["generation"]
+        os.killpg(proc.pid, signal.SIGSTOP)  # stopped where we look: the store as it is when killed
+        seen = newest_run_done(tmp_path / "evolab.sqlite")
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(10)
     finally:
         kill_group(proc)
     s = Store(tmp_path)
     done = s.get_run(run_id).generations_done
-    assert done >= before and len(s.generations(run_id)) == done  # whole generations only
+    assert done == seen >= before and len(s.generations(run_id)) == done  # whole generations only
     s.close()
     proc, base, _ = start_serve(tmp_path)
     try:

@@ -20,7 +20,6 @@ An invalid body never stops or corrupts the running run: it is checked (and reje
 from __future__ import annotations
 
 import threading
-import time
 import traceback
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -107,7 +106,6 @@ class Lab:
         self._last_status: RunSnapshot | None = None
         self._events = EventBus()
         self.version = code_version()
-        self.started = time.time()
 
     # ---- listeners ------------------------------------------------------------------
     def subscribe(self, fn: Listener) -> None:

@@ -14,12 +14,6 @@ from sim.body import Body
 from sim.parser import load_body as parse_file
 
 BUNDLED = Path(str(files(__package__) / "bundled"))
-DEFAULT_BODY = "humanoid"
-
-
-def bundled_names() -> list[str]:
-    """The names of the bundled bodies (``humanoid``, ``quadruped``, ``small``)."""
-    return sorted(p.stem for p in BUNDLED.glob("*.body"))
 
 
 def resolve_body(name_or_path: str | Path) -> Path:

@@ -81,8 +81,8 @@ class RunConfig:
             "variant": self.variant,
             "preset": self.preset,
             "seed": self.seed,
-            "evolution": asdict(self.evolution),
-            "physics": asdict(self.physics),
+            "evolution": self.evolution.to_dict(),
+            "physics": self.physics.to_dict(),
             "controller": asdict(self.controller),
             "fitness": asdict(self.fitness),
             "record_every": self.record_every,
@@ -99,8 +99,8 @@ class RunConfig:
         if unknown:
             raise ValueError(f"unknown run settings: {', '.join(sorted(unknown))}")
         parts = {
-            "evolution": lambda v: settings_from_dict(EvolutionSettings, v, "evolution"),
-            "physics": lambda v: settings_from_dict(PhysicsSettings, v, "physics"),
+            "evolution": EvolutionSettings.from_dict,
+            "physics": PhysicsSettings.from_dict,
             "controller": lambda v: settings_from_dict(ControllerSettings, v, "controller"),
             "fitness": lambda v: settings_from_dict(FitnessRule, v, "fitness"),
         }

@@ -53,12 +53,6 @@ class RunRecord:
     parent_run: int | None
     owner_pid: int | None
 
-    def summary(self) -> RunSummary:
-        c = self.config
-        return RunSummary(self.id, self.status, self.generations_done, self.generations_target, c.body_name,
-                          c.variant, c.preset, c.seed, self.created, self.updated, self.parent_run,
-                          self.null_fitness)
-
 
 @dataclass(frozen=True)
 class GenerationStats:

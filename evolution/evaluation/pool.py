@@ -1,9 +1,11 @@
 """The process pool: one ``spawn``-ed worker process per core, each building its world once.
 
 One task in flight per worker. A worker that dies is replaced and its task sent again (a
-task that kills three workers is recorded as ``failed``). Hand-written because
-``concurrent.futures.ProcessPoolExecutor`` breaks the whole pool when one worker dies
-(``BrokenProcessPool``) and cannot keep a world built per worker across tasks.
+task that kills three workers is recorded as ``failed``). Hand-written on purpose:
+``concurrent.futures.ProcessPoolExecutor`` does neither — one dead worker breaks the whole
+pool (``BrokenProcessPool``) and the tasks in flight are lost, not re-sent — and
+``multiprocessing.Pool`` replaces a dead worker but its task never completes (the result
+waits forever). Neither keeps a world built once per worker across tasks as these do.
 """
 
 from __future__ import annotations
