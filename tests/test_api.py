@@ -192,3 +192,29 @@ def test_token_guards_state_changes(lab):
         assert c.post("/api/run/pause", headers={"X-Evolab-Token": "s3cret"}).status_code == 200
         assert c.post("/api/run/resume?token=s3cret").status_code == 200
         assert c.put("/api/body", json={"text": "x"}).status_code == 401
+
+
+def test_the_schemas_are_the_labs_records_and_choices(client):
+    """Response schemas come from the lab's frozen records; request choices from the lists
+    where they are defined (never retyped)."""
+    from dataclasses import fields
+
+    from app.lab import ACTIONS, MODES, PRESETS, VARIANTS, GenerationStats, IndividualView, RunSnapshot
+
+    spec = client.get("/openapi.json").json()
+    schemas = spec["components"]["schemas"]
+    for record in (GenerationStats, IndividualView):
+        assert set(schemas[record.__name__]["properties"]) == {f.name for f in fields(record)}
+    assert set(schemas["RunInfo"]["properties"]) == {f.name for f in fields(RunSnapshot)} | {"viser_url"}
+    assert {"best_upright_s", "best_forward_m", "elite_upright_s", "elite_forward_m", "elite_gait"} <= set(
+        schemas["GenerationStats"]["properties"])
+
+    def enum(model, field):
+        prop = schemas[model]["properties"][field]
+        options = prop.get("anyOf", [prop])
+        return next(o["enum"] for o in options if "enum" in o)
+
+    assert enum("SelectionRequest", "action") == list(ACTIONS)
+    assert enum("ModeRequest", "mode") == list(MODES)
+    assert enum("RestartRequest", "variant") == list(VARIANTS)
+    assert enum("RestartRequest", "preset") == list(PRESETS)

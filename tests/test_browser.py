@@ -336,3 +336,14 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         view.close()
         server.stop()
         store.close()
+
+
+def test_the_colours_cover_every_outcome_and_mark():
+    from app.viewer.gui.selection_tab import MARK_BUTTONS
+    from app.viewer.style import MARK_COLORS, MARK_WORDS, OUTCOME_COLORS
+    from evolution.breeding import ACTIONS, MARKS
+    from evolution.fitness import Outcome
+
+    assert set(OUTCOME_COLORS) == {o.value for o in Outcome}
+    assert set(MARK_COLORS) == set(MARK_WORDS) == set(MARKS)
+    assert [action for _, action, _, _ in MARK_BUTTONS] == list(ACTIONS)

@@ -164,3 +164,15 @@ def test_only_serve_wires_the_lab_the_web_and_the_viewer_together():
     wiring = [m for m, deps in g.items()
               if {"app.web", "app.viewer"} <= {".".join(d.split(".")[:2]) for d in deps}]
     assert wiring == ["app.cli.serve"], wiring
+
+
+def test_the_readme_layout_table_has_one_line_per_module():
+    import re
+
+    text = (REPO / "README.md").read_text(encoding="utf-8")
+    listed = re.findall(r"^\| `((?:sim|evolution|app)/[\w/]+\.py)` \|", text, flags=re.M)
+    assert len(listed) == len(set(listed)), "a module is listed twice"
+    files = {str(p.relative_to(REPO)) for root in ROOTS for p in (REPO / root).rglob("*.py")}
+    assert set(listed) <= files, f"listed but missing: {sorted(set(listed) - files)}"
+    modules = {f for f in files if not f.endswith("__init__.py") and not f.endswith("__main__.py")}
+    assert modules <= set(listed), f"not in the README's layout table: {sorted(modules - set(listed))}"

@@ -401,7 +401,7 @@ class Lab:
 
     def elite_trajectory(self, run_id: int, generation: int) -> Trajectory | None:
         """The recorded replay of a generation's elite (kept for every generation)."""
-        return self._store.trajectory(run_id, generation, kind="elite")
+        return self._store.elite_trajectory(run_id, generation)
 
     def export(self, run_id: int, generation: int | None = None) -> GenomeFile:
         """The genome file of a generation's elite (default: the last complete generation)."""

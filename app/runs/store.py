@@ -243,13 +243,10 @@ class Store:
             out.append(Individual(h.genome, ev, h.origin))
         return out
 
-    def trajectory(self, run_id: int, generation: int, idx: int | None = None, kind: str = "elite"):
-        """A stored :class:`~app.runs.records.Trajectory`, or None."""
-        sql = "SELECT idx, frame_dt, shape, frames FROM trajectories WHERE run_id=? AND generation=? AND kind=?"
-        args: tuple = (run_id, generation, kind)
-        if idx is not None:
-            sql, args = sql + " AND idx=?", args + (idx,)
-        rows = self._q(sql, args)
+    def elite_trajectory(self, run_id: int, generation: int) -> Trajectory | None:
+        """A generation's stored elite trajectory (kept for every generation), or None."""
+        rows = self._q("SELECT idx, frame_dt, shape, frames FROM trajectories"
+                       " WHERE run_id=? AND generation=? AND kind='elite'", (run_id, generation))
         if not rows:
             return None
         r = rows[0]
