@@ -159,6 +159,7 @@ def test_restart_and_put_body(client, lab):
     assert client.post("/api/run/restart", json={"preset": "bogus"}).status_code == 422
     assert client.post("/api/run/restart", json={"variant": "bogus"}).status_code == 422
     assert client.post("/api/run/restart", json={"seed": -1}).status_code == 422
+    assert client.post("/api/run/restart", json={"seed": 2**63}).status_code == 422
     assert client.get("/api/run").json()["id"] == old["id"]
     r = client.post("/api/run/restart", json={"variant": "quant-joint", "seed": 11})
     assert r.status_code == 200

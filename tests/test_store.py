@@ -191,8 +191,9 @@ def test_the_run_config_has_one_dict_form():
         RunConfig.from_dict({**d, "colour": "red"})
     with pytest.raises(ValueError, match="unknown physics settings"):
         RunConfig.from_dict({**d, "physics": {**d["physics"], "warp": 9}})
-    with pytest.raises(ValueError, match="seed"):
-        RunConfig.from_preset(SMALL.name, SMALL.source, "smoke", seed=-1)
+    for bad in (-1, 2**63, 1.5, True):
+        with pytest.raises(ValueError, match="seed"):
+            RunConfig.from_preset(SMALL.name, SMALL.source, "smoke", seed=bad)
 
 
 def test_a_genome_file_of_format_1_still_reads(tmp_path):

@@ -11,8 +11,8 @@ from ..runs.bodies import load_body
 from .output import emit, fmt
 
 
-def body_summary(body, settings: PhysicsSettings | None = None) -> dict:
-    s = settings or PhysicsSettings()
+def body_summary(body) -> dict:
+    s = PhysicsSettings()
     return {
         "name": body.name,
         "segments": len(body.segments),

@@ -55,7 +55,7 @@ def serve(args) -> int:
     import uvicorn
     import viser
 
-    from ..lab import Lab, LabOptions
+    from ..lab import Lab, LabError, LabOptions
     from ..runs.bodies import load_body
     from ..runs.store import Store
     from ..viewer.view import LabView
@@ -70,7 +70,14 @@ def serve(args) -> int:
     viser_server = viser.ViserServer(host=args.host, port=args.viser_port, verbose=False)
     viser_server.gui.configure_theme(dark_mode=False, control_width="large")
     view = LabView(viser_server, lab, token=args.token)
-    run_id = lab.start()
+    try:
+        run_id = lab.start()
+    except LabError as e:  # e.g. another live process runs the newest unfinished run
+        lab.shutdown()
+        view.close()
+        viser_server.stop()
+        store.close()
+        raise UserError(f"{e} (or start a new run with --new)") from None
     host_shown = f"[{args.host}]" if ":" in args.host else args.host
     viser_url = f"http://{host_shown}:{args.viser_port}"
     api_url = f"http://{host_shown}:{args.port}"

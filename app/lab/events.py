@@ -65,13 +65,13 @@ Listener = Callable[[Event], None]
 class EventBus:
     """Publish from any thread; listeners run on one dispatcher thread."""
 
-    def __init__(self, name: str = "evolab-events"):
+    def __init__(self):
         self._listeners: list[Listener] = []
         self._queue: deque[Event] = deque()
         self._cond = threading.Condition()
         self._busy = False
         self._closed = False
-        self._thread = threading.Thread(target=self._dispatch, name=name, daemon=True)
+        self._thread = threading.Thread(target=self._dispatch, name="evolab-events", daemon=True)
         self._thread.start()
 
     def subscribe(self, fn: Listener) -> None:

@@ -32,6 +32,7 @@ from sim.parser import parse_body
 from sim.settings import PhysicsSettings
 
 from ..runs.config import RunConfig
+from ..runs.errors import RunBusy
 from ..runs.export import export_genome
 from ..runs.genome_file import GenomeFile
 from ..runs.records import GenerationStats
@@ -143,7 +144,7 @@ class Lab:
         before anything stops, so a bad request leaves the current run running."""
         with self._lifecycle:
             cur = self._current
-            old = self._store.get_run(cur.run_id).config if cur is not None else None
+            old = cur.runner.config if cur is not None else None
             name = body_name or (cur.body.name if cur else self.options.body_name)
             text = body_text if body_text is not None else (cur.body.source if cur else self.options.body_text)
             body = parse_body_input(text, name)
@@ -172,8 +173,10 @@ class Lab:
         try:
             runner = Runner(self._store, run_id, evaluator, _Relay(self, run_id))
             runner.ensure_null_fitness()
-        except BaseException:
+        except BaseException as e:
             evaluator.close()
+            if isinstance(e, RunBusy):  # another live process runs it
+                raise Conflict(str(e)) from None
             raise
         if paused:
             runner.pause()

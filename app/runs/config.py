@@ -32,6 +32,7 @@ MODES = ("fitness", "aesthetic")
 Mode = Literal[MODES]  # type: ignore[valid-type]  (built from the tuple: one list of names)
 Action = Literal[ACTIONS]  # type: ignore[valid-type]
 
+MAX_SEED = 2**63 - 1  # the store keeps it as a 64-bit integer
 IDENTITY_KEYS = ("body_name", "body_text", "variant", "preset", "seed")
 SETTINGS_KEYS = ("evolution", "physics", "controller", "fitness", "record_every")
 
@@ -54,8 +55,8 @@ class RunConfig:
     def __post_init__(self):
         if self.variant not in VARIANTS:
             raise ValueError(f"unknown variant {self.variant!r}; choose one of {', '.join(VARIANTS)}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, found {self.seed!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed <= MAX_SEED:
+            raise ValueError(f"seed must be an integer in 0..{MAX_SEED}, found {self.seed!r}")
 
     @classmethod
     def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str = "sin",

@@ -202,7 +202,7 @@ class Runner:
 
     def _go_on(self) -> bool:
         """The loop's decision to run another generation, taken under the controls' lock;
-        a step asked for at the target extends the target by one (SPEC §7: "breed now")."""
+        a step asked for at the target extends the target by one (a step always runs one)."""
         with self._lock:
             if not self._stop.is_set() and self.next_generation >= self.target and self._step_budget > 0:
                 self.target = self.next_generation + 1

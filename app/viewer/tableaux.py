@@ -62,13 +62,13 @@ def rest_box(frame: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarray]
     return (p - sizes / 2.0).min(axis=0), (p + sizes / 2.0).max(axis=0)
 
 
-def grid_offsets(n: int, dx: float, dy: float, per_row: int = PER_ROW) -> np.ndarray:
-    """Rows of up to ``per_row`` along y (index 0 leftmost seen from the front, +x), further
+def grid_offsets(n: int, dx: float, dy: float) -> np.ndarray:
+    """Rows of up to ``PER_ROW`` along y (index 0 leftmost seen from the front, +x), further
     rows behind (−x); centred on y = 0."""
-    cols = min(n, per_row)
+    cols = min(n, PER_ROW)
     out = np.zeros((n, 3))
     for i in range(n):
-        r, c = divmod(i, per_row)
+        r, c = divmod(i, PER_ROW)
         out[i] = (-r * dx, (c - (cols - 1) / 2.0) * dy, 0.0)
     return out
 
