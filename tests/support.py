@@ -39,3 +39,21 @@ def degenerate_body(n: int = 63) -> str:
         lines += ["segment", f"segmentID {i}", "segmentType 0", "segmentDimension 0.5, 0.5, 0.5",
                   "segmentPosition 0.0, -0.5, 0.0"]
     return "\n".join(lines) + "\n"
+
+
+def newest_run_done(db_path) -> int:
+    """``generations_done`` of the newest run in a store, read on a read-only connection that
+    takes no lock a stopped writer could be holding (0 while there is no run yet)."""
+    import sqlite3
+    from pathlib import Path
+
+    if not Path(db_path).exists():
+        return 0
+    db = sqlite3.connect(f"file:{db_path}?mode=ro", uri=True, timeout=5)
+    try:
+        row = db.execute("SELECT generations_done FROM runs ORDER BY id DESC LIMIT 1").fetchone()
+        return row[0] if row else 0
+    except sqlite3.OperationalError:  # the schema is not there yet
+        return 0
+    finally:
+        db.close()
