@@ -4,7 +4,8 @@ Fitness selection: rank the pool; tickets 1 (worst) … N (best); then
 
 * 1 elite — the best head — is carried over unchanged;
 * round(30 %) are drawn by lottery *with replacement* and carried over unchanged;
-* round(10 %) are fresh random genomes, N(0, 1) per opinion (§6.2);
+* round(10 %) are fresh random genomes, N(0, 1) per opinion (§6.2) — or the spread the
+  run starts from (``sample``: ``EvolutionSettings.init_sigma``, a variant's own);
 * the rest are children of two *distinct* lottery-drawn parents: each gene from the
   first-drawn (dominant) parent with p = 0.75, else from the second.
 
@@ -23,6 +24,7 @@ the only parents; fitness does not select.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -137,8 +139,10 @@ def breed(
     rng: np.random.Generator,
     marks: Marks | None = None,
     genome_length: int | None = None,
+    sample: Callable[[np.random.Generator], np.ndarray] | None = None,
 ) -> list[Individual]:
-    """The next generation's N = settings.families heads from this generation's heads."""
+    """The next generation's N = settings.families heads from this generation's heads;
+    ``sample(rng)`` draws a fresh random genome (default N(0, 1) per opinion)."""
     n = settings.families
     length = genome_length if genome_length is not None else heads[0].genome.shape[0]
     marks = marks or Marks()
@@ -159,7 +163,7 @@ def breed(
             out.append(pool[int(k)].copy_as("carried"))
     n_random = sh.random if pool else n
     for _ in range(n_random):
-        out.append(Individual(rng.standard_normal(length), None, "random"))
+        out.append(Individual(rng.standard_normal(length) if sample is None else sample(rng), None, "random"))
     if pool:
         for _ in range(sh.children):
             i, j = _draw_pair(p, rng)
@@ -175,6 +179,7 @@ def breed_aesthetic(
     settings: EvolutionSettings,
     rng: np.random.Generator,
     genome_length: int | None = None,
+    sample: Callable[[np.random.Generator], np.ndarray] | None = None,
 ) -> list[Individual]:
     """Pure aesthetic selection: the picks are carried over unchanged and are the only
     parents (equal tickets); children are a 75/25 crossover of two distinct picks (a copy
@@ -195,5 +200,5 @@ def breed_aesthetic(
         g = crossover(uniq[i].genome, uniq[j].genome, settings.dominance, rng)
         out.append(Individual(g + rng.normal(0.0, sigma, length), None, "child"))
     for _ in range(n_random):
-        out.append(Individual(rng.standard_normal(length), None, "random"))
+        out.append(Individual(rng.standard_normal(length) if sample is None else sample(rng), None, "random"))
     return out

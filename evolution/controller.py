@@ -22,6 +22,8 @@ from .variants import Variant
 
 
 class NeuralController:
+    init_sigma = 1.0  # §6.2: initial opinions N(0, 1)
+
     def __init__(
         self,
         body: Body,
@@ -48,6 +50,11 @@ class NeuralController:
     @property
     def genome_length(self) -> int:
         return self.shape.genome_length
+
+    @property
+    def gene_scale(self) -> np.ndarray:
+        """Relative initial spread per opinion: all alike (§6.2)."""
+        return np.ones(self.genome_length)
 
     def random_genome(self, rng: np.random.Generator) -> np.ndarray:
         """N(0, 1) opinions (§6.2) from a seeded generator."""

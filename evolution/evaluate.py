@@ -1,4 +1,5 @@
-"""Evaluate one genome: run its episode with the thesis fitness (§7.1.4) in a reusable world.
+"""Evaluate one genome: run its episode under its fitness rule (§7.1.4, or the walking
+fitness) in a reusable world, and measure it (upright time, forward metres, gait).
 
 :class:`EvalContext` is everything a worker needs to build its world once (picklable:
 body text, settings, variant); :class:`EpisodeEvaluator` holds one built world and one
@@ -16,11 +17,12 @@ import numpy as np
 
 from sim.episode import Episode
 from sim.parser import parse_body
+from sim.measure import Tracker
 from sim.rollout import run
 from sim.settings import PhysicsSettings
 
-from .controller import NeuralController
-from .fitness import FitnessMonitor, FitnessRule, Outcome
+from .controllers import make_controller
+from .fitness import FitnessRule, Outcome, make_monitor
 from .individual import Evaluation
 from .settings import ControllerSettings
 
@@ -64,7 +66,8 @@ class EpisodeEvaluator:
         self.ctx = ctx
         self.body = parse_body(ctx.body_text, ctx.body_name)
         self.episode = Episode(self.body, ctx.physics)
-        self.controller = NeuralController(self.body, ctx.variant, ctx.physics, ctx.controller)
+        self.controller = make_controller(self.body, ctx.variant, ctx.physics, ctx.controller)
+        self.tracker = Tracker(self.episode)
 
     @property
     def genome_length(self) -> int:
@@ -74,12 +77,14 @@ class EpisodeEvaluator:
                  steps: int | None = None) -> Evaluation:
         n = steps or self.ctx.physics.episode_steps
         t0 = time.perf_counter()
-        monitor = FitnessMonitor(n, prev_best, self.ctx.fitness)
+        monitor = make_monitor(n, prev_best, self.ctx.fitness)
+        m = None
         try:
             self.controller.set_genome(genome)
-            r = run(self.episode, self.controller, n, monitor, self.ctx.record_every if record else 0)
+            r = run(self.episode, self.controller, n, monitor, self.ctx.record_every if record else 0,
+                    tracker=self.tracker)
             fitness, outcome = monitor.finish(r.steps, r.blown_up)
-            positions, steps_done = r.positions, r.steps
+            positions, steps_done, m = r.positions, r.steps, r.measurements
             if not np.isfinite(fitness):
                 fitness, outcome = 0.0, Outcome.FAILED
         except Exception:  # a simulation that breaks is one failed individual, never the run
@@ -92,6 +97,7 @@ class EpisodeEvaluator:
             prev_best=prev_best,
             frame_dt=self.ctx.record_every * self.ctx.physics.control_dt if positions is not None else 0.0,
             positions=positions,
+            **measured(m, outcome),
         )
 
     def attach_frames(self, ev: Evaluation) -> Evaluation:
@@ -107,9 +113,17 @@ class EpisodeEvaluator:
 
         n = steps or self.ctx.physics.episode_steps
         t0 = time.perf_counter()
-        monitor = FitnessMonitor(n, None, self.ctx.fitness)
-        r = run(self.episode, NoneController(), n, monitor, self.ctx.record_every)
+        monitor = make_monitor(n, None, self.ctx.fitness)
+        r = run(self.episode, NoneController(), n, monitor, self.ctx.record_every, tracker=self.tracker)
         fitness, outcome = monitor.finish(r.steps, r.blown_up)
         ev = Evaluation(float(fitness), outcome, r.steps, time.perf_counter() - t0, None, None,
-                        self.ctx.record_every * self.ctx.physics.control_dt, r.positions)
+                        self.ctx.record_every * self.ctx.physics.control_dt, r.positions,
+                        **measured(r.measurements, outcome))
         return self.attach_frames(ev)
+
+
+def measured(m, outcome: Outcome) -> dict:
+    """The Evaluation fields of a rollout's measurements (zeros for a failed episode)."""
+    if m is None or outcome == Outcome.FAILED:
+        return {"upright_s": 0.0, "forward_m": 0.0, "gait": None}
+    return {"upright_s": m.upright_s, "forward_m": m.forward_m, "gait": m.gait}

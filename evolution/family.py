@@ -117,9 +117,12 @@ class Generation:
 
     def stats(self) -> dict:
         """Per-generation statistics (seconds and the null-AI fitness are the runner's)."""
-        fit = np.array([h.fitness for h in self.heads])
+        heads = self.heads
+        fit = np.array([h.fitness for h in heads])
         n_ev = len(self.evaluations)
         outcomes = [e.outcome for e in self.evaluations]
+        elite = heads[int(np.argmax(fit))].evaluation
+        evs = [h.evaluation for h in heads]
         return {
             "best": float(fit.max()),
             "mean": float(fit.mean()),
@@ -129,4 +132,10 @@ class Generation:
             "failed": outcomes.count(Outcome.FAILED) / n_ev if n_ev else 0.0,
             "learned_by_mimicking": sum(self.learned) / len(self.families),
             "evaluations": n_ev,
+            # measurements (sim.measure): the best over the heads, and the elite's
+            "best_upright_s": max(e.upright_s for e in evs),
+            "best_forward_m": max(e.forward_m for e in evs),
+            "elite_upright_s": elite.upright_s,
+            "elite_forward_m": elite.forward_m,
+            "elite_gait": None if elite.gait is None else elite.gait.to_dict(),
         }

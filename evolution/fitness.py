@@ -13,6 +13,23 @@ minimum so far::
   *rejected*, from 70 % on *stopped-late*. Not applied without a previous generation;
 * *failed*: the physics blew up → fitness 0 (never stops a run);
 * *completed*: ran the whole episode.
+
+The *walking* fitness (``FitnessRule.kind == "walking"``, :class:`WalkingMonitor`) keeps
+the drop rule, the early-outs and the outcomes, and changes what a step is worth::
+
+    fitness += [w_up·dt + w_fwd·Δx_COM]  − w_ctl·dt·mean((v / v_max)²)
+
+per control step while upright, the bracket only while a foot is on the ground (a step
+in flight — hopping, running, a leap — earns nothing: the lab's target is walking):
+w_up per second upright (1: standing the whole 10 s is
+worth 10), w_fwd per metre the whole body's centre of mass moves forward (5: walking
+2 m doubles a stander's score), w_ctl per second of every motor commanded at full speed
+(0.1: a small price on thrashing). Why not §7.1.4: its height term squares the
+*running minimum* of the head's height, so any crouch is paid for the rest of the
+episode while distance is worth a tenth of standing per body unit; its distance is the
+base's, which a lunge moves as well as a step; and a 5 s episode pays for falling
+forward at its end. Here the trunk may bob, distance is the whole body's and counts
+only while upright, and the episodes are 10 s (the ``walk`` preset).
 """
 
 from __future__ import annotations
@@ -21,7 +38,11 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+import numpy as np
+
 from sim.rollout import DROP_HEIGHT
+
+from .settings import FITNESSES
 
 
 class Outcome(str, Enum):
@@ -34,14 +55,22 @@ class Outcome(str, Enum):
 
 @dataclass(frozen=True)
 class FitnessRule:
-    """The constants of §7.1.4."""
+    """The constants of §7.1.4, and of the walking fitness (``kind`` "walking")."""
 
+    kind: str = "thesis"
     drop_height: float = DROP_HEIGHT  # the same fact as sim.rollout's "fell" line
     early_out_from: float = 0.4  # fraction of the episode
     early_out_ratio: float = 0.4  # of the previous generation's best
     reject_before: float = 0.7  # fraction of the episode
     height_weight: float = 0.01
     distance_weight: float = 0.001
+    upright_weight: float = 1.0  # walking: per second upright
+    forward_weight: float = 5.0  # walking: per metre of centre-of-mass travel forward
+    control_weight: float = 0.1  # walking: per second of every motor at full speed
+
+    def __post_init__(self):
+        if self.kind not in FITNESSES:
+            raise ValueError(f"fitness kind must be one of {', '.join(FITNESSES)}, found {self.kind!r}")
 
     def increment(self, h: float, d: float) -> float:
         """One step's fitness increment for the running-minimum height h and distance d."""
@@ -83,12 +112,8 @@ class FitnessMonitor:
         if height < self.h_min:
             self.h_min = height
         self.fitness += r.increment(self.h_min, distance)
-        if self.prev_best is not None and steps >= self.early_from_step and steps < self.total:
-            limit = r.early_out_ratio * self.prev_best * (steps / self.total)
-            if self.fitness < limit:
-                self.fitness *= self.total / steps
-                self.outcome = Outcome.REJECTED if steps < self.reject_before_step else Outcome.STOPPED_LATE
-                return True
+        if self._early_out(steps):
+            return True
         if steps >= self.total:
             self.outcome = Outcome.COMPLETED
             return True
@@ -97,6 +122,17 @@ class FitnessMonitor:
     def __call__(self, episode) -> bool:
         return self.observe(episode.steps, episode.height, episode.distance, episode.blown_up)
 
+    def _early_out(self, steps: int) -> bool:
+        """The comparative early-out (shared by both fitnesses); True = stopped."""
+        r = self.rule
+        if self.prev_best is not None and steps >= self.early_from_step and steps < self.total:
+            limit = r.early_out_ratio * self.prev_best * (steps / self.total)
+            if self.fitness < limit:
+                self.fitness *= self.total / steps
+                self.outcome = Outcome.REJECTED if steps < self.reject_before_step else Outcome.STOPPED_LATE
+                return True
+        return False
+
     def finish(self, steps: int, blown_up: bool) -> tuple[float, Outcome]:
         """Final (fitness, outcome) after the episode loop ended."""
         if blown_up:
@@ -104,3 +140,49 @@ class FitnessMonitor:
         if self.outcome is None:  # the loop ended without the monitor deciding
             self.outcome = Outcome.COMPLETED
         return self.fitness, self.outcome
+
+
+class WalkingMonitor(FitnessMonitor):
+    """The walking fitness (module docstring): upright seconds, centre-of-mass metres
+    forward while upright, a small control cost; the drop rule and early-outs of §7.1.4."""
+
+    def __init__(self, total_steps: int, prev_best: float | None = None, rule: FitnessRule | None = None):
+        super().__init__(total_steps, prev_best, rule or FitnessRule(kind="walking"))
+        self._x = None
+
+    def __call__(self, episode) -> bool:
+        r = self.rule
+        self.steps = steps = episode.steps
+        if episode.blown_up:
+            self.fitness = 0.0
+            self.outcome = Outcome.FAILED
+            return True
+        if episode.height < r.drop_height:
+            self.outcome = Outcome.DROPPED
+            return True
+        if self._x is None:
+            self._x = float(episode.rest_com[0])
+            self._down = np.ones(len(episode.feet), dtype=bool)
+        x = float(episode.com()[0])
+        dt = episode.settings.control_dt
+        gain = 0.0
+        if not self._down.size or episode.feet_down(self._down).any():  # supported: walking, not flying
+            gain = r.upright_weight * dt + r.forward_weight * (x - self._x)
+        self._x = x
+        v = episode.last_command
+        if v is not None and r.control_weight:
+            vmax = episode.settings.max_joint_speed
+            gain -= r.control_weight * dt * float(np.dot(v, v)) / (v.shape[0] * vmax * vmax)
+        self.fitness += gain
+        if self._early_out(steps):
+            return True
+        if steps >= self.total:
+            self.outcome = Outcome.COMPLETED
+            return True
+        return False
+
+
+def make_monitor(total_steps: int, prev_best: float | None, rule: FitnessRule) -> FitnessMonitor:
+    """The monitor of the rule's kind: §7.1.4's or the walking fitness."""
+    cls = WalkingMonitor if rule.kind == "walking" else FitnessMonitor
+    return cls(total_steps, prev_best, rule)

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.measure import Gait
+
 from .fitness import Outcome
 
 
@@ -22,6 +24,9 @@ class Evaluation:
     frames: np.ndarray | None = field(default=None, repr=False)  # (F, S, 7) float32 poses, for the scene
     frame_dt: float = 0.0
     positions: np.ndarray | None = field(default=None, repr=False)  # (F, n) recorded generalised coordinates
+    upright_s: float = 0.0  # s before the head first dropped below 75 % (sim.measure)
+    forward_m: float = 0.0  # m the centre of mass moved forward while upright
+    gait: Gait | None = None  # touchdowns, cadence, stride, airborne fraction; None without feet
 
     def to_dict(self) -> dict:
         return {
@@ -30,7 +35,13 @@ class Evaluation:
             "steps": self.steps,
             "wall_seconds": self.wall_seconds,
             "prev_best": self.prev_best,
+            **self.metrics(),
         }
+
+    def metrics(self) -> dict:
+        """The measurements as plain JSON data: ``upright_s``, ``forward_m``, ``gait``."""
+        return {"upright_s": self.upright_s, "forward_m": self.forward_m,
+                "gait": None if self.gait is None else self.gait.to_dict()}
 
 
 @dataclass(eq=False)

@@ -41,7 +41,7 @@ from sim.episode import Episode
 from sim.settings import PhysicsSettings
 
 from .encoding import MixedQualEncoder, QualEncoder
-from .settings import VARIANTS, ControllerSettings
+from .settings import THESIS_VARIANTS, ControllerSettings
 
 
 def joint_limits(body: Body) -> tuple[np.ndarray, np.ndarray]:
@@ -68,8 +68,8 @@ class Variant:
         physics: PhysicsSettings | None = None,
         cs: ControllerSettings | None = None,
     ):
-        if variant_id not in VARIANTS:
-            raise ValueError(f"unknown variant {variant_id!r}; choose one of {', '.join(VARIANTS)}")
+        if variant_id not in THESIS_VARIANTS:
+            raise ValueError(f"unknown variant {variant_id!r}; choose one of {', '.join(THESIS_VARIANTS)}")
         physics = physics or PhysicsSettings()
         cs = cs or ControllerSettings()
         self.id = variant_id

@@ -148,6 +148,17 @@ class Body:
         return min(self.rest_com[s][1] - self.segment(s).half_extents[1] for s in self.order)
 
     @cached_property
+    def feet(self) -> tuple[int, ...]:
+        """The segments that touch the ground at rest (their lowest point is the body's),
+        the base excepted, in tree order: what a gait is measured on. Empty for a body
+        resting on its base alone."""
+        low = self.lowest_point
+        return tuple(
+            s for s in self.order
+            if s != self.base and self.rest_com[s][1] - self.segment(s).half_extents[1] - low <= 1e-9
+        )
+
+    @cached_property
     def highest_point(self) -> float:
         return max(self.rest_com[s][1] + self.segment(s).half_extents[1] for s in self.order)
 

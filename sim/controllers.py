@@ -32,13 +32,16 @@ class NoneController:
         return None
 
 
+HOLD_GAIN = 10.0  # 1/s: the hold controller's v = -gain * angle (stands the humanoid 10 s)
+
+
 class HoldController:
     """Every joint held at its rest angle (0) by a proportional law on the velocity command:
     v = -gain * angle. The SERVO motor's velocity tracking supplies the damping."""
 
     name = "hold"
 
-    def __init__(self, gain: float = 10.0):
+    def __init__(self, gain: float = HOLD_GAIN):
         self.gain = gain
         self._q = None
         self._v = None

@@ -10,8 +10,10 @@ episodes in a worker without rebuilding::
         ep.height, ep.distance          # cheap scalars, updated every step
 
 Per-step scalars are updated by :meth:`step`; the larger observations (segment positions
-and velocities relative to the base, joint angles and angular velocities) and the pose
-snapshot are read on demand, into caller-owned buffers when given.
+and velocities relative to the base, joint angles and angular velocities, the whole-body
+centre of mass, the base's attitude, which feet touch the ground) and the pose snapshot
+are read on demand, into caller-owned buffers when given. :meth:`push` changes the base's
+velocity (a shove from outside).
 
 Control (§5.3): the desired velocity of each DOF is a SERVO command, reached with at most
 the torque limit; the command is held for ``substeps`` physics steps (``World.step(False)``:
@@ -62,8 +64,14 @@ class Episode:
         self._inv_unit = 1.0 / self.settings.unit_length
         self._blowup = self.settings.blowup_speed
         self._motors_on = True
+        self._root = self._skel.getJoint(0)
+        self._ground = self.bw.ground
+        self._feet = [self._nodes[body.order.index(f)] for f in body.feet]
+        self._foot_names = {n.getName(): k for k, n in enumerate(self._feet)}
+        self.feet = body.feet  # segment ids of the feet (the segments touching the ground at rest)
         self.n_segments = len(self._nodes)
         self.dof = body.dof
+        self.rest_com = np.array(self._skel.getCOM(), dtype=float)  # (3,) m, whole body at rest
         self.reset()
 
     # ---- episode control -----------------------------------------------------------
@@ -121,6 +129,12 @@ class Episode:
         vel = self._skel.getVelocities()
         if not (np.abs(vel, out=vel).max() < self._blowup):  # also catches NaN
             self.blown_up = True
+
+    @property
+    def last_command(self) -> np.ndarray | None:
+        """The last step's desired velocities after clipping (file DOF order; a DOF's sign
+        may be DART's), or None when the motors were off. A view: do not keep it."""
+        return self._scratch if self._motors_on else None
 
     @property
     def time(self) -> float:
@@ -194,6 +208,72 @@ class Episode:
     @property
     def base_height(self) -> float:
         return float(self._base.getCOM()[2])
+
+    def com(self) -> np.ndarray:
+        """(3,) whole-body centre of mass, world frame, m."""
+        return self._skel.getCOM()
+
+    def com_velocity(self) -> np.ndarray:
+        """(3,) whole-body centre-of-mass velocity, world frame, m/s."""
+        return self._skel.getCOMLinearVelocity()
+
+    def foot_com(self, k: int) -> np.ndarray:
+        """(3,) centre of mass of foot k (index into :attr:`feet`), world frame, m."""
+        return self._feet[k].getCOM()
+
+    def foot_velocity(self, k: int) -> np.ndarray:
+        return self._feet[k].getCOMLinearVelocity()
+
+    def base_rotation(self) -> np.ndarray:
+        """(3, 3) world orientation of the base segment (identity at rest)."""
+        return self._base.getWorldTransform().rotation()
+
+    def base_angular_velocity(self) -> np.ndarray:
+        """(3,) world angular velocity of the base segment, rad/s."""
+        return self._base.getAngularVelocity()
+
+    def feet_down(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(len(feet),) bool: which feet touch the ground, from DART's contacts of the
+        last physics step (at rest, before any step, every foot is down by definition).
+        Cheap: one set lookup per foot; contacts are walked one by one only when some
+        other segment is in contact too (then a foot touching a segment is not "down")."""
+        out = np.empty(len(self._feet), dtype=bool) if out is None else out
+        if self.steps == 0:
+            out[:] = True
+            return out
+        r = self._world.getLastCollisionResult()
+        n = 0
+        for k, f in enumerate(self._feet):
+            d = r.inCollision(f)
+            out[k] = d
+            n += d
+        if n and len(r.getCollidingBodyNodes()) > n + 1:  # something besides feet and ground
+            out[:] = False
+            ground, feet = self._ground, self._foot_names
+            for i in range(r.getNumContacts()):
+                c = r.getContact(i)
+                a = c.collisionObject1.getShapeFrame().getBodyNodePtr().getName()
+                b = c.collisionObject2.getShapeFrame().getBodyNodePtr().getName()
+                if a == ground and b in feet:
+                    out[feet[b]] = True
+                elif b == ground and a in feet:
+                    out[feet[a]] = True
+        return out
+
+    def heading(self) -> np.ndarray:
+        """(3,) unit horizontal direction the base faces (its x axis on the ground plane;
+        +x at rest)."""
+        f = self.base_rotation()[:, 0].copy()
+        f[2] = 0.0
+        n = float(np.hypot(f[0], f[1]))
+        return f / n if n > 1e-9 else np.array([1.0, 0.0, 0.0])
+
+    def push(self, dv: float) -> None:
+        """A shove: the base's velocity changes by ``dv`` m/s horizontally *backwards*
+        (opposite to :meth:`heading`). The other segments' joint velocities are relative
+        to the base, so they move with it: the whole body's momentum changes by M·dv."""
+        v = self._base.getLinearVelocity() - dv * self.heading()
+        self._root.setLinearVelocity(v)
 
 
 __all__ = ["Episode", "ROOT_DOFS"]

@@ -1,16 +1,18 @@
-"""Run one episode of a controller and summarise it; optionally record poses for replay."""
+"""Run one episode of a controller and summarise it; optionally record poses for replay,
+optionally shove the body (:meth:`Episode.push`) at given times."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
 from .episode import Episode
+from .measure import DROP_HEIGHT, Measurements, Tracker
 
-DROP_HEIGHT = 0.75  # §7.1.4: below 75 % of standing height the body has fallen
+__all__ = ["DROP_HEIGHT", "Rollout", "run"]
 
 
 @dataclass
@@ -28,6 +30,7 @@ class Rollout:
     blown_up: bool
     positions: np.ndarray | None = field(default=None, repr=False)  # (F, n) generalised coordinates
     frame_dt: float = 0.0
+    measurements: Measurements | None = None  # upright time, forward metres, gait (sim.measure)
 
     @property
     def real_time_factor(self) -> float:
@@ -40,15 +43,24 @@ def run(
     steps: int | None = None,
     monitor: Callable[[Episode], bool] | None = None,
     record_every: int = 0,
+    pushes: Sequence[tuple[float, float]] = (),
+    tracker: Tracker | None = None,
 ) -> Rollout:
     """Reset and run ``controller`` for at most ``steps`` control steps (default: the
     settings' episode length). ``monitor(episode)`` is called after every step and may
     return True to stop early. ``record_every`` k > 0 records the pose at t = 0 and every
     k control steps: the skeleton's generalised coordinates (cheap: one read), which
-    :meth:`Episode.poses_from_positions` turns into drawable poses when needed."""
+    :meth:`Episode.poses_from_positions` turns into drawable poses when needed.
+    ``pushes`` (time s, dv m/s) shove the base backwards by dv before the first control
+    step at or after that time. ``tracker`` (built once per episode object, reused) measures
+    upright time, forward distance and gait (:mod:`sim.measure`)."""
     n = episode.settings.episode_steps if steps is None else steps
     episode.reset()
     controller.reset(episode)
+    tracker = tracker if tracker is not None else Tracker(episode)
+    tracker.reset()
+    dt = episode.settings.control_dt
+    shoves = sorted((max(0, round(t / dt)), dv) for t, dv in pushes)
     recorded = None
     if record_every > 0:
         recorded = np.empty((n // record_every + 1, episode.positions().shape[0]))
@@ -58,7 +70,10 @@ def run(
     min_h = 1.0
     t0 = time.perf_counter()
     while episode.steps < n and not episode.blown_up:
+        while shoves and shoves[0][0] <= episode.steps:
+            episode.push(shoves.pop(0)[1])
         episode.step(controller.act(episode))
+        tracker.observe()
         h = episode.height
         if h < min_h:
             min_h = h
@@ -81,4 +96,5 @@ def run(
         blown_up=episode.blown_up,
         positions=None if recorded is None else recorded[:n_recorded].copy(),
         frame_dt=record_every * episode.settings.control_dt,
+        measurements=tracker.result(),
     )

@@ -66,20 +66,32 @@ class BodyWorld:
     rest_reference_height: float  # m, COM height of the reference segment at rest
     rest_base_com: np.ndarray  # (3,) m
     masses: np.ndarray  # (n_segments,) kg, tree order
+    ground: str = "ground"  # name of the ground's body node (contacts with it are "on the ground")
 
     @property
     def total_mass(self) -> float:
         return float(self.masses.sum())
 
 
+def dof_axes(joint) -> np.ndarray:
+    """(dof, 3) world unit axes of a joint's DOFs in file order, at rest: a positive
+    angle turns the child about its axis by the right-hand rule in the world. A ball
+    joint's are (first, implicit, principal): implicit = first × principal in file
+    numbers, which under the reflection into the world is -(f × p) = p × f."""
+    if joint.type == JointType.BALL:
+        f, p = (to_world(a) for a in joint.axes)
+        f, p = f / np.linalg.norm(f), p / np.linalg.norm(p)
+        return np.array([f, np.cross(p, f), p])
+    a = to_world(joint.axes[0])
+    return (a / np.linalg.norm(a))[None, :]
+
+
 def _ball_frame(first_w: np.ndarray, principal_w: np.ndarray, limits):
     """Joint-frame rotation, and for each file axis (first, implicit, principal) its Euler
-    slot, sign and limits in DART's convention."""
+    slot, sign and limits in DART's convention (the axes as :func:`dof_axes` gives them)."""
     f = first_w / np.linalg.norm(first_w)
     p = principal_w / np.linalg.norm(principal_w)
-    # implicit = first × principal in file numbers; under the reflection that is
-    # -(f × p) = p × f in the world: the y column of the right-handed frame (f, ·, p).
-    implicit = np.cross(p, f)
+    implicit = np.cross(p, f)  # the y column of the right-handed frame (f, ·, p): see dof_axes
     (lo1, hi1), (lo2, hi2) = limits
     if max(abs(lo1), abs(hi1)) >= 90.0:
         # keep the wide first pair out of the singular middle slot: (first, principal, -implicit)
@@ -240,6 +252,7 @@ def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorl
 
     ground = dart.dynamics.Skeleton("ground")
     gj, gbn = ground.createWeldJointAndBodyNodePair(None)
+    gbn.setName("ground")
     gj.setTransformFromParentBodyNode(_iso(np.eye(3), np.array([0.0, 0.0, -0.5])))
     _shape_node(gbn, dart.dynamics.BoxShape([400.0, 400.0, 1.0]), np.eye(3), s)
 
@@ -289,4 +302,4 @@ def segment_geometry(body: Body, settings: PhysicsSettings | None = None) -> lis
     return out
 
 
-__all__ = ["BodyWorld", "build_world", "make_collision_detector", "segment_geometry", "ROOT_DOFS", "FILE_TO_WORLD"]
+__all__ = ["BodyWorld", "build_world", "dof_axes", "make_collision_detector", "segment_geometry", "ROOT_DOFS", "FILE_TO_WORLD"]

@@ -1,4 +1,4 @@
-"""The neural controller and the five variants on the humanoid (§7.2.4, SPEC §4)."""
+"""The neural controller and the thesis' five variants on the humanoid (§7.2.4, SPEC §4)."""
 
 import json
 import re
@@ -11,7 +11,7 @@ import pytest
 
 from evolution.controller import NeuralController
 from evolution.output import NODES_PER_JOINT
-from evolution.settings import VARIANTS, ControllerSettings
+from evolution.settings import THESIS_VARIANTS as VARIANTS, ControllerSettings
 from sim.episode import Episode
 from sim.parser import load_body
 from sim.rollout import run

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+
+from evolution.settings import VARIANTS
 from sim.errors import BodyFileError
 
 from ..runs.bodies import load_body
@@ -78,6 +80,7 @@ def cmd_simulate(args) -> int:
         seed=args.seed,
         genome_file=args.genome,
         seconds=args.seconds,
+        pushes=tuple(args.push or ()),
     )
     d = {"file": args.file, **d}
     lines = [f"{args.file}: controller {d['controller']}" + (f", variant {d['variant']}" if d.get("variant") else "")]
@@ -89,6 +92,8 @@ def cmd_simulate(args) -> int:
         ("min_height", "min height"),
         ("final_height", "final height"),
         ("distance", "forward distance (units)"),
+        ("upright_s", "upright (s)"),
+        ("forward_m", "forward (m, centre of mass)"),
         ("fitness", "fitness"),
         ("recorded_fitness", "recorded fitness"),
         ("outcome", "outcome"),
@@ -98,7 +103,23 @@ def cmd_simulate(args) -> int:
     ]:
         if key in d:
             lines.append(f"  {label:<26}{_fmt(d[key], 6 if 'fitness' in key else 3)}")
+    g = d.get("gait")
+    if g:
+        steps = ", ".join(f"{f}: {n}" for f, n in g["touchdowns"].items())
+        lines.append(f"  {'touchdowns per foot':<26}{steps}")
+        lines.append(f"  {'cadence (Hz)':<26}{g['cadence_hz']:.2f}")
+        lines.append(f"  {'mean stride (m)':<26}{g['mean_stride_m']:.3f}")
+        lines.append(f"  {'no foot on the ground':<26}{g['airborne_fraction']:.1%}")
     _emit(d, args.json, "\n".join(lines))
+
+
+def _push(text: str) -> tuple[float, float]:
+    """``T:DV`` of ``--push``: at T seconds, DV m/s backwards."""
+    try:
+        t, dv = text.split(":")
+        return float(t), float(dv)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T:DV (seconds:metres per second), found {text!r}") from None
     return 0
 
 
@@ -115,10 +136,13 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="run one episode of a controller")
     s.add_argument("file")
     s.add_argument("--controller", choices=["none", "hold", "random"], default=None)
-    s.add_argument("--variant", default="sin")
+    s.add_argument("--variant", choices=list(VARIANTS), default="sin")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--genome", default=None, help="replay a genome file written by `evolab export`")
-    s.add_argument("--seconds", type=float, default=None)
+    s.add_argument("--seconds", type=float, default=None,
+                   help="simulated time (default: the episode's); may exceed a genome's own episode")
+    s.add_argument("--push", type=_push, action="append", metavar="T:DV",
+                   help="at T s, change the base's velocity by DV m/s backwards (repeatable)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)
 

@@ -6,7 +6,7 @@ import json
 import sys
 import time
 
-from evolution.settings import PRESETS, VARIANTS
+from evolution.settings import FITNESSES, MODELS, PRESETS, VARIANTS, preset
 
 
 def _store(data: str):
@@ -47,7 +47,8 @@ class ProgressBar:
         self.stream.write(
             f"\rgeneration {generation + 1}/{self.target}: best {stats['best']:.4f}  mean {stats['mean']:.4f}"
             f"  dropped {stats['dropped']:.0%}  rejected {stats['rejected']:.0%}"
-            f"  mimic {stats['learned_by_mimicking']:.0%}  {stats['evaluations']} evals"
+            f"  mimic {stats['learned_by_mimicking']:.0%}  elite {stats['elite_upright_s']:.1f} s"
+            f" {stats['elite_forward_m']:.2f} m  {stats['evaluations']} evals"
             f"  {stats['seconds']:.1f} s{' ' * 12}\n"
         )
         self.stream.flush()
@@ -94,13 +95,14 @@ def cmd_run(args) -> int:
     body = load_body(args.body)
     try:
         cfg = RunConfig.from_preset(body.name, body.source, args.preset, args.variant, args.seed,
-                                    args.generations, args.model)
+                                    args.generations, args.model, args.fitness, args.init_sigma)
     except ValueError as e:
         raise UserError(str(e)) from None
     store = _store(args.data)
     run_id = create_run(store, cfg)
     if not args.json:
-        print(f"run {run_id}: {body.name}, preset {args.preset}, variant {args.variant}, seed {args.seed},"
+        print(f"run {run_id}: {body.name}, preset {args.preset}, variant {cfg.variant}, model"
+              f" {cfg.evolution.model}, {cfg.fitness.kind} fitness, seed {args.seed},"
               f" {cfg.evolution.generations} generations, backend {args.backend}", file=sys.stderr)
     return _drive(store, run_id, args, None)
 
@@ -155,6 +157,8 @@ def cmd_export(args) -> int:
 def cmd_serve(args) -> int:
     from .serve import serve
 
+    if args.variant is None:  # the preset's own variant (walk: cpg), else sin
+        args.variant = preset(args.preset).variant or "sin"
     return serve(args)
 
 
@@ -169,9 +173,16 @@ def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run evolution headless")
     r.add_argument("--body", default="humanoid")
     r.add_argument("--preset", choices=list(PRESETS), default="interactive")
-    r.add_argument("--variant", choices=list(VARIANTS), default="sin")
-    r.add_argument("--model", choices=["family", "ga"], default="family",
-                   help="the thesis' family model, or a plain GA with the same evaluation budget")
+    r.add_argument("--variant", choices=list(VARIANTS), default=None,
+                   help="default: the preset's (walk: cpg), else sin")
+    r.add_argument("--model", choices=list(MODELS), default=None,
+                   help="default: the preset's (the family model; walk: cmaes); ga and cmaes on a family"
+                        " preset get its evaluation budget per generation")
+    r.add_argument("--fitness", choices=list(FITNESSES), default=None,
+                   help="default: the preset's, else thesis for the thesis' variants, walking for cpg/hybrid")
+    r.add_argument("--init-sigma", type=float, default=None,
+                   help="spread of the initial genomes, N(0, S) (default: 1 for the thesis' variants, §6.2;"
+                        " 0.1 starts them near zero output)")
     r.add_argument("--generations", type=int, default=None)
     r.add_argument("--seed", type=int, default=0)
     backend_args(r)
@@ -199,7 +210,7 @@ def add_commands(sub) -> None:
     sv = sub.add_parser("serve", help="the lab: evolution in the background, Viser UI and HTTP API")
     sv.add_argument("--body", default="humanoid")
     sv.add_argument("--preset", choices=list(PRESETS), default="interactive")
-    sv.add_argument("--variant", choices=list(VARIANTS), default="sin")
+    sv.add_argument("--variant", choices=list(VARIANTS), default=None)
     sv.add_argument("--seed", type=int, default=0)
     sv.add_argument("--data", default="runs")
     sv.add_argument("--workers", type=int, default=None)

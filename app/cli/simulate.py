@@ -1,17 +1,21 @@
 """``evolab simulate``: one episode of a reference controller, a random genome or a saved one.
 
-The episode always runs its full length (or ``--seconds``) so the summary describes the
-whole fall or stand; the thesis fitness (§7.1.4) is tracked alongside and frozen where the
-evaluation would have stopped (dropped, early-out), which is exactly the value evolution
-recorded — the monitor never changes the physics. An episode cut short by ``--seconds``
-before the rule decided reports the outcome ``incomplete``.
+The episode always runs its full length (or ``--seconds``, shorter or longer than the
+genome's own episode: a walker's endurance) so the summary describes the whole fall or
+stand; the fitness (§7.1.4, or the genome's walking fitness) is tracked alongside over
+the genome's own episode and frozen where the evaluation would have stopped (dropped,
+early-out), which is exactly the value evolution recorded — the monitor never changes
+the physics. An episode cut short by ``--seconds`` before the rule decided reports the
+outcome ``incomplete``. ``upright_s``, ``forward_m`` and ``gait`` (:mod:`sim.measure`)
+describe the whole simulated time. ``pushes`` ((T, DV), ...) shove the body's base
+backwards by DV m/s at T s (:meth:`sim.episode.Episode.push`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from evolution.fitness import FitnessMonitor, FitnessRule
+from evolution.fitness import FitnessMonitor, FitnessRule, make_monitor
 from sim.body import Body
 from sim.controllers import REFERENCE_CONTROLLERS
 from sim.episode import Episode
@@ -41,15 +45,16 @@ def simulate(
     seed: int = 0,
     genome_file: str | None = None,
     seconds: float | None = None,
+    pushes: tuple[tuple[float, float], ...] = (),
 ) -> dict:
     from ..runs.errors import UserError
 
-    from evolution.controller import NeuralController
-    from evolution.settings import VARIANTS, ControllerSettings
+    from evolution.controllers import make_controller
+    from evolution.settings import VARIANTS, ControllerSettings, default_fitness
 
     physics = PhysicsSettings()
     cs = ControllerSettings()
-    rule = FitnessRule()
+    rule = FitnessRule(kind=default_fitness(variant)) if variant in VARIANTS else FitnessRule()
     prev_best = None
     meta: dict = {}
     if genome_file is not None:
@@ -80,9 +85,13 @@ def simulate(
     else:
         steps = physics.episode_steps
 
+    for t, dv in pushes:
+        if not (t >= 0):
+            raise UserError(f"--push T:DV needs a time T >= 0, found {t}")
+
     ep = Episode(body, physics)
     if genome_file is not None or controller == "random":
-        ctl = NeuralController(body, variant, physics, cs)
+        ctl = make_controller(body, variant, physics, cs)
         if genome_file is not None:
             if gf.genome.shape[0] != ctl.genome_length:
                 raise UserError(
@@ -93,13 +102,16 @@ def simulate(
         else:
             ctl.set_genome(ctl.random_genome(np.random.default_rng(seed)))
             meta = {"controller": "random", "variant": variant, "seed": seed}
-        meta.update(input_size=ctl.input_size, genome_length=ctl.genome_length)
+        meta.update(genome_length=ctl.genome_length)
+        if hasattr(ctl, "input_size"):
+            meta.update(input_size=ctl.input_size)
     else:
         ctl = REFERENCE_CONTROLLERS[controller]()
         meta = {"controller": controller}
 
-    monitor = FitnessMonitor(physics.episode_steps, prev_best, rule)
-    r = run(ep, ctl, steps, _Frozen(monitor))
+    monitor = make_monitor(physics.episode_steps, prev_best, rule)
+    r = run(ep, ctl, steps, _Frozen(monitor), pushes=pushes)
+    m = r.measurements
     # --seconds shorter than the episode can end before the fitness rule has decided
     decided = monitor.outcome is not None or r.blown_up or r.steps >= physics.episode_steps
     fitness, outcome = monitor.finish(monitor.steps, r.blown_up)
@@ -111,7 +123,10 @@ def simulate(
         "final_height": r.final_height,
         "distance": r.distance,
         "fitness": fitness,
+        "fitness_kind": rule.kind,
         "outcome": outcome.value if decided else "incomplete",
+        **m.to_dict(),
+        "pushes": [[t, dv] for t, dv in pushes],
         "steps": r.steps,
         "wall_seconds": r.wall_seconds,
         "real_time_factor": r.real_time_factor,

@@ -5,8 +5,9 @@ can start from scratch or resume from the store's last complete generation (RNG 
 included, so the resumed run produces exactly the statistics of an uninterrupted one).
 Per generation::
 
-    breed the heads (§7.1.3, human marks applied) → Generation rounds (§6.2) on the
-    evaluator → statistics → one atomic commit (stats, heads, elite trajectory, checkpoint)
+    the strategy breeds or asks the generation (evolution.strategy: family model, GA or
+    CMA-ES; human marks applied) → its ask/tell rounds on the evaluator → statistics →
+    one atomic commit (stats, heads, elite trajectory, checkpoint = the strategy's state)
 
 The runner is thread-safe for the lab: controls (pause, resume, step, stop, marks, mode)
 may be called from other threads while :meth:`Runner.run` loops in its own.
@@ -21,13 +22,15 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from evolution.breeding import Marks, breed, breed_aesthetic
+from evolution.breeding import Marks
 from evolution.evaluate import EpisodeEvaluator, EvalContext
 from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.family import Generation
 from evolution.fitness import FitnessRule
 from evolution.individual import Individual
-from evolution.settings import VARIANTS, ControllerSettings, EvolutionSettings, preset
+from evolution.settings import FITNESSES, VARIANTS, ControllerSettings, EvolutionSettings, default_fitness, preset
+from evolution.genome import GenomeSpace
+from evolution.strategy import make_strategy
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings
 
@@ -59,14 +62,24 @@ class RunConfig:
         parse_body(self.body_text, self.body_name)  # raises BodyFileError with line:column
 
     @classmethod
-    def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str = "sin",
-                    seed: int = 0, generations: int | None = None, model: str = "family") -> "RunConfig":
+    def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str | None = None,
+                    seed: int = 0, generations: int | None = None, model: str | None = None,
+                    fitness: str | None = None, init_sigma: float | None = None) -> "RunConfig":
+        """A run of a preset; ``None`` takes the preset's own choice (variant: else "sin";
+        model: the preset's; fitness: else the variant's default: §7.1.4 for the thesis'
+        variants, walking for cpg and hybrid)."""
         p = preset(preset_name)
-        evo = p.evolution.plain_ga() if model == "ga" else p.evolution
+        variant = variant or p.variant or "sin"
+        evo = p.evolution if model is None else p.evolution.with_model(model)
         if generations is not None:
             evo = replace(evo, generations=generations)
+        if init_sigma is not None:
+            evo = replace(evo, init_sigma=init_sigma)
+        kind = fitness or p.fitness or default_fitness(variant)
+        if kind not in FITNESSES:
+            raise ValueError(f"unknown fitness {kind!r}; choose one of {', '.join(FITNESSES)}")
         physics = PhysicsSettings(**p.physics_overrides())
-        return cls(body_name, body_text, variant, preset_name, seed, evo, physics)
+        return cls(body_name, body_text, variant, preset_name, seed, evo, physics, fitness=FitnessRule(kind=kind))
 
     def eval_context(self) -> EvalContext:
         return EvalContext(self.body_text, self.body_name, self.variant, self.physics, self.controller,
@@ -153,6 +166,7 @@ class Runner:
         self.listener = listener or RunListener()
         self._local = EpisodeEvaluator(self.config.eval_context())
         self.genome_length = self._local.genome_length
+        self.strategy = make_strategy(self.settings, GenomeSpace.of(self._local.controller, self.settings))
         self.target = rec.generations_target
         self._lock = threading.RLock()
         self._paused = threading.Event()
@@ -169,17 +183,17 @@ class Runner:
     # ---- state ----------------------------------------------------------------------
     def _load(self) -> None:
         cp = self.store.checkpoint(self.run_id)
-        self.rng = np.random.Generator(np.random.PCG64(self.config.seed))
         self.mode = "fitness"
         if cp is None:
             self.next_generation = 0
             self.heads: list[Individual] | None = None
             self.prev_best: float | None = None
+            self.state = self.strategy.init(self.config.seed)
         else:
             g, state = cp
             self.next_generation = g + 1
             self.heads = self.store.head_individuals(self.run_id, g)
-            self.rng.bit_generator.state = state["rng"]
+            self.state = {k: v for k, v in state.items() if k not in ("prev_best", "mode")}
             self.prev_best = state["prev_best"]
             self.mode = state.get("mode", "fitness")
             gens = self.store.generations(self.run_id)
@@ -311,39 +325,27 @@ class Runner:
             self._set_status(final)
         return final
 
-    def _breed(self) -> tuple[list[Individual], int, int, list[int]]:
+    def _breed(self) -> tuple[Generation, dict, list[int]]:
+        """The next generation from the strategy (marks applied), and its state after it."""
         with self._lock:
-            s = self.settings
-            applied = list(self._pending_actions)
-            if self.heads is None:
-                heads = [Individual(self.rng.standard_normal(self.genome_length), None, "initial")
-                         for _ in range(s.families)]
-                applied = []
-            elif self.mode == "aesthetic":
-                picks = list(self.marks.favour) + list(self.marks.elite)
-                if not picks:
-                    raise ValueError("aesthetic mode: favour (pick) at least one individual, then breed")
-                heads = breed_aesthetic(picks, s, self.rng, self.genome_length)
-            else:
-                heads = breed(self.heads, s, self.rng, self.marks, self.genome_length)
+            applied = list(self._pending_actions) if self.heads is not None else []
+            gen, state = self.strategy.generation(self.state, self.heads, self.marks, self.mode)
             if self.heads is not None:
                 self.marks = Marks()
                 self._pending_actions = []
-            members, rounds = (1, 1) if self.mode == "aesthetic" else (s.members, s.rounds)
-            return heads, members, rounds, applied
+            return gen, state, applied
 
     def run_generation(self) -> dict:
         g = self.next_generation
         t0 = time.perf_counter()
         try:
-            heads, members, rounds, applied = self._breed()
+            gen, state, applied = self._breed()
         except ValueError as e:  # aesthetic mode without picks: wait for them
             self._set_status(f"waiting: {e}")
             self._paused.set()
             return {}
-        gen = Generation(heads, self.settings, self.rng, members, rounds)
         prev = self.prev_best if g > 0 else None
-        families = len(heads)
+        families, members = len(gen.families), gen.members
         done_before = 0
         while not gen.done:
             batch = gen.ask()
@@ -372,9 +374,10 @@ class Runner:
             mode=self.mode,
             head_changes=sum(gen.head_changes),
         )
-        checkpoint = {"rng": self.rng.bit_generator.state, "prev_best": stats["best"], "mode": self.mode}
+        checkpoint = {**state, "prev_best": stats["best"], "mode": self.mode}
         self.store.commit_generation(self.run_id, g, stats, heads, elite, checkpoint, applied)
         with self._lock:
+            self.state = state
             self.heads = heads
             self.prev_best = stats["best"]
             self.next_generation = g + 1

@@ -25,6 +25,7 @@ import numpy as np
 
 from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
+from sim.measure import Gait
 
 DB_NAME = "evolab.sqlite"
 
@@ -70,6 +71,7 @@ CREATE TABLE IF NOT EXISTS heads (
     steps INTEGER NOT NULL,
     wall_seconds REAL NOT NULL,
     prev_best REAL,
+    metrics TEXT,                  -- JSON: upright_s, forward_m, gait (NULL in older stores)
     PRIMARY KEY (run_id, generation, idx)
 );
 CREATE TABLE IF NOT EXISTS trajectories (
@@ -161,6 +163,9 @@ class Store:
         self._db.execute("PRAGMA foreign_keys=ON")
         with self._lock:
             self._db.executescript(SCHEMA)
+            cols = {r[1] for r in self._db.execute("PRAGMA table_info(heads)")}
+            if "metrics" not in cols:  # a store written before per-evaluation metrics
+                self._db.execute("ALTER TABLE heads ADD COLUMN metrics TEXT")
 
     def close(self) -> None:
         with self._lock:
@@ -280,9 +285,9 @@ class Store:
                 )
                 db.execute(
                     "INSERT INTO heads (run_id, generation, idx, origin, genome_key, fitness, outcome, steps,"
-                    " wall_seconds, prev_best) VALUES (?,?,?,?,?,?,?,?,?,?)",
+                    " wall_seconds, prev_best, metrics) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
                     (run_id, generation, i, h.origin, h.key, ev.fitness, ev.outcome.value, ev.steps,
-                     ev.wall_seconds, ev.prev_best),
+                     ev.wall_seconds, ev.prev_best, json.dumps(ev.metrics())),
                 )
             db.execute("DELETE FROM trajectories WHERE run_id=? AND kind='head'", (run_id,))
             for i, h in enumerate(heads):
@@ -318,13 +323,13 @@ class Store:
     def heads(self, run_id: int, generation: int, with_genomes: bool = True) -> list[dict]:
         rows = self._q(
             "SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best,"
-            + (" g.data" if with_genomes else " NULL")
+            " h.metrics," + (" g.data" if with_genomes else " NULL")
             + " FROM heads h JOIN genomes g ON g.key = h.genome_key"
             " WHERE h.run_id=? AND h.generation=? ORDER BY h.idx",
             (run_id, generation),
         )
         out = []
-        for idx, origin, key, fit, outcome, steps, wall, prev, data in rows:
+        for idx, origin, key, fit, outcome, steps, wall, prev, metrics, data in rows:
             d = {
                 "index": idx,
                 "origin": origin,
@@ -334,6 +339,7 @@ class Store:
                 "steps": steps,
                 "wall_seconds": wall,
                 "prev_best": prev,
+                "metrics": json.loads(metrics) if metrics else None,  # upright_s, forward_m, gait
             }
             if with_genomes:
                 d["genome"] = np.frombuffer(data, dtype=np.float64).copy()
@@ -352,7 +358,10 @@ class Store:
         out = []
         for d in self.heads(run_id, generation):
             dt, fr = frames.get(d["index"], (0.0, None))
-            ev = Evaluation(d["fitness"], Outcome(d["outcome"]), d["steps"], d["wall_seconds"], d["prev_best"], fr, dt)
+            m = d["metrics"] or {}
+            ev = Evaluation(d["fitness"], Outcome(d["outcome"]), d["steps"], d["wall_seconds"], d["prev_best"], fr, dt,
+                            upright_s=m.get("upright_s", 0.0), forward_m=m.get("forward_m", 0.0),
+                            gait=Gait.from_dict(m.get("gait")))
             out.append(Individual(d["genome"], ev, d["origin"]))
         return out
 

@@ -1,0 +1,176 @@
+"""CMA-ES (Hansen's ``cma`` library) behind the strategy seam of :mod:`.strategy`.
+
+A generation is one CMA-ES iteration: ``ask`` λ = ``families`` genomes, evaluate them,
+and — at the *next* generation's start, when the human marks on them are known — ``tell``
+their ranking. The search starts at the all-zero genome (the thesis networks' zero
+output; the cpg/hybrid ``hold``) with step size σ₀ = the variant's initial spread
+(``EvolutionSettings.init_sigma``) and each gene's relative share of it
+(``CMA_stds``). Genomes longer than ``cma_full_max`` use the separable CMA-ES (a diagonal
+covariance, ``CMA_diagonal``: linear cost per sample; the thesis networks and the hybrid
+have thousands of opinions).
+
+Determinism: ``cma`` samples through its ``randn`` option, which here is a
+:class:`Normal` drawing from the strategy's own seeded ``numpy`` Generator, never from
+numpy's global RNG (``cma`` still touches the global RNG in one place, a stochastic
+rounding of the number of mirrored samples, which is 0 here: it cannot change a
+result). Statistics are therefore a function of the seed, whatever the backend and the
+number of workers.
+
+State (the checkpoint): the Generator's state (JSON) and the ``CMAEvolutionStrategy``
+object as a base64 zlib pickle, with its mean and σ alongside in plain numbers for
+people reading the store. The pickle is written and read only by this program, from
+its own store; it carries no sampler state (that is the JSON RNG), so a resumed run
+continues bit for bit.
+
+Human marks (SPEC §7) in CMA-ES terms:
+
+* ``favour`` — ranked above every unmarked individual in the tell (the largest
+  recombination weights: CMA-ES moves towards it); a favoured individual of an earlier
+  generation takes the place of the worst-ranked one;
+* ``elite`` — injected unchanged into the next population (``inject``), evaluated
+  again with it;
+* ``veto`` — ranked last: never a parent, and with CMA-ES's active covariance update
+  its direction is actively made less likely. A veto on an individual of an earlier
+  generation has nothing left to act on;
+* aesthetic mode — the picks (favoured and made-elite) are the whole population CMA-ES
+  learns from (repeated to λ, in pick order): fitness does not select.
+"""
+
+from __future__ import annotations
+
+import base64
+import pickle
+import warnings
+import zlib
+
+import numpy as np
+
+from .breeding import Marks
+from .family import Generation
+from .individual import Individual
+from .settings import EvolutionSettings
+from .genome import GenomeSpace, new_rng, rng_from
+
+
+class Normal:
+    """``cma``'s ``randn(lam, n)``, drawn from a numpy Generator the strategy owns (not
+    pickled with the optimiser: the Generator's state is the JSON part of the state)."""
+
+    def __init__(self, rng: np.random.Generator | None = None):
+        self.rng = rng
+
+    def __call__(self, lam: int, n: int) -> np.ndarray:
+        return self.rng.standard_normal((lam, n))
+
+    def __getstate__(self):
+        return {}
+
+    def __setstate__(self, state):
+        self.rng = None
+
+
+def _cma():
+    with warnings.catch_warnings():  # "could not import matplotlib": plotting is not used
+        warnings.simplefilter("ignore")
+        import cma
+    return cma
+
+
+class CmaesStrategy:
+    def __init__(self, settings: EvolutionSettings, space: GenomeSpace):
+        self.settings = settings
+        self.space = space
+        self.separable = space.length > settings.cma_full_max
+
+    # ---- state ------------------------------------------------------------------------
+    def init(self, seed: int) -> dict:
+        cma = _cma()
+        rng = new_rng(seed)
+        opts = {
+            "popsize": self.settings.families,
+            "randn": Normal(rng),
+            "CMA_diagonal": self.separable,
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+        }
+        if self.space.scale is not None:
+            opts["CMA_stds"] = list(map(float, self.space.scale))
+        es = cma.CMAEvolutionStrategy(np.zeros(self.space.length), self.space.sigma, opts)
+        return self._state(es, rng)
+
+    def _state(self, es, rng) -> dict:
+        blob = zlib.compress(pickle.dumps(es, protocol=pickle.HIGHEST_PROTOCOL), 6)
+        return {
+            "rng": rng.bit_generator.state,
+            "cmaes": {
+                "pickle": base64.b64encode(blob).decode("ascii"),
+                "iteration": int(es.countiter),
+                "evaluations": int(es.countevals),
+                "sigma": float(es.sigma),
+                "mean": [float(x) for x in es.mean],
+                "separable": self.separable,
+            },
+        }
+
+    def _restore(self, state: dict):
+        rng = rng_from(state)
+        _cma()
+        es = pickle.loads(zlib.decompress(base64.b64decode(state["cmaes"]["pickle"])))
+        es.opts["randn"].rng = rng
+        return es, rng
+
+    # ---- one generation ------------------------------------------------------------------
+    def generation(self, state: dict, heads: list[Individual] | None, marks: Marks, mode: str):
+        es, rng = self._restore(state)
+        elites: list[Individual] = []
+        if heads is not None:
+            solutions, ranks = self._ranking(heads, marks, mode)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                es.tell(solutions, ranks)
+            if mode == "fitness":
+                veto = {i.key for i in marks.veto}
+                seen: set[str] = set()
+                for e in marks.elite:
+                    if e.key not in veto and e.key not in seen:
+                        seen.add(e.key)
+                        elites.append(e)
+                elites = elites[: self.settings.families - 1]
+                if elites:
+                    es.inject([e.genome for e in elites], force=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            xs = es.ask()
+        pop = []
+        for k, x in enumerate(xs):
+            if k < len(elites):  # injected: the very genome, not its round trip through cma
+                pop.append(Individual(elites[k].genome.copy(), None, "human-elite"))
+            else:
+                pop.append(Individual(np.array(x, dtype=np.float64), None, "initial" if heads is None else "sample"))
+        gen = Generation(pop, self.settings, rng, 1, 1)
+        return gen, self._state(es, rng)
+
+    def _ranking(self, heads: list[Individual], marks: Marks, mode: str):
+        """The told population and its ranks (0 = best: ``cma`` minimises), marks applied."""
+        lam = len(heads)
+        if mode == "aesthetic":
+            picks = list(marks.favour) + list(marks.elite)
+            if not picks:
+                raise ValueError("aesthetic mode: favour (pick) at least one individual, then breed")
+            told = [picks[k % len(picks)] for k in range(lam)]
+            return [i.genome for i in told], list(range(lam))
+        fav = {i.key for i in marks.favour}
+        veto = {i.key for i in marks.veto}
+        keyed = {h.key for h in heads}
+
+        def order(i: Individual):
+            cls = 0 if i.key in fav else (2 if i.key in veto else 1)
+            return cls, -i.fitness
+
+        pop = sorted(heads, key=order)  # stable: ties keep the population's order
+        outsiders = [i for i in marks.favour if i.key not in keyed and i.key not in veto][:lam // 2]
+        if outsiders:  # favoured from an earlier generation: they replace the worst-ranked
+            pop = sorted(outsiders, key=order) + pop[: lam - len(outsiders)]
+            pop = sorted(pop, key=order)
+        return [i.genome for i in pop], list(range(len(pop)))

@@ -1,0 +1,417 @@
+"""The force-animation hybrid (§8.6.4): a periodic target posture with balance reflexes.
+
+The thesis closes (§8.6.4) by recommending a *force animation* — a precomputed periodic
+motion — that the AI learns to adapt. Variant ``cpg`` is that animation, evolved:
+
+* a target angle per DOF, ``offset + amplitude · sin(2π f t + phase)``, one shared
+  frequency f; the genome holds each oscillator in Cartesian form
+  ``offset + a·sin(2π f t) + b·cos(2π f t)`` (amplitude = √(a² + b²), phase =
+  atan2(b, a)), which is the same set of motions without the (amplitude, phase)
+  redundancy a search dislikes. Left and right are mirror images half a period apart:
+  for a mirror pair (:mod:`sim.symmetry`) with sign convention s, the left target is
+  ``s · (offset − a·sin − b·cos)`` of the right one's genes. A DOF on the sagittal
+  plane obeys the same rule with itself: a symmetric one (pitch, s = +1) may only move
+  at 2f (``offset + a·sin 4πft + b·cos 4πft``), an antisymmetric one (roll, yaw, s = −1)
+  only at f and about 0 (``a·sin + b·cos``, no offset). Unpaired DOFs of an asymmetric
+  body get a free oscillator at f;
+* the oscillating DOFs are those of the joints on the paths from the base to the feet
+  (the legs) and the joints of the base segment itself (the humanoid's waist → pelvis
+  and waist → lower chest); every other DOF is held at rest (target 0);
+* balance reflexes shift the targets of the legs' hip and ankle joints in proportion to
+  eight measured features, each gain evolved: ankle pitch ← the horizontal offset and
+  velocity of the centre of mass relative to the feet (forward), hip pitch ← the trunk's
+  (the base segment's) pitch and pitch rate, hip roll ← its roll and roll rate, ankle
+  roll ← the COM's lateral offset and velocity. A leg's *hip* is the first joint on its
+  path not shared with another foot's path, its *ankle* the joint of the foot; pitch and
+  roll DOFs are those whose rest axis lies within 30° of the lateral / forward axis. A
+  symmetric feature (forward offset, pitch) moves mirrored DOFs as mirror images, an
+  antisymmetric one (lateral offset, roll) as opposite ones;
+* the targets are clipped to the joint limits and driven through the velocity servos:
+  ``v = k · (target − angle)``, k the evolved servo gain.
+
+With every gene 0 (amplitudes 0, offsets at rest, no reflexes, k = 10/s) this *is* the
+``hold`` controller, bit for bit: evolution starts from a body that stands.
+
+Genome (gene units chosen so that 1 is a large but plausible value; the initial
+population spreads :data:`CPG_INIT_SIGMA` around 0):
+
+====================  ==============================================  ===============
+genes                 meaning                                         1 unit
+====================  ==============================================  ===============
+0                     frequency f = f₀ · exp(0.3 g)                   ×1.35
+1                     servo gain k = 10/s · exp(0.5 g)                ×1.65
+2 …                   oscillators: (offset, a, b) per right/central-  0.1 rad
+                      symmetric/unpaired DOF, (a, b) per central-
+                      antisymmetric DOF, in DOF order
+last 8                reflex gains, in :data:`REFLEXES` order         see the table
+====================  ==============================================  ===============
+
+Variant ``hybrid`` (:class:`HybridController`) is the same plus a network of the thesis'
+kind (§7.2; input variant ``ControllerSettings.hybrid_input``) whose output, scaled by
+``hybrid_correction``, is *added* to the servo commands: the animation walks, the
+network may learn to adapt it (the thesis' "hybrid approach"). Its genome is the cpg
+genome followed by the network's; an all-zero network outputs exactly 0, so with zero
+correction the hybrid is the cpg controller.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.body import Body
+from sim.controllers import HOLD_GAIN
+from sim.episode import Episode
+from sim.settings import PhysicsSettings
+from sim.symmetry import Symmetry, find_symmetry
+from sim.world import dof_axes
+
+from .settings import ControllerSettings
+from .variants import joint_limits
+
+CPG_INIT_SIGMA = 0.3  # initial spread of the cpg genes around 0 (hold), gene units
+OSC_UNIT = 0.1  # rad per gene unit of an oscillator's offset and coefficients
+FREQ_UNIT = 0.3  # f = f0 exp(FREQ_UNIT g)
+GAIN_UNIT = 0.5  # k = HOLD_GAIN exp(GAIN_UNIT g)
+AXIS_COS = math.cos(math.radians(30.0))  # a "pitch" axis is within 30° of the lateral axis
+
+FEATURES = ("com_dx", "com_dvx", "com_dy", "com_dvy", "pitch", "pitch_rate", "roll", "roll_rate")
+PARITY = {"com_dx": 1, "com_dvx": 1, "pitch": 1, "pitch_rate": 1,
+          "com_dy": -1, "com_dvy": -1, "roll": -1, "roll_rate": -1}
+
+#: (name, joint role, DOF role, feature, gain per gene unit)
+REFLEXES = (
+    ("ankle pitch ← COM forward offset", "ankle", "pitch", "com_dx", 2.0),  # rad per m
+    ("ankle pitch ← COM forward velocity", "ankle", "pitch", "com_dvx", 0.5),  # rad per m/s
+    ("hip pitch ← trunk pitch", "hip", "pitch", "pitch", 1.0),  # rad per rad
+    ("hip pitch ← trunk pitch rate", "hip", "pitch", "pitch_rate", 0.2),  # rad per rad/s
+    ("hip roll ← trunk roll", "hip", "roll", "roll", 1.0),
+    ("hip roll ← trunk roll rate", "hip", "roll", "roll_rate", 0.2),
+    ("ankle roll ← COM lateral offset", "ankle", "roll", "com_dy", 2.0),
+    ("ankle roll ← COM lateral velocity", "ankle", "roll", "com_dvy", 0.5),
+)
+
+
+@dataclass(frozen=True)
+class Oscillator:
+    """One oscillator's genes and the DOFs it drives."""
+
+    kind: str  # "pair", "symmetric", "antisymmetric", "unpaired"
+    dof: int  # the right (or only) DOF
+    left: int  # the mirrored DOF of a pair, else -1
+    sign: float  # the pair's sign convention (1 otherwise)
+    genes: tuple[int, ...]  # (offset, a, b) or (a, b)
+
+
+def leg_chains(body: Body) -> list[list[int]]:
+    """For each foot, the joints (indices into body.joints) from the base down to it."""
+    index = {j.child: k for k, j in enumerate(body.joints)}
+    chains = []
+    for f in body.feet:
+        chain, s = [], f
+        while s != body.base:
+            k = index[s]
+            chain.append(k)
+            s = body.joints[k].parent
+        chains.append(chain[::-1])
+    return chains
+
+
+class CpgLayout:
+    """Where each gene of the cpg genome is and what it drives, for one body."""
+
+    def __init__(self, body: Body, symmetry: Symmetry | None = None):
+        self.body = body
+        sym = symmetry or find_symmetry(body)
+        self.symmetry = sym
+        chains = leg_chains(body)
+        joints = sorted({k for c in chains for k in c} | {k for k, j in enumerate(body.joints) if j.parent == body.base})
+        dofs = {i for k in joints for i in sym.joint_dofs[k]}
+        dofs |= {sym.dof_partner[i] for i in dofs if sym.dof_partner[i] >= 0}
+        lefts = {l for _, l, _ in sym.dof_pairs}
+        self.oscillators: list[Oscillator] = []
+        g = 2
+        for i in sorted(dofs):
+            p, s = sym.dof_partner[i], sym.dof_sign[i]
+            if i in lefts:
+                continue
+            if p == i and s < 0:
+                self.oscillators.append(Oscillator("antisymmetric", i, -1, 1.0, (g, g + 1)))
+                g += 2
+                continue
+            kind = "symmetric" if p == i else ("unpaired" if p < 0 else "pair")
+            self.oscillators.append(Oscillator(kind, i, p if kind == "pair" else -1, s if kind == "pair" else 1.0,
+                                               (g, g + 1, g + 2)))
+            g += 3
+        # reflexes: per leg, its hip and ankle joints' pitch / roll DOFs
+        shared = {k for a, ca in enumerate(chains) for b, cb in enumerate(chains) if a != b for k in set(ca) & set(cb)}
+        roles = []
+        for c in chains:
+            unshared = [k for k in c if k not in shared]
+            if unshared:
+                roles.append({"hip": unshared[0], "ankle": c[-1]})
+        self.n_reflex = len(REFLEXES) if roles else 0
+        self.reflex_genes = tuple(range(g, g + self.n_reflex))
+        self.length = g + self.n_reflex
+        side = {l: s for _, l, s in sym.dof_pairs}  # a left DOF -> its pair's sign convention
+        entries: dict[int, np.ndarray] = {}
+        for role in roles:
+            for r, (_, jrole, drole, feat, unit) in enumerate(REFLEXES):
+                i = self.role_dof(role[jrole], drole)
+                if i is None:
+                    continue
+                parity = PARITY[feat]
+                p, s = sym.dof_partner[i], sym.dof_sign[i]
+                if p == i:  # on the plane: only a feature of the DOF's own parity
+                    if s * parity < 0:
+                        continue
+                    coef = 1.0
+                else:  # a right (or unpaired) DOF: +1; a left one mirrors its right partner's response
+                    coef = side[i] * parity if i in lefts else 1.0
+                row = entries.setdefault(i, np.zeros(len(REFLEXES)))
+                row[r] = coef * unit
+        self.reflex_dofs = np.array(sorted(entries), dtype=np.intp)
+        self.reflex_matrix = (np.array([entries[i] for i in sorted(entries)]) if entries
+                              else np.zeros((0, len(REFLEXES))))
+
+    def role_dof(self, joint: int, role: str) -> int | None:
+        """The joint's DOF whose rest axis is the lateral (pitch) or forward (roll) axis."""
+        axes = dof_axes(self.body.joints[joint])
+        comp = 1 if role == "pitch" else 0
+        best = int(np.argmax(np.abs(axes[:, comp])))
+        if abs(axes[best, comp]) < AXIS_COS:
+            return None
+        return self.symmetry.joint_dofs[joint][best]
+
+    def describe(self) -> list[dict]:
+        """The genome layout, gene by gene range, for the README and the UI."""
+        out = [{"genes": [0], "what": "frequency f = f0·exp(0.3 g)"},
+               {"genes": [1], "what": "servo gain k = 10/s·exp(0.5 g)"}]
+        for o in self.oscillators:
+            names = "offset, a, b" if len(o.genes) == 3 else "a, b"
+            what = {"pair": f"DOF {o.dof} and its mirror DOF {o.left} (sign {o.sign:+.0f}), half a period apart",
+                    "symmetric": f"DOF {o.dof} on the sagittal plane, symmetric: at 2f",
+                    "antisymmetric": f"DOF {o.dof} on the sagittal plane, antisymmetric: at f about 0",
+                    "unpaired": f"DOF {o.dof}, no mirror image"}[o.kind]
+            out.append({"genes": list(o.genes), "what": f"{names} ({OSC_UNIT} rad/unit): {what}"})
+        for g, (name, *_rest, unit) in zip(self.reflex_genes, REFLEXES):
+            out.append({"genes": [g], "what": f"reflex {name} ({unit}/unit)"})
+        return out
+
+
+class CpgController:
+    """Variant ``cpg``: the controller protocol of :mod:`sim.controllers` over a genome."""
+
+    init_sigma = CPG_INIT_SIGMA
+
+    def __init__(
+        self,
+        body: Body,
+        physics: PhysicsSettings | None = None,
+        settings: ControllerSettings | None = None,
+        genome: np.ndarray | None = None,
+        layout: CpgLayout | None = None,
+    ):
+        self.physics = physics or PhysicsSettings()
+        self.settings = settings or ControllerSettings()
+        self.layout = layout or CpgLayout(body)
+        self.body = body
+        self.dof = body.dof
+        lo, hi = joint_limits(body)
+        self._lo, self._hi = lo, hi
+        self._dt = self.physics.control_dt
+        osc = self.layout.oscillators
+        h1 = [o for o in osc if o.kind != "symmetric"]
+        h2 = [o for o in osc if o.kind == "symmetric"]
+        # harmonic-1 targets: right/unpaired/antisymmetric DOFs and the pairs' left DOFs
+        self._idx1 = np.array([o.dof for o in h1] + [o.left for o in h1 if o.kind == "pair"], dtype=np.intp)
+        self._idx2 = np.array([o.dof for o in h2], dtype=np.intp)
+        self._osc1, self._osc2 = h1, h2
+        n1, n2 = len(self._idx1), len(self._idx2)
+        self._o1, self._a1, self._b1 = np.zeros(n1), np.zeros(n1), np.zeros(n1)
+        self._o2, self._a2, self._b2 = np.zeros(n2), np.zeros(n2), np.zeros(n2)
+        self._buf1, self._buf2 = np.zeros(n1), np.zeros(n2)
+        self._rdofs = self.layout.reflex_dofs
+        self._rmat = np.zeros_like(self.layout.reflex_matrix)
+        self._rbuf = np.zeros(len(self._rdofs))
+        self._feat = np.zeros(len(REFLEXES))
+        self._feat_index = np.array([FEATURES.index(r[3]) for r in REFLEXES], dtype=np.intp)
+        self._features = np.zeros(len(FEATURES))
+        self._rest = np.zeros(len(FEATURES))
+        self._target = np.zeros(self.dof)
+        self._q = np.zeros(self.dof)
+        self._v = np.zeros(self.dof)
+        self.omega = 2.0 * math.pi * self.settings.cpg_frequency
+        self.gain = HOLD_GAIN
+        self.genome: np.ndarray | None = None
+        if genome is not None:
+            self.set_genome(genome)
+
+    @property
+    def genome_length(self) -> int:
+        return self.layout.length
+
+    @property
+    def gene_scale(self) -> np.ndarray:
+        """Relative initial spread per gene (all 1: the units are chosen for it)."""
+        return np.ones(self.genome_length)
+
+    def random_genome(self, rng: np.random.Generator) -> np.ndarray:
+        return rng.normal(0.0, self.init_sigma, self.genome_length)
+
+    def set_genome(self, genome: np.ndarray) -> None:
+        if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.shape != (self.genome_length,):
+            raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
+        g = genome
+        self.omega = 2.0 * math.pi * self.settings.cpg_frequency * math.exp(FREQ_UNIT * float(g[0]))
+        self.gain = HOLD_GAIN * math.exp(GAIN_UNIT * float(g[1]))
+
+        def fill(oscs, o, a, b):
+            n = len(oscs)
+            for k, osc in enumerate(oscs):
+                gs = osc.genes
+                off = g[gs[0]] * OSC_UNIT if len(gs) == 3 else 0.0
+                ca, cb = g[gs[-2]] * OSC_UNIT, g[gs[-1]] * OSC_UNIT
+                o[k], a[k], b[k] = off, ca, cb
+            lefts = [osc for osc in oscs if osc.kind == "pair"]
+            for m, osc in enumerate(lefts):  # the mirror image, half a period later
+                k = oscs.index(osc)
+                o[n + m], a[n + m], b[n + m] = osc.sign * o[k], -osc.sign * a[k], -osc.sign * b[k]
+
+        fill(self._osc1, self._o1, self._a1, self._b1)
+        fill(self._osc2, self._o2, self._a2, self._b2)
+        if self.layout.n_reflex:
+            gains = g[list(self.layout.reflex_genes)]
+            np.multiply(self.layout.reflex_matrix, gains, out=self._rmat)
+        self.genome = genome
+
+    # ---- the controller protocol ------------------------------------------------------
+    def reset(self, episode: Episode) -> None:
+        self._rest[:] = 0.0
+        if len(self._rdofs):
+            self._read_features(episode)  # at rest: the offsets the reflexes are relative to
+            self._rest[:] = self._features
+
+    def _read_features(self, ep: Episode) -> None:
+        com, comv = ep.com(), ep.com_velocity()
+        nf = len(ep.feet)
+        fp = sum(ep.foot_com(k) for k in range(nf)) / nf
+        fv = sum(ep.foot_velocity(k) for k in range(nf)) / nf
+        rot = ep.base_rotation()
+        w = ep.base_angular_velocity()
+        fx, fy = rot[0, 0], rot[1, 0]
+        n = math.hypot(fx, fy) or 1.0
+        fx, fy = fx / n, fy / n  # heading (forward) on the ground; left = (-fy, fx)
+        d = com - fp
+        dv = comv - fv
+        up = rot[:, 2]
+        u_fwd = up[0] * fx + up[1] * fy
+        u_left = -up[0] * fy + up[1] * fx
+        f = self._features
+        f[0] = d[0] * fx + d[1] * fy
+        f[1] = dv[0] * fx + dv[1] * fy
+        f[2] = -d[0] * fy + d[1] * fx
+        f[3] = -dv[0] * fy + dv[1] * fx
+        f[4] = math.atan2(u_fwd, up[2])
+        f[5] = -w[0] * fy + w[1] * fx
+        f[6] = math.atan2(-u_left, up[2])
+        f[7] = w[0] * fx + w[1] * fy
+
+    def targets(self, episode: Episode) -> np.ndarray:
+        """This step's target angles (the internal buffer)."""
+        t = episode.steps * self._dt
+        tg = self._target
+        if len(self._idx1):
+            wt = self.omega * t
+            b = self._buf1
+            np.multiply(self._a1, math.sin(wt), out=b)
+            b += self._o1
+            b += self._b1 * math.cos(wt)
+            tg[self._idx1] = b
+        if len(self._idx2):
+            wt = 2.0 * self.omega * t
+            b = self._buf2
+            np.multiply(self._a2, math.sin(wt), out=b)
+            b += self._o2
+            b += self._b2 * math.cos(wt)
+            tg[self._idx2] = b
+        if len(self._rdofs):
+            self._read_features(episode)
+            feat = self._feat
+            np.subtract(self._features, self._rest, out=self._features)
+            np.take(self._features, self._feat_index, out=feat)
+            np.dot(self._rmat, feat, out=self._rbuf)
+            tg[self._rdofs] += self._rbuf
+        np.minimum(tg, self._hi, out=tg)
+        np.maximum(tg, self._lo, out=tg)
+        return tg
+
+    def act(self, episode: Episode) -> np.ndarray:
+        tg = self.targets(episode)
+        q = episode.joint_angles(self._q)
+        v = self._v
+        np.subtract(tg, q, out=v)
+        v *= self.gain
+        return v
+
+
+class HybridController:
+    """Variant ``hybrid``: the cpg controller plus a thesis network correcting its commands."""
+
+    init_sigma = CPG_INIT_SIGMA
+
+    def __init__(
+        self,
+        body: Body,
+        physics: PhysicsSettings | None = None,
+        settings: ControllerSettings | None = None,
+        genome: np.ndarray | None = None,
+    ):
+        from .controller import NeuralController
+
+        self.settings = settings or ControllerSettings()
+        self.cpg = CpgController(body, physics, self.settings)
+        self.net = NeuralController(body, self.settings.hybrid_input, physics, self.settings)
+        self._n_cpg = self.cpg.genome_length
+        self._scale = self.settings.hybrid_correction
+        self._v = np.zeros(body.dof)
+        self.genome: np.ndarray | None = None
+        if genome is not None:
+            self.set_genome(genome)
+
+    @property
+    def genome_length(self) -> int:
+        return self._n_cpg + self.net.genome_length
+
+    @property
+    def gene_scale(self) -> np.ndarray:
+        """The network's genes start HYBRID_NET_SCALE as spread as the cpg's: near zero
+        correction, so that generation 0 stands like the cpg's."""
+        return np.concatenate([np.ones(self._n_cpg), np.full(self.net.genome_length, HYBRID_NET_SCALE)])
+
+    def random_genome(self, rng: np.random.Generator) -> np.ndarray:
+        return rng.normal(0.0, self.init_sigma, self.genome_length) * self.gene_scale
+
+    def set_genome(self, genome: np.ndarray) -> None:
+        if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.shape != (self.genome_length,):
+            raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
+        self.cpg.set_genome(genome[: self._n_cpg].copy())
+        self.net.set_genome(genome[self._n_cpg:].copy())
+        self.genome = genome
+
+    def reset(self, episode: Episode) -> None:
+        self.cpg.reset(episode)
+        self.net.reset(episode)
+
+    def act(self, episode: Episode) -> np.ndarray:
+        base = self.cpg.act(episode)
+        corr = self.net.act(episode)  # the network sees its own previous output (recurrent variants)
+        v = self._v
+        np.multiply(corr, self._scale, out=v)
+        v += base
+        return v
+
+
+HYBRID_NET_SCALE = 0.1  # the hybrid network's initial spread relative to the cpg genes
