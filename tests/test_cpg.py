@@ -1,0 +1,193 @@
+"""The force-animation variants (§8.6.4): cpg and hybrid (evolution.cpg)."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import replace
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.runs.runner import RunConfig, Runner, create_run
+from app.runs.store import Store
+from evolution.controllers import make_controller
+from evolution.cpg import FEATURES, REFLEXES, CpgController, CpgLayout, HybridController
+from evolution.evaluation.serial import SerialEvaluator
+from evolution.settings import MODELS, VARIANTS, ControllerSettings, EvolutionSettings
+from sim.controllers import HoldController
+from sim.episode import Episode
+from sim.parser import load_body
+from sim.rollout import run
+from sim.settings import PhysicsSettings
+
+REPO = Path(__file__).resolve().parent.parent
+PHYS = PhysicsSettings(episode_steps=300)
+
+
+@lru_cache(maxsize=None)
+def body(name: str):
+    return load_body(REPO / "bodies" / f"{name}.body")
+
+
+@lru_cache(maxsize=None)
+def episode(name: str) -> Episode:
+    return Episode(body(name), PHYS)
+
+
+def genes(ctl, **named) -> np.ndarray:
+    g = np.zeros(ctl.genome_length)
+    for k, v in named.items():
+        g[int(k[1:])] = v
+    return g
+
+
+def test_the_humanoid_cpg_genome_layout_matches_the_readme():
+    lay = CpgLayout(body("humanoid"))
+    kinds = [o.kind for o in lay.oscillators]
+    # legs: hips 3 + knee 1 + ankle 3 pairs; waist -> pelvis and waist -> lower chest: pitch
+    # symmetric, roll and yaw antisymmetric
+    assert kinds.count("pair") == 7 and kinds.count("symmetric") == 2 and kinds.count("antisymmetric") == 4
+    assert lay.length == 2 + 7 * 3 + 2 * 3 + 4 * 2 + len(REFLEXES) == 45
+    hybrid = HybridController(body("humanoid"))
+    text = (REPO / "README.md").read_text()
+    rows = dict(re.findall(r"^\|\s*`(cpg|hybrid)`\s*\|\s*[^|]*\|\s*(\d+)\s*\|", text, flags=re.M))
+    assert rows == {"cpg": str(lay.length), "hybrid": str(hybrid.genome_length)}
+
+
+def test_amplitude_zero_reproduces_hold_exactly():
+    ep = episode("humanoid")
+    hold = run(ep, HoldController(), record_every=1)
+    ctl = CpgController(body("humanoid"), PHYS)
+    # any frequency, no amplitude, offsets at rest, no reflexes, the hold gain: hold, bit for bit
+    ctl.set_genome(genes(ctl, g0=0.7))
+    cpg = run(ep, ctl, record_every=1)
+    assert np.array_equal(cpg.positions, hold.positions)
+    assert ctl.gain == HoldController().gain
+
+
+def test_the_hybrid_with_zero_correction_equals_cpg():
+    b = body("humanoid")
+    ep = episode("humanoid")
+    cpg = CpgController(b, PHYS)
+    rng = np.random.default_rng(3)
+    g = rng.normal(0.0, 0.3, cpg.genome_length)
+    cpg.set_genome(g)
+    a = run(ep, cpg, record_every=1)
+    hyb = HybridController(b, PHYS)
+    hyb.set_genome(np.concatenate([g, np.zeros(hyb.genome_length - len(g))]))  # a zero network outputs 0
+    assert np.array_equal(run(ep, hyb, record_every=1).positions, a.positions)
+    off = HybridController(b, PHYS, ControllerSettings(hybrid_correction=0.0))
+    off.set_genome(np.concatenate([g, rng.normal(0.0, 1.0, off.genome_length - len(g))]))  # any network, scaled 0
+    assert np.array_equal(run(ep, off, record_every=1).positions, a.positions)
+    noisy = HybridController(b, PHYS)
+    noisy.set_genome(np.concatenate([g, rng.normal(0.0, 1.0, noisy.genome_length - len(g))]))
+    assert not np.array_equal(run(ep, noisy, record_every=1).positions, a.positions)  # it does correct
+
+
+def targets_at(ctl, ep, step):
+    ep.reset()
+    ctl.reset(ep)
+    ep.steps = step
+    return ctl.targets(ep).copy()
+
+
+def test_left_and_right_are_mirror_images_half_a_period_apart():
+    b = body("humanoid")
+    ctl = CpgController(b, PHYS)
+    lay = ctl.layout
+    pair = {o.dof: o for o in lay.oscillators if o.kind == "pair"}
+    hip, knee = pair[9], pair[24]  # right hip pitch (left 12, sign -1), right knee (left 25, +1)
+    g = genes(ctl)
+    g[0] = math.log(1.25 / ctl.settings.cpg_frequency) / 0.3  # f = 1.25 Hz: half a period is 40 steps
+    g[list(hip.genes)] = (0.5, 1.0, -0.4)
+    g[list(knee.genes)] = (2.0, 0.8, 0.3)
+    ctl.set_genome(g)
+    ep = episode("humanoid")
+    half = 40
+    assert ctl.omega == pytest.approx(2 * math.pi * 1.25)
+    for step in (0, 7, 23):
+        now, later = targets_at(ctl, ep, step), targets_at(ctl, ep, step + half)
+        t = step * PHYS.control_dt
+        right_hip = 0.1 * (0.5 + 1.0 * math.sin(ctl.omega * t) - 0.4 * math.cos(ctl.omega * t))
+        assert now[9] == pytest.approx(right_hip)
+        # the left is the right's mirror image (sign -1 for hip pitch) half a period later
+        assert later[12] == pytest.approx(-now[9], abs=1e-9)
+        assert later[25] == pytest.approx(now[24], abs=1e-9)
+        assert now[0] == 0.0 and now[19] == 0.0  # not oscillating: held at rest
+
+
+def test_central_dofs_obey_the_mirror_rule():
+    ctl = CpgController(body("humanoid"), PHYS)
+    osc = {o.dof: o for o in ctl.layout.oscillators}
+    g = genes(ctl)
+    g[0] = math.log(1.25 / ctl.settings.cpg_frequency) / 0.3  # half a period: 40 steps
+    g[list(osc[3].genes)] = (1.0, 1.0, 0.0)  # pelvis pitch: symmetric, at 2f
+    g[list(osc[4].genes)] = (1.0, 0.0)  # pelvis roll: antisymmetric, at f, no offset
+    ctl.set_genome(g)
+    ep = episode("humanoid")
+    a, b_, c = targets_at(ctl, ep, 11), targets_at(ctl, ep, 51), targets_at(ctl, ep, 31)
+    assert b_[3] == pytest.approx(a[3], abs=1e-9) and c[3] != pytest.approx(a[3], abs=1e-3)  # at 2f
+    assert b_[4] == pytest.approx(-a[4], abs=1e-9) and a[4] != 0.0  # q(t + T/2) = -q(t)
+
+
+def test_reflexes_act_on_mirrored_dofs_as_mirror_images():
+    b = body("humanoid")
+    ctl = CpgController(b, PHYS)
+    names = [r[0] for r in REFLEXES]
+    g = genes(ctl)
+    g[ctl.layout.reflex_genes[names.index("hip pitch ← trunk pitch")]] = 1.0
+    g[ctl.layout.reflex_genes[names.index("hip roll ← trunk roll")]] = 1.0
+    ctl.set_genome(g)
+    ep = episode("humanoid")
+    ep.reset()
+    ctl.reset(ep)
+    skel = ep.bw.skeleton
+    q = np.array(skel.getPositions())
+    q[0], q[1] = 0.05, 0.1  # tilt the base: rotation vector about world x (roll) and y (pitch)
+    skel.setPositions(q)
+    tg = ctl.targets(ep)
+    f = dict(zip(FEATURES, ctl._features))
+    # base pitched forward 0.1 rad, rolled 0.05 rad about +x (towards its right)
+    assert f["pitch"] == pytest.approx(0.1, abs=0.01) and f["roll"] == pytest.approx(0.05, abs=0.01)
+    assert tg[9] == pytest.approx(f["pitch"]) and tg[12] == pytest.approx(-f["pitch"])  # pitch: sign -1
+    # roll is antisymmetric: the left responds opposite to its sign convention (+1): -response
+    assert tg[10] == pytest.approx(f["roll"]) and tg[13] == pytest.approx(-f["roll"])
+    skel.setPositions(ep.bw.rest_positions)
+
+
+def test_cpg_and_hybrid_work_on_every_bundled_body():
+    for name in ("small", "quadruped", "humanoid"):
+        b = body(name)
+        for variant in ("cpg", "hybrid"):
+            ctl = make_controller(b, variant, PHYS)
+            ctl.set_genome(ctl.random_genome(np.random.default_rng(1)))
+            r = run(episode(name), ctl, 100)
+            assert r.steps == 100 and not r.blown_up
+    small = CpgLayout(body("small"))
+    assert all(o.kind != "pair" for o in small.oscillators)  # no mirror pairs invented
+
+
+TINY = {"family": EvolutionSettings(families=2, members=2, rounds=2, generations=2),
+        "ga": EvolutionSettings(model="ga", families=3, members=1, rounds=1, generations=2),
+        "cmaes": EvolutionSettings(model="cmaes", families=4, members=1, rounds=1, generations=2)}
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_every_model_evolves_every_variant(tmp_path, variant, model):
+    b = body("small")
+    cfg = replace(RunConfig.from_preset(b.name, b.source, "smoke", variant, 1, 2, model), evolution=TINY[model],
+                  physics=PhysicsSettings(episode_steps=60), record_every=10)
+    store = Store(tmp_path)
+    run_id = create_run(store, cfg)
+    ev = SerialEvaluator(cfg.eval_context())
+    assert Runner(store, run_id, ev).run() == "finished"
+    gens = store.generations(run_id)
+    assert len(gens) == 2 and all(g["evaluations"] > 0 for g in gens)
+    heads = store.heads(run_id, 1)
+    assert all(h["metrics"]["upright_s"] > 0 for h in heads)
+    assert gens[1]["elite_upright_s"] == heads[gens[1]["elite_index"]]["metrics"]["upright_s"]
+    store.close()
