@@ -297,26 +297,29 @@ class CpgController:
     def _read_features(self, ep: Episode) -> None:
         com, comv = ep.com(), ep.com_velocity()
         nf = len(ep.feet)
-        fp = sum(ep.foot_com(k) for k in range(nf)) / nf
-        fv = sum(ep.foot_velocity(k) for k in range(nf)) / nf
+        px = py = vx = vy = 0.0
+        for k in range(nf):
+            p, v = ep.foot_com(k), ep.foot_velocity(k)
+            px += p[0]
+            py += p[1]
+            vx += v[0]
+            vy += v[1]
+        dx, dy = com[0] - px / nf, com[1] - py / nf
+        dvx, dvy = comv[0] - vx / nf, comv[1] - vy / nf
         rot = ep.base_rotation()
         w = ep.base_angular_velocity()
         fx, fy = rot[0, 0], rot[1, 0]
         n = math.hypot(fx, fy) or 1.0
         fx, fy = fx / n, fy / n  # heading (forward) on the ground; left = (-fy, fx)
-        d = com - fp
-        dv = comv - fv
-        up = rot[:, 2]
-        u_fwd = up[0] * fx + up[1] * fy
-        u_left = -up[0] * fy + up[1] * fx
+        ux, uy, uz = rot[0, 2], rot[1, 2], rot[2, 2]
         f = self._features
-        f[0] = d[0] * fx + d[1] * fy
-        f[1] = dv[0] * fx + dv[1] * fy
-        f[2] = -d[0] * fy + d[1] * fx
-        f[3] = -dv[0] * fy + dv[1] * fx
-        f[4] = math.atan2(u_fwd, up[2])
+        f[0] = dx * fx + dy * fy
+        f[1] = dvx * fx + dvy * fy
+        f[2] = -dx * fy + dy * fx
+        f[3] = -dvx * fy + dvy * fx
+        f[4] = math.atan2(ux * fx + uy * fy, uz)
         f[5] = -w[0] * fy + w[1] * fx
-        f[6] = math.atan2(-u_left, up[2])
+        f[6] = math.atan2(ux * fy - uy * fx, uz)
         f[7] = w[0] * fx + w[1] * fy
 
     def targets(self, episode: Episode) -> np.ndarray:

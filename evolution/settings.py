@@ -170,7 +170,7 @@ PRESETS: dict[str, Preset] = {
     "interactive": Preset(EvolutionSettings(families=12, members=5, rounds=3, generations=100)),
     "smoke": Preset(EvolutionSettings(families=4, members=3, rounds=2, generations=3), (("episode_steps", 200),)),
     # the humanoid learning to walk (README "Walking"): cpg under CMA-ES, 10 s episodes
-    "walk": Preset(EvolutionSettings(model="cmaes", families=16, members=1, rounds=1, generations=60),
+    "walk": Preset(EvolutionSettings(model="cmaes", families=16, members=1, rounds=1, generations=80),
                    (("episode_steps", 1000),), variant="cpg", fitness="walking", body="humanoid"),
 }
 

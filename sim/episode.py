@@ -33,6 +33,7 @@ from .body import Body
 from .settings import PhysicsSettings
 from .world import ROOT_DOFS, BodyWorld, build_world, make_collision_detector
 
+_exp_map_rot = dart.math.expMapRot
 _SERVO = dart.dynamics.ActuatorType.SERVO
 _PASSIVE = dart.dynamics.ActuatorType.PASSIVE
 
@@ -225,8 +226,10 @@ class Episode:
         return self._feet[k].getCOMLinearVelocity()
 
     def base_rotation(self) -> np.ndarray:
-        """(3, 3) world orientation of the base segment (identity at rest)."""
-        return self._base.getWorldTransform().rotation()
+        """(3, 3) world orientation of the base segment (identity at rest): the exponential
+        map of the free root's rotation coordinates (its parent offset has no rotation), the
+        same matrix as the body node's world transform at a third of the cost."""
+        return _exp_map_rot(self._skel.getPositions()[:3])
 
     def base_angular_velocity(self) -> np.ndarray:
         """(3,) world angular velocity of the base segment, rad/s."""

@@ -8,6 +8,10 @@ episode API reading DART state), the encoding, the fused forward pass + 27-node 
 ``substeps`` DART steps). The figure of merit is (encoding + forward + decode) / physics;
 the fraction with the read included is printed too.
 
+The force-animation variants (``cpg``, ``hybrid``: :mod:`evolution.cpg`) have no separate
+encoding; their whole ``act`` (reading the state the reflexes need, the targets, the servo
+law, and the hybrid's network) is timed as the controller, its reads included.
+
     python tests/benchmarks/bench_controller.py [--body bodies/humanoid.body] [--genomes 4] [--json]
 """
 
@@ -22,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from evolution.controller import NeuralController
-from evolution.settings import VARIANTS
+from evolution.controllers import make_controller
+from evolution.settings import THESIS_VARIANTS, VARIANTS
 from sim.episode import Episode
 from sim.parser import load_body
 
@@ -73,6 +78,40 @@ def bench_variant(body, variant_id: str, genomes: int) -> dict:
     }
 
 
+def bench_animation(body, variant_id: str, genomes: int) -> dict:
+    """cpg / hybrid: the whole act() per control step (state reads included), and the physics."""
+    ep = Episode(body)
+    c = make_controller(body, variant_id)
+    t_act, t_phys = [], []
+    pc = time.perf_counter
+    for seed in range(genomes):
+        c.set_genome(c.random_genome(np.random.default_rng(seed)))
+        ep.reset()
+        c.reset(ep)
+        while ep.steps < ep.settings.episode_steps and not ep.blown_up:
+            t0 = pc()
+            vel = c.act(ep)
+            t1 = pc()
+            ep.step(vel)
+            t_act.append(t1 - t0)
+            t_phys.append(pc() - t1)
+    med = lambda xs: statistics.median(xs) * 1e6  # noqa: E731
+    act, physics = med(t_act), med(t_phys)
+    return {
+        "variant": variant_id,
+        "input_size": getattr(getattr(c, "net", None), "input_size", 0),
+        "genome_length": c.genome_length,
+        "observation_read_us": None,
+        "encode_us": None,
+        "forward_and_decode_us": None,
+        "controller_us": act,
+        "physics_us": physics,
+        "controller_fraction": act / physics,
+        "with_read_fraction": act / physics,
+        "control_steps": len(t_phys),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--body", default=str(REPO / "bodies" / "humanoid.body"))
@@ -80,7 +119,8 @@ def main() -> None:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     body = load_body(args.body)
-    rows = [bench_variant(body, v, args.genomes) for v in VARIANTS]
+    rows = [bench_variant(body, v, args.genomes) if v in THESIS_VARIANTS else bench_animation(body, v, args.genomes)
+            for v in VARIANTS]
     if args.json:
         print(json.dumps({"body": body.name, "variants": rows}, indent=1))
         return
@@ -90,6 +130,10 @@ def main() -> None:
           f" | with read |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
+        if r["encode_us"] is None:  # cpg / hybrid: act() timed whole
+            print(f"| `{r['variant']}` | {r['input_size'] or '—'} | (in act) | — | — | {r['controller_us']:.1f} |"
+                  f" {r['physics_us']:.0f} | {r['controller_fraction']:.1%} | {r['with_read_fraction']:.1%} |")
+            continue
         print(f"| `{r['variant']}` | {r['input_size']} | {r['observation_read_us']:.1f} | {r['encode_us']:.1f} |"
               f" {r['forward_and_decode_us']:.1f} | {r['controller_us']:.1f} | {r['physics_us']:.0f} |"
               f" {r['controller_fraction']:.1%} | {r['with_read_fraction']:.1%} |")
