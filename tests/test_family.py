@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from evolution.breeding import Marks, breed, breed_aesthetic, crossover, ranked_pool, shares, tickets
+from evolution.breeding import Marks, NoPicks, breed, breed_aesthetic, crossover, ranked_pool, shares, tickets
 from evolution.family import Generation
 from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
@@ -247,7 +247,7 @@ def test_aesthetic_breeding_uses_only_the_picks():
         # every gene near a parent's value: 0 or 10 (plus tiny mutation)
         assert np.all((np.abs(c.genome) < 0.01) | (np.abs(c.genome - 10) < 0.01))
         assert not any(np.array_equal(c.genome, p.genome) for p in picks)
-    with pytest.raises(ValueError):
+    with pytest.raises(NoPicks):
         breed_aesthetic([], s, rng(16))
 
 

@@ -229,12 +229,12 @@ def test_no_picks_is_waiting_and_other_errors_are_not_hidden(tmp_path, monkeypat
         assert runner.paused and runner.status.startswith("waiting: aesthetic mode")
         assert len(store.generations(rid)) == 1
 
-        import app.runs.runner as runner_module
+        import evolution.strategy as strategy_module
 
         def broken(*a, **kw):
             raise ValueError("a real bug in breeding")
 
-        monkeypatch.setattr(runner_module, "breed", broken)
+        monkeypatch.setattr(strategy_module, "breed", broken)
         runner.set_mode("fitness")
         with pytest.raises(ValueError, match="a real bug"):
             runner.run_generation()

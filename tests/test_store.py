@@ -35,8 +35,13 @@ def old_store(tmp_path) -> Path:
     return d
 
 
+WALKING_KEYS = ("best_upright_s", "best_forward_m", "elite_upright_s", "elite_forward_m", "elite_gait")
+
+
 def without_time(gens):
-    return [{k: v for k, v in asdict(g).items() if k != "seconds"} for g in gens]
+    """Statistics to compare: all but the wall time and the walking measurements, which a
+    store of 8c37aa8 never had (its generations read them back as None)."""
+    return [{k: v for k, v in asdict(g).items() if k != "seconds" and k not in WALKING_KEYS} for g in gens]
 
 
 def test_the_fixture_is_a_store_before_schema_versions():
@@ -104,16 +109,16 @@ def test_migrations_are_one_appended_function_each(tmp_path, monkeypatch):
     assert again.migrated_from == VERSION  # and nothing is applied twice
     again.close()
 
-    def _3_heads_metrics(db):
-        db.execute("ALTER TABLE heads ADD COLUMN metrics TEXT")
+    def _next_heads_example(db):
+        db.execute("ALTER TABLE heads ADD COLUMN example TEXT")
 
-    monkeypatch.setattr(migrations, "MIGRATIONS", migrations.MIGRATIONS + (_3_heads_metrics,))
+    monkeypatch.setattr(migrations, "MIGRATIONS", migrations.MIGRATIONS + (_next_heads_example,))
     monkeypatch.setattr(migrations, "VERSION", VERSION + 1)
     grown = Store(tmp_path)
     try:
         assert grown.migrated_from == VERSION
         assert grown._db.execute("PRAGMA user_version").fetchone()[0] == VERSION + 1
-        assert columns(grown._db, "heads")[-1] == "metrics"
+        assert columns(grown._db, "heads")[-1] == "example"
         rid = grown.create_run(RunConfig.from_preset(SMALL.name, SMALL.source, "smoke", "sin", 0, 1))
         ev = SerialEvaluator(grown.get_run(rid).config.eval_context())
         try:

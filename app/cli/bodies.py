@@ -3,6 +3,8 @@ episode of a reference controller, a random genome or a saved one)."""
 
 from __future__ import annotations
 
+import argparse
+
 from evolution.settings import VARIANTS
 from sim.controllers import REFERENCE_CONTROLLERS
 from sim.settings import PhysicsSettings
@@ -51,6 +53,8 @@ SIMULATE_LINES = [
     ("min_height", "min height"),
     ("final_height", "final height"),
     ("distance", "forward distance (units)"),
+    ("upright_s", "upright (s)"),
+    ("forward_m", "forward (m, centre of mass)"),
     ("fitness", "fitness"),
     ("recorded_fitness", "recorded fitness"),
     ("outcome", "outcome"),
@@ -65,14 +69,30 @@ def cmd_simulate(args) -> int:
 
     body = load_body(args.file)
     d = simulate(body, controller=args.controller, variant=args.variant, seed=args.seed, genome_file=args.genome,
-                 seconds=args.seconds)
+                 seconds=args.seconds, pushes=tuple(args.push or ()))
     d = {"file": args.file, **d}
     lines = [f"{args.file}: controller {d['controller']}" + (f", variant {d['variant']}" if d.get("variant") else "")]
     for key, label in SIMULATE_LINES:
         if key in d:
             lines.append(f"  {label:<26}{fmt(d[key], 6 if 'fitness' in key else 3)}")
+    g = d.get("gait")
+    if g:
+        steps = ", ".join(f"{f}: {n}" for f, n in g["touchdowns"].items())
+        lines.append(f"  {'touchdowns per foot':<26}{steps}")
+        lines.append(f"  {'cadence (Hz)':<26}{g['cadence_hz']:.2f}")
+        lines.append(f"  {'mean stride (m)':<26}{g['mean_stride_m']:.3f}")
+        lines.append(f"  {'no foot on the ground':<26}{g['airborne_fraction']:.1%}")
     emit(d, args.json, "\n".join(lines))
     return 0
+
+
+def _push(text: str) -> tuple[float, float]:
+    """``T:DV`` of ``--push``: at T seconds, DV m/s backwards."""
+    try:
+        t, dv = text.split(":")
+        return float(t), float(dv)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T:DV (seconds:metres per second), found {text!r}") from None
 
 
 def add_commands(sub) -> None:
@@ -87,6 +107,9 @@ def add_commands(sub) -> None:
     s.add_argument("--variant", choices=VARIANTS, default="sin")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--genome", default=None, help="replay a genome file written by `evolab export`")
-    s.add_argument("--seconds", type=float, default=None)
+    s.add_argument("--seconds", type=float, default=None,
+                   help="simulated time (default: the episode's); may exceed a genome's own episode")
+    s.add_argument("--push", type=_push, action="append", metavar="T:DV",
+                   help="at T s, change the base's velocity by DV m/s backwards (repeatable)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)

@@ -10,6 +10,13 @@ from tqdm import tqdm
 from ..runs.runner import RunListener
 
 
+def _walk(stats) -> str:
+    """The elite's upright seconds and forward metres, where the run measured them."""
+    if stats.elite_upright_s is None or stats.elite_forward_m is None:
+        return ""
+    return f"  elite {stats.elite_upright_s:.1f} s {stats.elite_forward_m:.2f} m"
+
+
 class ProgressBar(RunListener):
     def __init__(self, target: int, stream=sys.stderr):
         self.target = target
@@ -31,7 +38,8 @@ class ProgressBar(RunListener):
         self._close()
         tqdm.write(f"generation {generation + 1}/{self.target}: best {stats.best:.4f}  mean {stats.mean:.4f}"
                    f"  dropped {stats.dropped:.0%}  rejected {stats.rejected:.0%}"
-                   f"  mimic {stats.learned_by_mimicking:.0%}  {stats.evaluations} evals  {stats.seconds:.1f} s",
+                   f"  mimic {stats.learned_by_mimicking:.0%}{_walk(stats)}  {stats.evaluations} evals"
+                   f"  {stats.seconds:.1f} s",
                    file=self.stream)
 
     def _close(self) -> None:

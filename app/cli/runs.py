@@ -6,7 +6,7 @@ import json
 import sys
 
 from evolution.evaluation.factory import BACKENDS, make_evaluator
-from evolution.settings import MODELS, PRESETS, VARIANTS
+from evolution.settings import FITNESSES, MODELS, PRESETS, VARIANTS
 
 from ..runs.bodies import load_body
 from ..runs.config import RunConfig
@@ -51,13 +51,14 @@ def cmd_run(args) -> int:
     body = load_body(args.body)
     try:
         cfg = RunConfig.from_preset(body.name, body.source, args.preset, args.variant, args.seed,
-                                    args.generations, args.model)
+                                    args.generations, args.model, args.fitness, args.init_sigma)
     except ValueError as e:
         raise UserError(str(e)) from None
     store = Store(args.data)
     run_id = store.create_run(cfg)
     if not args.json:
-        print(f"run {run_id}: {body.name}, preset {args.preset}, variant {args.variant}, seed {args.seed},"
+        print(f"run {run_id}: {body.name}, preset {args.preset}, variant {cfg.variant}, model"
+              f" {cfg.evolution.model}, {cfg.fitness.kind} fitness, seed {args.seed},"
               f" {cfg.evolution.generations} generations, backend {args.backend}", file=sys.stderr)
     return _drive(store, run_id, args, None)
 
@@ -116,9 +117,16 @@ def add_commands(sub) -> None:
     r = sub.add_parser("run", help="run evolution headless")
     r.add_argument("--body", default="humanoid")
     r.add_argument("--preset", choices=list(PRESETS), default="interactive")
-    r.add_argument("--variant", choices=VARIANTS, default="sin")
-    r.add_argument("--model", choices=MODELS, default="family",
-                   help="the thesis' family model, or a plain GA with the same evaluation budget")
+    r.add_argument("--variant", choices=VARIANTS, default=None,
+                   help="default: the preset's (walk: cpg), else sin")
+    r.add_argument("--model", choices=MODELS, default=None,
+                   help="default: the preset's (the family model; walk: cmaes); ga and cmaes on a family"
+                        " preset get its evaluation budget per generation")
+    r.add_argument("--fitness", choices=FITNESSES, default=None,
+                   help="default: the preset's, else thesis for the thesis' variants, walking for cpg/hybrid")
+    r.add_argument("--init-sigma", type=float, default=None,
+                   help="spread of the initial genomes, N(0, S) (default: 1 for the thesis' variants, §6.2;"
+                        " 0.1 starts them near zero output)")
     r.add_argument("--generations", type=int, default=None)
     r.add_argument("--seed", type=int, default=0)
     run_args(r)

@@ -13,7 +13,7 @@ import socket
 import sys
 
 from evolution.evaluation.factory import BACKENDS
-from evolution.settings import PRESETS, VARIANTS
+from evolution.settings import PRESETS, VARIANTS, preset
 
 from ..runs.errors import UserError
 
@@ -65,7 +65,7 @@ def serve(args) -> int:
     body = load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
     store = Store(args.data)
     lab = Lab(store, LabOptions(body_name=body.name, body_text=body.source, preset=args.preset,
-                                variant=args.variant, seed=args.seed, workers=args.workers, backend=args.backend,
+                                variant=args.variant or preset(args.preset).variant or "sin", seed=args.seed, workers=args.workers, backend=args.backend,
                                 ray_address=args.ray_address, new_run=args.new, start_paused=args.paused))
     viser_server = viser.ViserServer(host=args.host, port=args.viser_port, verbose=False)
     viser_server.gui.configure_theme(dark_mode=False, control_width="large")
@@ -109,7 +109,7 @@ def add_command(sub) -> None:
     sv = sub.add_parser("serve", help="the lab: evolution in the background, Viser UI and HTTP API")
     sv.add_argument("--body", default="humanoid", help="a body file, or a bundled name (humanoid, quadruped, small)")
     sv.add_argument("--preset", choices=list(PRESETS), default="interactive")
-    sv.add_argument("--variant", choices=VARIANTS, default="sin")
+    sv.add_argument("--variant", choices=VARIANTS, default=None, help="default: the preset's (walk: cpg), else sin")
     sv.add_argument("--seed", type=int, default=0)
     sv.add_argument("--data", default="runs")
     sv.add_argument("--workers", type=int, default=None)

@@ -25,7 +25,7 @@ from typing import Literal
 from evolution.breeding import ACTIONS
 from evolution.evaluate import EvalContext
 from evolution.fitness import FitnessRule
-from evolution.settings import VARIANTS, ControllerSettings, EvolutionSettings, preset
+from evolution.settings import FITNESSES, VARIANTS, ControllerSettings, EvolutionSettings, default_fitness, preset
 from sim.settings import PhysicsSettings, settings_from_dict
 
 MODES = ("fitness", "aesthetic")
@@ -59,15 +59,25 @@ class RunConfig:
             raise ValueError(f"seed must be an integer in 0..{MAX_SEED}, found {self.seed!r}")
 
     @classmethod
-    def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str = "sin",
-                    seed: int = 0, generations: int | None = None, model: str = "family") -> "RunConfig":
-        """A run of a named size (SPEC §9); ``model`` "ga" is the plain GA of the same budget."""
+    def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str | None = None,
+                    seed: int = 0, generations: int | None = None, model: str | None = None,
+                    fitness: str | None = None, init_sigma: float | None = None) -> "RunConfig":
+        """A run of a named size (SPEC §9). ``None`` takes the preset's own choice (variant:
+        else "sin"; model: the preset's; fitness: else the variant's default — §7.1.4 for the
+        thesis' variants, walking for cpg and hybrid); ``model`` "ga" and "cmaes" on a family
+        preset get its evaluation budget per generation."""
         p = preset(preset_name)
-        evo = p.evolution.plain_ga() if model == "ga" else p.evolution
+        variant = variant or p.variant or "sin"
+        evo = p.evolution if model is None else p.evolution.with_model(model)
         if generations is not None:
             evo = replace(evo, generations=generations)
+        if init_sigma is not None:
+            evo = replace(evo, init_sigma=init_sigma)
+        kind = fitness or p.fitness or default_fitness(variant)
+        if kind not in FITNESSES:
+            raise ValueError(f"unknown fitness {kind!r}; choose one of {', '.join(FITNESSES)}")
         physics = PhysicsSettings(**p.physics_overrides())
-        return cls(body_name, body_text, variant, preset_name, seed, evo, physics)
+        return cls(body_name, body_text, variant, preset_name, seed, evo, physics, fitness=FitnessRule(kind=kind))
 
     def eval_context(self) -> EvalContext:
         """What an evaluator (and each of its workers) builds its world from."""

@@ -1,5 +1,7 @@
 """Errors of the headless runs layer."""
 
+from evolution.breeding import NoPicks  # noqa: F401  (declared where aesthetic breeding refuses)
+
 
 class UserError(Exception):
     """A problem with what the user asked for; the CLI prints it as one line and exits 1."""
@@ -12,6 +14,3 @@ class RunBusy(RuntimeError):
 class AlreadyRunning(RuntimeError):
     """This runner's generation loop is already running: a second start is refused."""
 
-
-class NoPicks(Exception):
-    """Aesthetic mode (SPEC §7) with nothing picked yet: the next generation cannot be bred."""

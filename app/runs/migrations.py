@@ -116,9 +116,17 @@ def _2_drop_runs_note(db: sqlite3.Connection) -> None:
         db.execute("ALTER TABLE runs DROP COLUMN note")
 
 
+def _3_heads_metrics(db: sqlite3.Connection) -> None:
+    """Per-evaluation measurements of every head (JSON: ``upright_s``, ``forward_m``,
+    ``gait``); NULL for heads stored before them."""
+    if "metrics" not in columns(db, "heads"):
+        db.execute("ALTER TABLE heads ADD COLUMN metrics TEXT")
+
+
 MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _1_initial,
     _2_drop_runs_note,
+    _3_heads_metrics,
 )
 VERSION = len(MIGRATIONS)
 

@@ -105,6 +105,7 @@ class HeadRecord:
     wall_seconds: float
     prev_best: float | None
     genome: np.ndarray | None = None  # float64, when asked for
+    metrics: dict | None = None  # upright_s, forward_m, gait (None: stored before they were measured)
 
 
 @dataclass(frozen=True)

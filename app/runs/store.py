@@ -28,6 +28,7 @@ import numpy as np
 
 from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
+from sim.measure import Gait
 
 from .config import IDENTITY_KEYS, RunConfig
 from .migrations import migrate
@@ -181,9 +182,9 @@ class Store:
                            (h.key, g.shape[0], g.tobytes()))
                 db.execute(
                     "INSERT INTO heads (run_id, generation, idx, origin, genome_key, fitness, outcome, steps,"
-                    " wall_seconds, prev_best) VALUES (?,?,?,?,?,?,?,?,?,?)",
+                    " wall_seconds, prev_best, metrics) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
                     (run_id, generation, i, h.origin, h.key, ev.fitness, ev.outcome.value, ev.steps,
-                     ev.wall_seconds, ev.prev_best),
+                     ev.wall_seconds, ev.prev_best, json.dumps(ev.metrics())),
                 )
             db.execute("DELETE FROM trajectories WHERE run_id=? AND kind='head'", (run_id,))
             for i, h in enumerate(heads):
@@ -212,14 +213,15 @@ class Store:
         rows = self._q("SELECT generation, state FROM checkpoints WHERE run_id=?", (run_id,))
         return (rows[0]["generation"], json.loads(rows[0]["state"])) if rows else None
 
-    _HEAD_SQL = ("SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best{}"
-                 " FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
+    _HEAD_SQL = ("SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best,"
+                 " h.metrics{} FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
 
     @staticmethod
     def _head(r: sqlite3.Row, with_genome: bool) -> HeadRecord:
         genome = np.frombuffer(r["data"], dtype=np.float64).copy() if with_genome else None
+        metrics = json.loads(r["metrics"]) if r["metrics"] else None
         return HeadRecord(r["idx"], r["origin"], r["genome_key"], r["fitness"], r["outcome"], r["steps"],
-                          r["wall_seconds"], r["prev_best"], genome)
+                          r["wall_seconds"], r["prev_best"], genome, metrics)
 
     def heads(self, run_id: int, generation: int, with_genomes: bool = True) -> list[HeadRecord]:
         sql = (self._HEAD_SQL.format(", g.data", " JOIN genomes g ON g.key = h.genome_key") if with_genomes
@@ -239,7 +241,10 @@ class Store:
         out = []
         for h in heads:
             dt, fr = frames.get(h.index, (0.0, None))
-            ev = Evaluation(h.fitness, Outcome(h.outcome), h.steps, h.wall_seconds, h.prev_best, fr, dt)
+            m = h.metrics or {}
+            ev = Evaluation(h.fitness, Outcome(h.outcome), h.steps, h.wall_seconds, h.prev_best, fr, dt,
+                            upright_s=m.get("upright_s", 0.0), forward_m=m.get("forward_m", 0.0),
+                            gait=Gait.from_dict(m.get("gait")))
             out.append(Individual(h.genome, ev, h.origin))
         return out
 
