@@ -75,6 +75,13 @@ def test_runs_and_generations_and_individuals(client):
     assert len(inds) == 4 and sum(i["elite"] for i in inds) == 1
     assert inds[0]["id"] == "0-0" and inds[0]["outcome"] in ("completed", "dropped", "rejected", "stopped-late",
                                                               "failed")
+    # the walking measures of every head and the generation's best and elite (issue 8)
+    for i in inds:
+        assert 0.0 < i["upright_s"] <= 2.0 and isinstance(i["forward_m"], float)
+        assert set(i["gait"]) == {"touchdowns", "cadence_hz", "mean_stride_m", "airborne_fraction"}
+    assert gens[0]["best_upright_s"] >= max(i["upright_s"] for i in inds)  # the best of every evaluation
+    elite = next(i for i in inds if i["elite"])
+    assert gens[0]["elite_upright_s"] == elite["upright_s"] and gens[0]["elite_forward_m"] == elite["forward_m"]
     assert client.get("/api/runs/999/generations").status_code == 404
     assert client.get(f"/api/runs/{run['id']}/generations/999/individuals").status_code == 404
     assert client.get("/api/runs/abc/generations").status_code == 422

@@ -127,6 +127,8 @@ def population_looks(live, tab: Tableau, selected: int | None) -> tuple[np.ndarr
         outcome = ev.outcome.value if ev is not None else "failed"
         colors.append(individual_color(outcome, i == elite, mark, i == selected))
         text = f"#{i} {h.fitness:.3f}"
+        if ev is not None and ev.outcome.value != "failed":  # how long it stayed up, how far it went
+            text += f" · {ev.upright_s:.1f} s · {ev.forward_m:.1f} m"
         if i == elite:
             text += " ★ elite"
         if mark:

@@ -1,7 +1,8 @@
 """The Graphs tab, after the thesis: best and mean fitness with the null-AI's as a dashed
 line (Fig. 14a, Fig. 25); dropped and rejected fractions (Fig. 14b); the fraction of
 families that learned by mimicking (Fig. 14c); seconds per generation (Fig. 14d); several
-runs' best fitness on one graph (Fig. 25)."""
+runs' best fitness on one graph (Fig. 25); and, beyond the thesis, how long the best
+individual stayed upright and how far it went (the walking measures)."""
 
 from __future__ import annotations
 
@@ -35,6 +36,10 @@ class GraphsTab:
         self.seconds = gui.add_uplot(
             empty(2), ({"label": "generation"}, series("seconds", "#8c564b")),
             title="seconds per generation (Fig. 14d)", scales=x_scale, aspect=1.6)
+        self.walking = gui.add_uplot(
+            empty(3), ({"label": "generation"}, series("best upright (s)", "#17becf"),
+                       series("best forward (m)", "#e377c2")),
+            title="best upright seconds and forward metres", scales=x_scale, aspect=1.6)
         gui.add_divider()
         self.compare_runs = gui.add_text("compare runs", "", hint="run ids, e.g. '1, 3, 4'; empty: the newest"
                                                                   f" {MAX_COMPARE} runs of the store")
@@ -53,7 +58,8 @@ class GraphsTab:
             gens = []
         self.panel.showcase.set_generations(len(gens))
         if not gens:
-            for chart, n in ((self.fitness, 4), (self.fractions, 3), (self.mimic, 2), (self.seconds, 2)):
+            for chart, n in ((self.fitness, 4), (self.fractions, 3), (self.mimic, 2), (self.seconds, 2),
+                             (self.walking, 3)):
                 chart.data = empty(n)
             return
         null = lab.snapshot().null_fitness
@@ -64,6 +70,8 @@ class GraphsTab:
         self.fractions.data = (x, col("dropped"), col("rejected"))
         self.mimic.data = (x, col("learned_by_mimicking"))
         self.seconds.data = (x, col("seconds"))
+        nan = lambda k: np.array([np.nan if getattr(g, k) is None else float(getattr(g, k)) for g in gens])  # noqa: E731
+        self.walking.data = (x, nan("best_upright_s"), nan("best_forward_m"))
 
     def follow(self, run_id: int) -> None:
         """Keep the comparison current (by default: the newest runs, this one included)."""
