@@ -34,7 +34,7 @@ def lab(tmp_path):
 
 @pytest.fixture
 def client(lab):
-    with TestClient(create_app(lab, viser_url="http://127.0.0.1:1")) as c:
+    with TestClient(create_app(lab, viser_url="http://127.0.0.1:1"), base_url="http://127.0.0.1") as c:
         yield c
 
 
@@ -186,7 +186,7 @@ def test_unknown_routes_are_404_and_docs_exist(client):
 
 
 def test_token_guards_state_changes(lab):
-    with TestClient(create_app(lab, token="s3cret")) as c:
+    with TestClient(create_app(lab, token="s3cret"), base_url="http://127.0.0.1") as c:
         assert c.get("/api/run").status_code == 200  # reading needs no token
         assert c.post("/api/run/pause").status_code == 401
         assert c.post("/api/run/pause", headers={"X-Evolab-Token": "wrong"}).status_code == 401

@@ -115,7 +115,7 @@ def test_restart_resume_and_step_at_once_from_api_and_gui_run_one_loop(tmp_path,
     lab.start()
     errors: list[BaseException] = []
     try:
-        with TestClient(create_app(lab)) as client:
+        with TestClient(create_app(lab), base_url="http://127.0.0.1") as client:
             def api(path, body=None):
                 def call():
                     r = client.post(path, json=body)

@@ -8,25 +8,14 @@ is committed; the generation in flight is recomputed, identically, on resume.
 
 from __future__ import annotations
 
-import ipaddress
 import socket
 import sys
 
 from evolution.evaluation.factory import BACKENDS
 from evolution.settings import PRESETS, VARIANTS
 
+from ..lab.access import AccessPolicy, is_loopback
 from ..runs.errors import UserError
-
-LOOPBACK_NAMES = {"localhost"}
-
-
-def is_loopback(host: str) -> bool:
-    if host in LOOPBACK_NAMES:
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 def _port_free(host: str, port: int) -> bool:
@@ -52,24 +41,33 @@ def _check(args) -> None:
 
 
 def serve(args) -> int:
-    import uvicorn
-    import viser
-
-    from ..lab import Lab, LabError, LabOptions
     from ..runs.bodies import load_body
-    from ..runs.store import Store
-    from ..viewer.view import LabView
-    from ..web.app import create_app
+    from ..runs.datadir import DataDirLock, prepare
 
     _check(args)
     body = load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
+    with DataDirLock(prepare(args.data)):  # one server per data directory (names the holder's PID)
+        return _serve(args, body)
+
+
+def _serve(args, body) -> int:
+    import uvicorn
+
+    from ..lab import Conflict, Lab, LabError, LabOptions
+    from ..runs.store import Store
+    from ..viewer.handshake import guarded_viser_server
+    from ..viewer.view import LabView
+    from ..web.app import create_app
+
+    policy = AccessPolicy.for_bind(args.host, (args.port, args.viser_port), args.token)
     store = Store(args.data)
     lab = Lab(store, LabOptions(body_name=body.name, body_text=body.source, preset=args.preset,
                                 variant=args.variant, seed=args.seed, workers=args.workers, backend=args.backend,
-                                ray_address=args.ray_address, new_run=args.new, start_paused=args.paused))
-    viser_server = viser.ViserServer(host=args.host, port=args.viser_port, verbose=False)
+                                ray_address=args.ray_address, new_run=args.new, start_paused=args.paused,
+                                probe_timeout=args.probe_timeout))
+    viser_server = guarded_viser_server(policy, host=args.host, port=args.viser_port, verbose=False)
     viser_server.gui.configure_theme(dark_mode=False, control_width="large")
-    view = LabView(viser_server, lab, token=args.token)
+    view = LabView(viser_server, lab, policy=policy)
     try:
         run_id = lab.start()
     except LabError as e:  # e.g. another live process runs the newest unfinished run
@@ -77,11 +75,13 @@ def serve(args) -> int:
         view.close()
         viser_server.stop()
         store.close()
-        raise UserError(f"{e} (or start a new run with --new)") from None
+        raise UserError(f"{e} (or start a new run with --new)" if isinstance(e, Conflict) else str(e)) from None
+    for line in lab.skipped:  # stored runs that cannot be resumed: one line each, and serve goes on
+        print(f"evolab: {line}", file=sys.stderr, flush=True)
     host_shown = f"[{args.host}]" if ":" in args.host else args.host
     viser_url = f"http://{host_shown}:{args.viser_port}"
     api_url = f"http://{host_shown}:{args.port}"
-    app = create_app(lab, token=args.token, viser_url=viser_url)
+    app = create_app(lab, viser_url=viser_url, policy=policy)
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", access_log=False,
                             lifespan="off")  # no startup hooks; and Ctrl-C then ends without a traceback
     server = uvicorn.Server(config)
@@ -122,4 +122,6 @@ def add_command(sub) -> None:
                                                   " API call needs it (header X-Evolab-Token or ?token=)")
     sv.add_argument("--new", action="store_true", help="start a new run even if an unfinished one exists")
     sv.add_argument("--paused", action="store_true", help="start with the run paused (step or resume it)")
+    sv.add_argument("--probe-timeout", type=float, default=20.0,
+                    help="seconds a new body's null-AI episode may take before the body is refused")
     sv.set_defaults(func=cmd_serve)

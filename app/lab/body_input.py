@@ -9,12 +9,10 @@ from __future__ import annotations
 import re
 
 from sim.body import Body
-from sim.parser import parse_body
+from sim.parser import MAX_BODY_BYTES, MAX_SEGMENTS, parse_body
 
 from .errors import InvalidRequest
 
-MAX_BODY_BYTES = 64 * 1024
-MAX_SEGMENTS = 64
 BODY_NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,64}$")
 
 

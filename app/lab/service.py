@@ -13,8 +13,14 @@ its thread are published together (:class:`_Current`); a replaced run's loop is 
 and joined, its evaluator closed (always), and the run marked ``stopped`` in the store,
 so the next ``evolab serve`` resumes the run the user was last on.
 
-An invalid body never stops or corrupts the running run: it is checked (and rejected with
-``FILE:LINE:COLUMN``) before anything is touched.
+Validation is what runs: a restart or a body edit is parsed (``FILE:LINE:COLUMN``), then
+*probed* (:func:`app.runs.probe.probe`: world, controller and null-AI episode built and
+simulated in a separate process with a time limit) before the current run is touched and
+before the new run is stored; if anything fails the current run goes on and the caller
+gets an :class:`InvalidRequest` with one line. The runner then takes the probe's null-AI
+evaluation instead of simulating it again on a lab thread. A stored run that cannot be
+resumed (its body no longer builds, its probe fails) is marked ``failed`` and skipped by
+:meth:`Lab.start`, which says why in :attr:`Lab.skipped` and goes on to another.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from ..runs.config import RunConfig
 from ..runs.errors import RunBusy
 from ..runs.export import export_genome
 from ..runs.genome_file import GenomeFile
+from ..runs.probe import DEFAULT_TIMEOUT, ProbeFailed, ProbeResult, probe
 from ..runs.records import GenerationStats
 from ..runs.runner import Runner, RunListener
 from ..runs.store import Store
@@ -62,6 +69,7 @@ class LabOptions:
     ray_address: str | None = None
     new_run: bool = False
     start_paused: bool = False
+    probe_timeout: float = DEFAULT_TIMEOUT  # s for a new body's null-AI episode (validation = what runs)
 
 
 @dataclass(frozen=True)
@@ -107,6 +115,7 @@ class Lab:
         self._last_status: RunSnapshot | None = None
         self._events = EventBus()
         self.version = code_version()
+        self.skipped: list[str] = []  # one line per stored run start() could not resume
 
     # ---- listeners ------------------------------------------------------------------
     def subscribe(self, fn: Listener) -> None:
@@ -119,16 +128,29 @@ class Lab:
 
     # ---- lifecycle --------------------------------------------------------------------
     def start(self) -> int:
-        """Resume the newest unfinished run, or start a new one on the options."""
+        """Resume the newest unfinished run, or start a new one on the options. A stored run
+        that cannot be resumed is marked ``failed`` (one line in :attr:`skipped`) and the next
+        one is tried; a new run on the options must pass its probe like any other."""
         with self._lifecycle:
-            rec = None if self.options.new_run else self._store.newest_unfinished()
-            if rec is not None:
-                run_id = rec.id
-            else:
-                o = self.options
-                body = parse_body_input(o.body_text, o.body_name)
-                run_id = self._store.create_run(self._config(body, o.preset, o.variant, o.seed))
-            self._start_run(run_id, paused=self.options.start_paused)
+            while not self.options.new_run:
+                rec = self._store.newest_unfinished()
+                if rec is None:
+                    break
+                try:
+                    self._start_run(rec.id, paused=self.options.start_paused)
+                    return rec.id
+                except Conflict:  # another live process runs it
+                    raise
+                except Exception as e:
+                    why = str(e).splitlines()[0] if str(e) else type(e).__name__
+                    self.skipped.append(f"cannot resume run {rec.id}: {why}; marked failed")
+                    self._store.set_status(rec.id, "failed", None)
+            o = self.options
+            body = parse_body_input(o.body_text, o.body_name)
+            config = self._config(body, o.preset, o.variant, o.seed)
+            checked = self._probe(config)
+            run_id = self._store.create_run(config)
+            self._start_run(run_id, paused=self.options.start_paused, checked=checked)
             return run_id
 
     def shutdown(self) -> None:
@@ -151,10 +173,24 @@ class Lab:
             config = self._config(body, preset or (old.preset if old else self.options.preset),
                                   variant or (old.variant if old else self.options.variant),
                                   seed if seed is not None else (old.seed if old else self.options.seed))
+            checked = self._probe(config)  # before anything stops: a refusal leaves the run going
             self._stop_current()
             run_id = self._store.create_run(config, parent_run=cur.run_id if cur else None)
-            self._start_run(run_id)
+            try:
+                self._start_run(run_id, checked=checked)
+            except Exception as e:  # it probed fine but cannot start: give the user the old run back
+                self._store.set_status(run_id, "failed", None)
+                if cur is not None:
+                    self._start_run(cur.run_id)
+                raise InvalidRequest(f"the new run cannot start: {type(e).__name__}: {e}") from None
             return run_id
+
+    def _probe(self, config: RunConfig) -> ProbeResult:
+        """Simulate the run's null-AI in a separate process (time limit): InvalidRequest if it fails."""
+        try:
+            return probe(config.eval_context(), self.options.probe_timeout)
+        except ProbeFailed as e:
+            raise InvalidRequest(f"body {config.body_name}: {e}") from None
 
     @staticmethod
     def _config(body: Body, preset: str, variant: str, seed: int) -> RunConfig:
@@ -163,16 +199,19 @@ class Lab:
         except ValueError as e:  # an unknown preset or variant, a negative seed
             raise InvalidRequest(str(e)) from None
 
-    def _start_run(self, run_id: int, paused: bool = False) -> None:
-        """Build and start the run's loop (the caller holds the lifecycle lock)."""
+    def _start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None) -> None:
+        """Build and start the run's loop (the caller holds the lifecycle lock); a stored run
+        without ``checked`` is probed first (its null-AI then never runs on a lab thread)."""
         rec = self._store.get_run(run_id)
         cfg = rec.config
         body = parse_body(cfg.body_text, cfg.body_name)
+        if checked is None:
+            checked = self._probe(cfg)
         evaluator = self._make_evaluator(self.options.backend, cfg.eval_context(), self.options.workers,
                                          self.options.ray_address)
         try:
             runner = Runner(self._store, run_id, evaluator, _Relay(self, run_id))
-            runner.ensure_null_fitness()
+            runner.ensure_null_fitness(checked.null_evaluation)
         except BaseException as e:
             evaluator.close()
             if isinstance(e, RunBusy):  # another live process runs it

@@ -30,7 +30,7 @@ from evolution.breeding import ACTIONS, MARKS, Marks, breed, breed_aesthetic
 from evolution.evaluate import EpisodeEvaluator
 from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.family import Generation
-from evolution.individual import Individual
+from evolution.individual import Evaluation, Individual
 
 from .config import MODES
 from .errors import AlreadyRunning, NoPicks, RunBusy
@@ -212,9 +212,10 @@ class Runner:
                 return False
             return True
 
-    def ensure_null_fitness(self) -> float:
+    def ensure_null_fitness(self, given: Evaluation | None = None) -> float:
+        """The null-AI's fitness (§8); ``given``: its evaluation already simulated (a probe's)."""
         if self.null_fitness is None or self.null_evaluation is None:
-            ev = self._local.null_fitness()
+            ev = given if given is not None else self._local.null_fitness()
             self.null_evaluation = ev
             if self.null_fitness is None:
                 self.null_fitness = ev.fitness

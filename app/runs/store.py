@@ -30,6 +30,7 @@ from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 
 from .config import IDENTITY_KEYS, RunConfig
+from .datadir import check_database, prepare
 from .migrations import migrate
 from .records import ActionRecord, GenerationStats, HeadRecord, RunRecord, RunSummary, Trajectory
 from .version import code_version
@@ -56,9 +57,9 @@ class Store:
     """Thread-safe access to one data directory's database."""
 
     def __init__(self, data_dir: str | os.PathLike):
-        self.dir = Path(data_dir)
-        self.dir.mkdir(parents=True, exist_ok=True)
+        self.dir = prepare(data_dir)  # a file, unwritable, read-only: DataDirError, one line
         self.path = self.dir / DB_NAME
+        check_database(self.path)  # corrupt or truncated: DataDirError, one line
         self._lock = threading.RLock()  # the write connection
         self._read_lock = threading.Lock()  # the read connection
         self._db = _connect(str(self.path))

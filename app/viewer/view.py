@@ -1,6 +1,7 @@
 """The Viser lab (SPEC §8) on a :class:`~app.lab.Lab`: the stage, the GUI, the animation.
 
-:class:`LabView` is what ``evolab serve`` builds: ``LabView(server, lab, token)``. It
+:class:`LabView` is what ``evolab serve`` builds: ``LabView(server, lab, policy=...)``
+(the lab's :class:`~app.lab.access.AccessPolicy`, whose token the GUI's changes need). It
 subscribes to the lab's events, builds the GUI panels (:mod:`app.viewer.gui`), puts
 tableaux (:mod:`app.viewer.tableaux`) on the stage (:mod:`app.viewer.stage`) and runs one
 animation thread that replays them at real time; the tick rate is measured server-side
@@ -21,7 +22,6 @@ next generation arrives. Clicking a body selects it.
 
 from __future__ import annotations
 
-import secrets
 import threading
 import time
 import traceback
@@ -31,6 +31,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from ..lab import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
+from ..lab.access import AccessPolicy
 from . import tableaux
 from .stage import Stage
 from .style import MARK_WORDS
@@ -42,12 +43,13 @@ class LabView:
     (population | showcase | preview | waiting), ``stage`` (its ``tableau`` and
     ``instances``), ``gui`` (the :class:`~app.viewer.gui.LabGui` panels)."""
 
-    def __init__(self, server, lab, token: str | None = None, fps: float = 40.0):
+    def __init__(self, server, lab, token: str | None = None, fps: float = 40.0, policy: AccessPolicy | None = None):
         from .gui import LabGui
 
         self.server = server
         self.lab = lab
-        self.token = token
+        self.policy = policy if policy is not None else AccessPolicy.for_bind("127.0.0.1", (), token)
+        self.token = self.policy.token  # bytes, or None: no token needed
         self.fps = float(fps)
         self.selected: int | None = None
         self.selected_generation: int | None = None
@@ -274,8 +276,7 @@ class LabView:
         if self.token is None:
             return True
         h = self._tokens.get(client_id) if client_id is not None else None
-        given = h.value if h is not None else ""
-        return secrets.compare_digest(given.encode("utf-8"), self.token.encode("utf-8"))
+        return self.policy.token_ok(h.value if h is not None else "")
 
     def submit(self, fn, *args):
         """Run ``fn(*args)`` on the view's background worker (slow lab calls)."""

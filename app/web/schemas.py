@@ -5,10 +5,12 @@ the request bodies, whose choices are the lab's lists (never retyped).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, fields
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import BaseModel, Field
+from fastapi import Path
+from pydantic import BaseModel, Field, StrictInt
 
 from ..lab import (ACTIONS, PRESETS, VARIANTS, Action, ActionRecord, BodyView, GenerationStats, IndividualView,
                    Mode, RunSnapshot, RunSummary, SelectionResult)
@@ -18,6 +20,14 @@ Variant = Literal[VARIANTS]  # type: ignore[valid-type]
 
 __all__ = ["ACTIONS", "Ack", "ActionRecord", "BodyText", "BodyView", "GenerationStats", "Health", "IndividualView",
            "ModeRequest", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest", "SelectionResult"]
+
+
+# ---- numbers a client sends: strict, and within SQLite's 64-bit range (else 422, never 500) -----
+SQLITE_MAX = 2 ** 63 - 1
+Count = Annotated[StrictInt, Field(ge=0, le=SQLITE_MAX)]  # ids, generations, indices, seeds; no booleans
+RunId = Annotated[int, Path(ge=0, le=SQLITE_MAX)]
+GenerationNo = Annotated[int, Path(ge=0, le=SQLITE_MAX)]
+INDIVIDUAL = re.compile(r"^([0-9]{1,18})-([0-9]{1,18})$")  # 'GENERATION-INDEX', each below SQLite's limit
 
 
 # ---- responses of the API's own ---------------------------------------------------------
@@ -49,9 +59,9 @@ class Ack:
 # ---- requests -----------------------------------------------------------------------------
 class SelectionRequest(BaseModel):
     individual: str | None = Field(None, description="'GENERATION-INDEX', e.g. '3-5'")
-    generation: int | None = None
-    index: int | None = None
-    run_id: int | None = None
+    generation: Count | None = None
+    index: Count | None = None
+    run_id: Count | None = None
     action: Action
 
 
@@ -63,7 +73,7 @@ class BodyText(BaseModel):
 class RestartRequest(BaseModel):
     preset: Preset | None = None
     variant: Variant | None = None
-    seed: int | None = None
+    seed: Count | None = None
 
 
 class ModeRequest(BaseModel):

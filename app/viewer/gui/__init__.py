@@ -6,9 +6,11 @@ browser; or one client's ``client.gui``) for a :class:`~app.viewer.view.LabView`
 control that changes the lab goes through :meth:`LabGui.control`: it checks the token
 (when the server has one; each browser types it into its own, unshared *token* field) and
 runs quick lab calls at once, slow ones (restart) on the view's background worker, so the
-animation never waits. Controls that only change what is shown or read (validate,
-preview, showcase, compare, upload into the editor) need no token; the slow ones run on
-the worker too. Errors are shown, never raised. Labels are stable: tests find widgets by
+animation never waits. Every browser shares these panels and the scene, so with a token
+*every* control needs it — also those that only change what is shown (validate, preview,
+showcase, compare, upload: :meth:`LabGui.gated`), and every shared input (seed, body name,
+body text, …: :meth:`LabGui.shared`), whose change by a client without the token is
+refused and reverted. Errors are shown, never raised. Labels are stable: tests find widgets by
 them.
 """
 
@@ -98,6 +100,32 @@ class LabGui:
                 run(event)
 
         return callback
+
+    def gated(self, fn):
+        """A control that changes what every browser sees: ``fn(event)`` if the client may."""
+
+        def callback(event):
+            if not self.view.allowed(event.client_id):
+                self.refuse(event)
+                return
+            fn(event)
+
+        return callback
+
+    def shared(self, handle):
+        """A shared input: a change by a client without the token is refused and reverted
+        (the server's own changes, ``event.client is None``, always pass)."""
+        accepted = [handle.value]
+
+        def on_update(event):
+            if event.client is None or self.view.allowed(event.client_id):
+                accepted[0] = handle.value
+                return
+            self.refuse(event)
+            handle.value = accepted[0]
+
+        handle.on_update(on_update)
+        return handle
 
     def refuse(self, event) -> None:
         if event.client is not None:

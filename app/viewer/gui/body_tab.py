@@ -15,18 +15,18 @@ class BodyTab:
         view = panel.view
         body = panel.lab.body()
         self._loaded = body.text  # what the editor held when it last followed the run
-        self.name = gui.add_text("body name", body.name)
-        self.text = gui.add_text("body file", body.text, multiline=True)
+        self.name = panel.shared(gui.add_text("body name", body.name))
+        self.text = panel.shared(gui.add_text("body file", body.text, multiline=True))
         self.text.on_update(self._edited)
         self.status = gui.add_markdown("the current run's body")
         self.validate = gui.add_button("validate", icon="check")
-        self.validate.on_click(lambda e: self._validate())
+        self.validate.on_click(panel.gated(lambda e: self._validate()))
         self.preview = gui.add_button("preview", icon="eye")
-        self.preview.on_click(lambda e: view.submit(panel.guard(self._preview)))
+        self.preview.on_click(panel.gated(lambda e: view.submit(panel.guard(self._preview))))
         self.apply = gui.add_button("apply & restart", icon="refresh")
         self.apply.on_click(panel.control(self._apply, slow=True))
         self.upload = gui.add_upload_button("upload .body", icon="upload")
-        self.upload.on_upload(self._upload)
+        self.upload.on_upload(panel.gated(self._upload))
 
     def _say(self, text: str) -> None:
         self.panel.say(text, self.status)

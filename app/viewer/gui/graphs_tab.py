@@ -36,10 +36,10 @@ class GraphsTab:
             empty(2), ({"label": "generation"}, series("seconds", "#8c564b")),
             title="seconds per generation (Fig. 14d)", scales=x_scale, aspect=1.6)
         gui.add_divider()
-        self.compare_runs = gui.add_text("compare runs", "", hint="run ids, e.g. '1, 3, 4'; empty: the newest"
-                                                                  f" {MAX_COMPARE} runs of the store")
+        self.compare_runs = panel.shared(gui.add_text("compare runs", "", hint="run ids, e.g. '1, 3, 4'; empty:"
+                                                                                f" the newest {MAX_COMPARE} runs"))
         self.compare = gui.add_button("compare", icon="chart-dots")
-        self.compare.on_click(lambda e: panel.view.submit(panel.guard(self.show_comparison)))
+        self.compare.on_click(panel.gated(lambda e: panel.view.submit(panel.guard(self.show_comparison))))
         self.comparison = None
         self._compared: set[int] = set()
         self.comparison_folder = gui.add_folder("comparison (Fig. 25)")

@@ -7,12 +7,12 @@ from __future__ import annotations
 class ShowcaseTab:
     def __init__(self, gui, panel):
         view = panel.view
-        self.generation = gui.add_number("generation", 0, min=0, step=1)
+        self.generation = panel.shared(gui.add_number("generation", 0, min=0, step=1))
         self.show_elite = gui.add_button("show elite", icon="trophy")
         self.info = gui.add_markdown("the elite of a past generation, alone, next to the null-AI's fall,"
                                      " with filmstrips every 0.8 s (Fig. 12/13)")
-        self.show_elite.on_click(lambda e: view.submit(panel.guard(
-            lambda: panel.say(view.showcase(int(self.generation.value)), self.info))))
+        self.show_elite.on_click(panel.gated(lambda e: view.submit(panel.guard(
+            lambda: panel.say(view.showcase(int(self.generation.value)), self.info)))))
 
     def set_generations(self, n: int) -> None:
         self.generation.max = max(0, n - 1)

@@ -4,18 +4,18 @@ from fastapi import APIRouter, Depends, HTTPException
 
 from ...lab import Lab
 from ..deps import CHANGES, get_lab
-from ..schemas import SelectionRequest, SelectionResult
+from ..schemas import INDIVIDUAL, SelectionRequest, SelectionResult
 
 router = APIRouter(prefix="/api", tags=["selection"])
 
 
 def _individual(req: SelectionRequest) -> tuple[int, int]:
     if req.individual is not None:
-        try:
-            g, i = req.individual.split("-")
-            return int(g), int(i)
-        except ValueError:
-            raise HTTPException(422, f"individual must look like 'GENERATION-INDEX', found {req.individual!r}")
+        m = INDIVIDUAL.match(req.individual)
+        if m is None:
+            raise HTTPException(422, f"individual must look like 'GENERATION-INDEX' (numbers of at most 18 digits),"
+                                     f" found {req.individual[:40]!r}")
+        return int(m[1]), int(m[2])
     if req.generation is None or req.index is None:
         raise HTTPException(422, "give 'individual' ('GENERATION-INDEX') or both 'generation' and 'index'")
     return req.generation, req.index
