@@ -16,6 +16,7 @@ from ..runs.runner import Runner, RunListener
 from ..runs.store import Store
 from .output import plain
 from .progress import ProgressBar
+from .signals import stop_on_signals
 
 
 def _drive(store: Store, run_id: int, args, generations: int | None) -> int:
@@ -26,9 +27,13 @@ def _drive(store: Store, run_id: int, args, generations: int | None) -> int:
     try:
         runner = Runner(store, run_id, evaluator, listener)
         try:
-            status = runner.run(generations)
+            with stop_on_signals(runner.stop) as received:  # also when the shell left SIGINT ignored
+                status = runner.run(generations)
+            interrupted = bool(received)
         except KeyboardInterrupt:
             runner.stop()
+            interrupted = True
+        if interrupted:
             store.set_status(run_id, "stopped", None)
             print(f"\ninterrupted: run {run_id} keeps {runner.next_generation} complete generations;"
                   f" `evolab resume {run_id}` continues", file=sys.stderr)

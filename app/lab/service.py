@@ -25,6 +25,7 @@ resumed (its body no longer builds, its probe fails) is marked ``failed`` and sk
 
 from __future__ import annotations
 
+import sys
 import threading
 import traceback
 from dataclasses import dataclass, replace
@@ -38,7 +39,7 @@ from sim.parser import parse_body
 from sim.settings import PhysicsSettings
 
 from ..runs.config import RunConfig
-from ..runs.errors import RunBusy
+from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
 from ..runs.genome_file import GenomeFile
 from ..runs.probe import DEFAULT_TIMEOUT, ProbeFailed, ProbeResult, probe
@@ -239,10 +240,13 @@ class Lab:
         try:
             runner.run(generations)
         except Exception as e:  # keep the lab up and say what happened
-            traceback.print_exc()
+            if isinstance(e, UserError):  # e.g. the disk is full: one line, committed generations are safe
+                print(f"evolab: {e}", file=sys.stderr, flush=True)
+            else:
+                traceback.print_exc()
             with self._lock:
                 if self._current is not None and self._current.runner is runner:
-                    self._error = f"{type(e).__name__}: {e}"
+                    self._error = str(e) if isinstance(e, UserError) else f"{type(e).__name__}: {e}"
         self._push_status()
 
     def _start_loop(self, cur: _Current, generations: int | None) -> None:

@@ -15,3 +15,7 @@ class AlreadyRunning(RuntimeError):
 
 class NoPicks(Exception):
     """Aesthetic mode (SPEC §7) with nothing picked yet: the next generation cannot be bred."""
+
+
+class StoreWriteError(UserError):
+    """The store cannot take a write (disk full, read-only): the run stops, what is committed stays."""

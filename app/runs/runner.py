@@ -21,6 +21,7 @@ Status changes are reported once each (``RunListener.on_status``), not on every 
 from __future__ import annotations
 
 import os
+import sqlite3
 import threading
 import time
 
@@ -33,7 +34,7 @@ from evolution.family import Generation
 from evolution.individual import Evaluation, Individual
 
 from .config import MODES
-from .errors import AlreadyRunning, NoPicks, RunBusy
+from .errors import AlreadyRunning, NoPicks, RunBusy, StoreWriteError
 from .records import GenerationStats
 from .store import Store
 
@@ -264,7 +265,10 @@ class Runner:
             with self._lock:
                 self._running = False
             final = "finished" if self.next_generation >= self.target else ("paused" if self.paused else "stopped")
-            self.store.set_status(self.run_id, final, None)
+            try:
+                self.store.set_status(self.run_id, final, None)
+            except sqlite3.OperationalError:  # the disk is full: a resume finds the run "running", dead owner
+                pass
             self._set_status(final)
         return final
 
@@ -331,7 +335,11 @@ class Runner:
         )
         checkpoint = {"rng": self.rng.bit_generator.state, "prev_best": stats["best"], "mode": self.mode}
         record = GenerationStats(generation=g, **stats)
-        self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied)
+        try:
+            self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied)
+        except sqlite3.OperationalError as e:  # disk full, read-only: rolled back, nothing half-stored
+            raise StoreWriteError(f"run {self.run_id} stopped: cannot store generation {g} ({e}); the"
+                                  f" {g} completed generations are safe: free some space, then resume") from None
         with self._lock:
             self.heads = heads
             self.prev_best = stats["best"]

@@ -21,6 +21,7 @@ import websockets.asyncio.server as ws_server
 from ..lab.access import AccessPolicy
 
 _PATCH_LOCK = threading.Lock()
+CHECKED = ("Host", "Origin", "Referer", "Upgrade")
 
 
 class UnguardedServer(RuntimeError):
@@ -29,8 +30,12 @@ class UnguardedServer(RuntimeError):
 
 def _guard(policy: AccessPolicy, inner):
     def process_request(connection, request):
-        is_ws = (request.headers.get("Upgrade") or "").lower() == "websocket"
-        why = policy.refusal(request.headers, state_changing=is_ws)
+        h = request.headers
+        doubled = [n for n in CHECKED if len(h.get_all(n)) > 1]  # websockets' get() raises on these
+        if doubled:
+            return connection.respond(http.HTTPStatus.FORBIDDEN, f"more than one {doubled[0]} header\n")
+        is_ws = (h.get("Upgrade") or "").lower() == "websocket"
+        why = policy.refusal(h, state_changing=is_ws)
         if why is not None:
             return connection.respond(http.HTTPStatus.FORBIDDEN, why + "\n")
         return inner(connection, request) if inner is not None else None

@@ -2,10 +2,14 @@
 
 A broken body file is a 422 whose detail carries ``line``, ``column`` and the
 ``FILE:LINE:COLUMN: message`` text; a malformed request a 422 naming the field; never a 500
-for anything a client sent.
+for anything a client sent. Anything unexpected is a bug: its traceback is logged
+(``evolab.web``), counted in ``app.state.internal_errors`` (the tests assert it stays 0) and
+answered 500 with a readable one-line message.
 """
 
 from __future__ import annotations
+
+import logging
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
@@ -22,7 +26,12 @@ def status_of(exc: LabError) -> int:
     return next((STATUS[k] for k in type(exc).__mro__ if k in STATUS), 400)
 
 
+log = logging.getLogger("evolab.web")
+
+
 def install(app: FastAPI) -> None:
+    app.state.internal_errors = 0
+
     @app.exception_handler(LabError)
     def _lab_error(request, exc: LabError):
         return JSONResponse({"detail": str(exc)}, status_code=status_of(exc))
@@ -43,5 +52,7 @@ def install(app: FastAPI) -> None:
         return JSONResponse({"detail": "; ".join(parts) or "invalid request", "errors": errors}, status_code=422)
 
     @app.exception_handler(Exception)
-    def _unexpected(request, exc: Exception):  # pragma: no cover - last resort, still readable
+    def _unexpected(request, exc: Exception):
+        app.state.internal_errors += 1
+        log.error("%s %s failed", request.method, request.url.path, exc_info=exc)
         return JSONResponse({"detail": f"internal error: {type(exc).__name__}: {exc}"}, status_code=500)
