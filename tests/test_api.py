@@ -34,8 +34,10 @@ def lab(tmp_path):
 
 @pytest.fixture
 def client(lab):
-    with TestClient(create_app(lab, viser_url="http://127.0.0.1:1"), base_url="http://127.0.0.1") as c:
+    app = create_app(lab, viser_url="http://127.0.0.1:1")
+    with TestClient(app, base_url="http://127.0.0.1", raise_server_exceptions=False) as c:
         yield c
+    assert app.state.internal_errors == 0, "a request of this test answered 500"
 
 
 def completed(client, n=1):
