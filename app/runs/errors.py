@@ -14,3 +14,6 @@ class RunBusy(RuntimeError):
 class AlreadyRunning(RuntimeError):
     """This runner's generation loop is already running: a second start is refused."""
 
+
+class StoreWriteError(UserError):
+    """The store cannot take a write (disk full, read-only): the run stops, what is committed stays."""

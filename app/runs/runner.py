@@ -22,6 +22,7 @@ Status changes are reported once each (``RunListener.on_status``), not on every 
 from __future__ import annotations
 
 import os
+import sqlite3
 import threading
 import time
 
@@ -32,11 +33,11 @@ from evolution.evaluate import EpisodeEvaluator
 from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.family import Generation
 from evolution.genome import GenomeSpace
-from evolution.individual import Individual
+from evolution.individual import Evaluation, Individual
 from evolution.strategy import make_strategy
 
 from .config import MODES
-from .errors import AlreadyRunning, NoPicks, RunBusy
+from .errors import AlreadyRunning, NoPicks, RunBusy, StoreWriteError
 from .records import GenerationStats
 from .store import Store
 
@@ -216,9 +217,10 @@ class Runner:
                 return False
             return True
 
-    def ensure_null_fitness(self) -> float:
+    def ensure_null_fitness(self, given: Evaluation | None = None) -> float:
+        """The null-AI's fitness (§8); ``given``: its evaluation already simulated (a probe's)."""
         if self.null_fitness is None or self.null_evaluation is None:
-            ev = self._local.null_fitness()
+            ev = given if given is not None else self._local.null_fitness()
             self.null_evaluation = ev
             if self.null_fitness is None:
                 self.null_fitness = ev.fitness
@@ -267,7 +269,10 @@ class Runner:
             with self._lock:
                 self._running = False
             final = "finished" if self.next_generation >= self.target else ("paused" if self.paused else "stopped")
-            self.store.set_status(self.run_id, final, None)
+            try:
+                self.store.set_status(self.run_id, final, None)
+            except sqlite3.OperationalError:  # the disk is full: a resume finds the run "running", dead owner
+                pass
             self._set_status(final)
         return final
 
@@ -322,7 +327,11 @@ class Runner:
         )
         checkpoint = {**state, "prev_best": stats["best"], "mode": self.mode}
         record = GenerationStats(generation=g, **stats)
-        self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied)
+        try:
+            self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied)
+        except sqlite3.OperationalError as e:  # disk full, read-only: rolled back, nothing half-stored
+            raise StoreWriteError(f"run {self.run_id} stopped: cannot store generation {g} ({e}); the"
+                                  f" {g} completed generations are safe: free some space, then resume") from None
         with self._lock:
             self.state = state
             self.heads = heads
