@@ -120,7 +120,9 @@ def test_migrations_are_one_appended_function_each(tmp_path, monkeypatch):
             Runner(grown, rid, ev).run()
         finally:
             ev.close()
-        assert len(grown.heads(rid, 0)) == 4  # rows are read by column name: a new column changes nothing
+        assert [h.metrics for h in grown.heads(rid, 0)] == [None] * 4  # rows are read by column name
+        grown._db.execute("UPDATE heads SET metrics=? WHERE run_id=? AND idx=1", ('{"upright_s": 1.5}', rid))
+        assert grown.heads(rid, 0, with_genomes=False)[1].metrics == {"upright_s": 1.5}
     finally:
         grown.close()
 

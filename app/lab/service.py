@@ -397,10 +397,15 @@ class Lab:
                 acts.setdefault(a.index, []).append(a.action)
         cur = self._current
         pending = cur.runner.pending_marks() if cur is not None and cur.run_id == run_id else {}
-        return [IndividualView(id=f"{generation}-{h.index}", index=h.index, origin=h.origin, fitness=h.fitness,
-                               outcome=h.outcome, steps=h.steps, wall_seconds=h.wall_seconds, elite=h.index == elite,
-                               mark=pending.get(h.genome_key), actions=tuple(acts.get(h.index, ())))
-                for h in self._store.heads(run_id, generation, with_genomes=False)]
+        out = []
+        for h in self._store.heads(run_id, generation, with_genomes=False):
+            m = h.metrics or {}
+            out.append(IndividualView(
+                id=f"{generation}-{h.index}", index=h.index, origin=h.origin, fitness=h.fitness, outcome=h.outcome,
+                steps=h.steps, wall_seconds=h.wall_seconds, elite=h.index == elite, mark=pending.get(h.genome_key),
+                actions=tuple(acts.get(h.index, ())), upright_s=m.get("upright_s"), forward_m=m.get("forward_m"),
+                gait=m.get("gait")))
+        return out
 
     def elite_trajectory(self, run_id: int, generation: int) -> Trajectory | None:
         """The recorded replay of a generation's elite (kept for every generation)."""

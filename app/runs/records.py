@@ -105,6 +105,7 @@ class HeadRecord:
     wall_seconds: float
     prev_best: float | None
     genome: np.ndarray | None = None  # float64, when asked for
+    metrics: dict | None = None  # per-evaluation measures (e.g. upright_s, forward_m, gait), where stored
 
 
 @dataclass(frozen=True)

@@ -212,14 +212,14 @@ class Store:
         rows = self._q("SELECT generation, state FROM checkpoints WHERE run_id=?", (run_id,))
         return (rows[0]["generation"], json.loads(rows[0]["state"])) if rows else None
 
-    _HEAD_SQL = ("SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best{}"
-                 " FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
+    _HEAD_SQL = "SELECT h.*{} FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx"
 
     @staticmethod
     def _head(r: sqlite3.Row, with_genome: bool) -> HeadRecord:
         genome = np.frombuffer(r["data"], dtype=np.float64).copy() if with_genome else None
+        metrics = r["metrics"] if "metrics" in r.keys() else None  # a JSON column a later migration may add
         return HeadRecord(r["idx"], r["origin"], r["genome_key"], r["fitness"], r["outcome"], r["steps"],
-                          r["wall_seconds"], r["prev_best"], genome)
+                          r["wall_seconds"], r["prev_best"], genome, json.loads(metrics) if metrics else None)
 
     def heads(self, run_id: int, generation: int, with_genomes: bool = True) -> list[HeadRecord]:
         sql = (self._HEAD_SQL.format(", g.data", " JOIN genomes g ON g.key = h.genome_key") if with_genomes
