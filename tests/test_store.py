@@ -125,7 +125,8 @@ def test_migrations_are_one_appended_function_each(tmp_path, monkeypatch):
             Runner(grown, rid, ev).run()
         finally:
             ev.close()
-        assert len(grown.heads(rid, 0)) == 4  # rows are read by column name: a new column changes nothing
+        heads = grown.heads(rid, 0)  # rows are read by column name: a new column changes nothing
+        assert len(heads) == 4 and all(h.metrics["upright_s"] > 0 for h in heads)
     finally:
         grown.close()
 
