@@ -9,6 +9,7 @@ import json
 import re
 import string
 from pathlib import Path
+from urllib.parse import quote
 
 import pytest
 from fastapi.testclient import TestClient
@@ -164,8 +165,7 @@ def test_generated_requests_never_get_a_500(lab, data):
     endpoints = _endpoints(app)
     assert len(endpoints) >= 10
     method, path = data.draw(st.sampled_from(endpoints))
-    filled = re.sub(r"\{[^}]+\}", lambda m: data.draw(PARAM).replace("/", "_").replace("?", "_").replace("#", "_")
-                    or "x", path)
+    filled = re.sub(r"\{[^}]+\}", lambda m: quote(data.draw(PARAM), safe=""), path)
     body = data.draw(BODIES) if method in ("POST", "PUT") else None
     if path in RESTARTS and data.draw(st.integers(0, 4)) != 0:
         body = data.draw(JSON)  # mostly not an object: refused without a restart
@@ -174,3 +174,30 @@ def test_generated_requests_never_get_a_500(lab, data):
                       headers={"Content-Type": "application/json"})
     assert r.status_code < 500, (method, filled, body, r.status_code, r.text)
     assert app.state.internal_errors == 0
+
+
+def test_the_showcase_fall_is_simulated_in_a_child_process_exactly(lab):
+    import numpy as np
+
+    from sim.controllers import NoneController
+    from sim.episode import Episode
+    from sim.rollout import run
+
+    cfg_physics = lab.physics()
+    frames = lab.null_fall(0.1)
+    ep = Episode(lab.current_body(), cfg_physics)
+    every = max(1, int(round(0.1 / cfg_physics.control_dt)))
+    expected = ep.poses_from_positions(run(ep, NoneController(), record_every=every).positions)
+    assert frames.shape == expected.shape and np.array_equal(frames, expected)
+
+
+def test_the_showcase_fall_has_a_time_limit(tmp_path):
+    from app.lab import InvalidRequest
+
+    store = Store(tmp_path)
+    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
+                                start_paused=True, probe_timeout=0.01))
+    with pytest.raises(InvalidRequest):  # even the small body's probe cannot start in 10 ms
+        lab.start()
+    assert store.list_runs() == []  # nothing stored for a run that was refused
+    store.close()

@@ -42,6 +42,7 @@ from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
 from ..runs.genome_file import GenomeFile
+from ..runs import probe as probes
 from ..runs.probe import DEFAULT_TIMEOUT, ProbeFailed, ProbeResult, probe
 from ..runs.records import GenerationStats
 from ..runs.runner import Runner, RunListener
@@ -408,6 +409,19 @@ class Lab:
         """The null-AI's evaluation of the current run (motors off, §8 Fig. 12), with poses."""
         cur = self._current
         return cur.runner.null_evaluation if cur else None
+
+    def null_fall(self, frame_dt: float):
+        """The current run's null-AI over its whole episode as poses every ``frame_dt`` s (the
+        showcase's fall), simulated in a child process with the probe's time limit; None
+        before the first run. A failure is an InvalidRequest (one line)."""
+        cur = self._current
+        if cur is None:
+            return None
+        cfg = cur.runner.config
+        try:
+            return probes.null_fall(cfg.body_text, cfg.body_name, cfg.physics, frame_dt, self.options.probe_timeout)
+        except ProbeFailed as e:
+            raise InvalidRequest(str(e)) from None
 
     def runs(self) -> list[RunSummary]:
         """Every run in the store, newest first."""

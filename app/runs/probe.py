@@ -17,6 +17,8 @@ import multiprocessing as mp
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from evolution.evaluate import EpisodeEvaluator, EvalContext
 from evolution.individual import Evaluation
 
@@ -52,29 +54,62 @@ def _probe_main(conn, ctx: EvalContext) -> None:  # pragma: no cover - runs in t
         conn.close()
 
 
-def probe(ctx: EvalContext, timeout: float = DEFAULT_TIMEOUT) -> ProbeResult:
-    """Build the world and controller of ``ctx`` and run its null-AI episode in a child
-    process; ProbeFailed (ProbeTimeout after ``timeout`` s) if that does not work."""
-    t0 = time.perf_counter()
+def _fall_main(conn, body_text: str, body_name: str, physics, frame_dt: float) -> None:  # pragma: no cover
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        from sim.controllers import NoneController
+        from sim.episode import Episode
+        from sim.parser import parse_body
+        from sim.rollout import run
+
+        every = max(1, int(round(frame_dt / physics.control_dt)))
+        ep = Episode(parse_body(body_text, body_name), physics)
+        r = run(ep, NoneController(), record_every=every)
+        conn.send(("ok", ep.poses_from_positions(r.positions), None))
+    except Exception as e:
+        conn.send(("error", f"{type(e).__name__}: {e}", None))
+    finally:
+        conn.close()
+
+
+def null_fall(body_text: str, body_name: str, physics, frame_dt: float,
+              timeout: float = DEFAULT_TIMEOUT) -> np.ndarray:
+    """The null-AI's whole episode (not stopped at the drop, §7.1.4), as drawable poses every
+    ``frame_dt`` s, simulated in a child process with a time limit (the showcase's fall)."""
+    return _in_child(_fall_main, (body_text, body_name, physics, frame_dt), timeout, "the null-AI's fall")[0]
+
+
+def _in_child(target, args, timeout: float, what: str):
+    """``target(conn, *args)`` in a spawned process: its ``("ok", a, b)`` → (a, b), else ProbeFailed."""
     context = mp.get_context("spawn")
     parent, child = context.Pipe(duplex=False)
-    proc = context.Process(target=_probe_main, args=(child, ctx), daemon=True, name="evolab-probe")
+    proc = context.Process(target=target, args=(child, *args), daemon=True, name="evolab-probe")
     proc.start()
     child.close()
     try:
         if not parent.poll(timeout):
-            raise ProbeTimeout(f"the body's null-AI episode did not finish within {timeout:.0f} s"
+            raise ProbeTimeout(f"{what} did not finish within {timeout:.0f} s"
                                " (too many contacts or segments to simulate at a useful speed)")
         try:
-            status, value, null = parent.recv()
+            status, value, extra = parent.recv()
         except EOFError:
             proc.join(5)
             raise ProbeFailed(f"the simulation process died (exit code {proc.exitcode})") from None
         if status != "ok":
             raise ProbeFailed(f"the simulation cannot run this body: {value}")
-        return ProbeResult(int(value), null, time.perf_counter() - t0)
+        return value, extra
     finally:
         parent.close()
         if proc.is_alive():
             proc.kill()
         proc.join(5)
+
+
+def probe(ctx: EvalContext, timeout: float = DEFAULT_TIMEOUT) -> ProbeResult:
+    """Build the world and controller of ``ctx`` and run its null-AI episode in a child
+    process; ProbeFailed (ProbeTimeout after ``timeout`` s) if that does not work."""
+    t0 = time.perf_counter()
+    length, null = _in_child(_probe_main, (ctx,), timeout, "the body's null-AI episode")
+    return ProbeResult(int(length), null, time.perf_counter() - t0)

@@ -19,14 +19,11 @@ the view's worker) and the stage only swaps arrays.
 
 from __future__ import annotations
 
-import traceback
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.controllers import NoneController
 from sim.episode import Episode
-from sim.rollout import run
 from sim.world import segment_geometry
 
 from .style import ELITE_COLOR, MARK_WORDS, NEUTRAL_COLOR, NULL_COLOR, individual_color, lighten
@@ -165,21 +162,6 @@ def preview(body, physics) -> tuple[Tableau, str]:
 
 
 # ---- showcase ----------------------------------------------------------------------------------
-def null_fall(body, physics, frame_dt: float, recorded=None) -> np.ndarray | None:
-    """The null-AI (all motors off) simulated for the whole episode, poses every
-    ``frame_dt`` — the same deterministic simulation as its fitness evaluation, which
-    stops at the drop (§7.1.4). On a simulation error: ``recorded`` (the evaluation's own
-    frames), rather than nothing."""
-    try:
-        every = max(1, int(round(frame_dt / physics.control_dt)))
-        ep = Episode(body, physics)
-        r = run(ep, NoneController(), record_every=every)
-        return ep.poses_from_positions(r.positions)
-    except Exception:
-        traceback.print_exc()
-        return recorded
-
-
 def showcase(run_id: int, generation: int, elite, stats, body, physics, null_frames) -> Tableau:
     """The elite of ``generation`` (``elite``: its Trajectory) replaying alone next to the
     null-AI's fall, with filmstrips of both at 0.8 s intervals (Fig. 12/13)."""

@@ -22,6 +22,7 @@ next generation arrives. Clicking a body selects it.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 import traceback
@@ -30,7 +31,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..lab import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
+from ..lab import GenerationCompleted, LabError, MarksChanged, ProgressMoved, RunChanged, StatusChanged
 from ..lab.access import AccessPolicy
 from . import tableaux
 from .stage import Stage
@@ -252,8 +253,12 @@ class LabView:
         if elite is None:
             return f"generation {generation} has no recorded elite trajectory"
         body, physics = lab.current_body(), lab.physics()
-        null = lab.null_evaluation()
-        fall = tableaux.null_fall(body, physics, elite.frame_dt, None if null is None else null.frames)
+        try:  # simulated in a child process with a time limit, never on a thread of this server
+            fall = lab.null_fall(elite.frame_dt)
+        except LabError as e:  # the evaluation's own frames (to the drop) rather than nothing
+            print(f"evolab: showcase: {e}", file=sys.stderr)
+            null = lab.null_evaluation()
+            fall = None if null is None else null.frames
         st = gens[generation]
         tab = tableaux.showcase(run_id, generation, elite, st, body, physics, fall)
         with self._lock:
