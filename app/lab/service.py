@@ -33,6 +33,7 @@ from typing import Callable
 
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.protocol import Evaluator
+from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 from sim.body import Body
 from sim.parser import parse_body
@@ -190,9 +191,13 @@ class Lab:
     def _probe(self, config: RunConfig) -> ProbeResult:
         """Simulate the run's null-AI in a separate process (time limit): InvalidRequest if it fails."""
         try:
-            return probe(config.eval_context(), self.options.probe_timeout)
+            checked = probe(config.eval_context(), self.options.probe_timeout)
         except ProbeFailed as e:
             raise InvalidRequest(f"body {config.body_name}: {e}") from None
+        if checked.null_evaluation.outcome == Outcome.FAILED:  # the physics blows up with the motors off
+            raise InvalidRequest(f"body {config.body_name}: its null-AI episode blows up (the simulation diverges"
+                                 " with every motor off); check its dimensions, joints and limits")
+        return checked
 
     @staticmethod
     def _config(body: Body, preset: str, variant: str, seed: int) -> RunConfig:
