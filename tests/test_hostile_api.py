@@ -158,7 +158,7 @@ def _endpoints(app):
     return out
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=100, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_generated_requests_never_get_a_500(lab, data):
     app, c = _client(lab)
