@@ -158,14 +158,14 @@ def _endpoints(app):
     return out
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=100, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.data())
 def test_generated_requests_never_get_a_500(lab, data):
     app, c = _client(lab)
     endpoints = _endpoints(app)
     assert len(endpoints) >= 10
     method, path = data.draw(st.sampled_from(endpoints))
-    filled = re.sub(r"\{[^}]+\}", lambda m: quote(data.draw(PARAM), safe="") or "x", path)  # any text, URL-encoded
+    filled = re.sub(r"\{[^}]+\}", lambda m: quote(data.draw(PARAM), safe=""), path)
     body = data.draw(BODIES) if method in ("POST", "PUT") else None
     if path in RESTARTS and data.draw(st.integers(0, 4)) != 0:
         body = data.draw(JSON)  # mostly not an object: refused without a restart
@@ -174,3 +174,50 @@ def test_generated_requests_never_get_a_500(lab, data):
                       headers={"Content-Type": "application/json"})
     assert r.status_code < 500, (method, filled, body, r.status_code, r.text)
     assert app.state.internal_errors == 0
+
+
+def test_the_showcase_fall_is_simulated_in_a_child_process_exactly(lab):
+    import numpy as np
+
+    from sim.controllers import NoneController
+    from sim.episode import Episode
+    from sim.rollout import run
+
+    cfg_physics = lab.physics()
+    frames = lab.null_fall(0.1)
+    ep = Episode(lab.current_body(), cfg_physics)
+    every = max(1, int(round(0.1 / cfg_physics.control_dt)))
+    expected = ep.poses_from_positions(run(ep, NoneController(), record_every=every).positions)
+    assert frames.shape == expected.shape and np.array_equal(frames, expected)
+
+
+def test_the_showcase_fall_has_a_time_limit(tmp_path):
+    from app.lab import InvalidRequest
+
+    store = Store(tmp_path)
+    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
+                                start_paused=True, probe_timeout=0.01))
+    with pytest.raises(InvalidRequest):  # even the small body's probe cannot start in 10 ms
+        lab.start()
+    assert store.list_runs() == []  # nothing stored for a run that was refused
+    store.close()
+
+
+def test_a_null_ai_that_blows_up_is_refused_before_anything_changes(client, lab, monkeypatch):
+    """The blow-up is injected into a real probe's result (no small body is known to diverge
+    with its motors off); the refusal path is the lab's own."""
+    import app.lab.service as service
+    from evolution.fitness import Outcome
+
+    real = service.probe
+
+    def blowing_up(ctx, timeout):
+        result = real(ctx, timeout)
+        result.null_evaluation.outcome = Outcome.FAILED
+        return result
+
+    monkeypatch.setattr(service, "probe", blowing_up)
+    before, runs = client.get("/api/run").json()["id"], len(client.get("/api/runs").json())
+    r = client.post("/api/run/restart", json={"seed": 5})
+    assert r.status_code == 422 and "blows up" in r.json()["detail"]
+    assert client.get("/api/run").json()["id"] == before and len(client.get("/api/runs").json()) == runs

@@ -33,6 +33,7 @@ from typing import Callable
 
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.protocol import Evaluator
+from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 from sim.body import Body
 from sim.parser import parse_body
@@ -42,6 +43,7 @@ from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
 from ..runs.genome_file import GenomeFile
+from ..runs import probe as probes
 from ..runs.probe import DEFAULT_TIMEOUT, ProbeFailed, ProbeResult, probe
 from ..runs.records import GenerationStats
 from ..runs.runner import Runner, RunListener
@@ -189,9 +191,13 @@ class Lab:
     def _probe(self, config: RunConfig) -> ProbeResult:
         """Simulate the run's null-AI in a separate process (time limit): InvalidRequest if it fails."""
         try:
-            return probe(config.eval_context(), self.options.probe_timeout)
+            checked = probe(config.eval_context(), self.options.probe_timeout)
         except ProbeFailed as e:
             raise InvalidRequest(f"body {config.body_name}: {e}") from None
+        if checked.null_evaluation.outcome == Outcome.FAILED:  # the physics blows up with the motors off
+            raise InvalidRequest(f"body {config.body_name}: its null-AI episode blows up (the simulation diverges"
+                                 " with every motor off); check its dimensions, joints and limits")
+        return checked
 
     @staticmethod
     def _config(body: Body, preset: str, variant: str, seed: int) -> RunConfig:
@@ -408,6 +414,19 @@ class Lab:
         """The null-AI's evaluation of the current run (motors off, §8 Fig. 12), with poses."""
         cur = self._current
         return cur.runner.null_evaluation if cur else None
+
+    def null_fall(self, frame_dt: float):
+        """The current run's null-AI over its whole episode as poses every ``frame_dt`` s (the
+        showcase's fall), simulated in a child process with the probe's time limit; None
+        before the first run. A failure is an InvalidRequest (one line)."""
+        cur = self._current
+        if cur is None:
+            return None
+        cfg = cur.runner.config
+        try:
+            return probes.null_fall(cfg.body_text, cfg.body_name, cfg.physics, frame_dt, self.options.probe_timeout)
+        except ProbeFailed as e:
+            raise InvalidRequest(str(e)) from None
 
     def runs(self) -> list[RunSummary]:
         """Every run in the store, newest first."""
