@@ -38,3 +38,28 @@ def test_a_controller_that_cannot_be_built_is_one_line():
     ctx = replace(EvalContext(SMALL, "small"), variant="no-such-variant")
     with pytest.raises(ProbeFailed, match="the simulation cannot run this body: ValueError: unknown variant"):
         probe(ctx, timeout=60)
+
+
+def test_a_genomes_replay_in_a_child_equals_the_in_process_episode():
+    """The showcase's replays (the bundled walker) run in a child; what they draw is the
+    same DART episode as in this process, frame for frame."""
+    import numpy as np
+
+    from app.runs.config import RunConfig
+    from app.runs.probe import genome_replay
+    from evolution.controllers import make_controller
+    from sim.episode import Episode
+    from sim.parser import parse_body
+    from sim.rollout import run
+
+    cfg = RunConfig.from_preset("small", SMALL, "smoke", "cpg", 0)
+    body = parse_body(SMALL, "small")
+    ctl = make_controller(body, "cpg", cfg.physics, cfg.controller)
+    genome = np.random.default_rng(3).normal(0.0, 0.1, ctl.genome_length)
+    frames, fall, summary = genome_replay(cfg, genome, 0.04, seconds=1.0, timeout=60)
+    ep = Episode(body, replace(cfg.physics, episode_steps=100))
+    ctl.set_genome(genome)
+    r = run(ep, ctl, record_every=4)
+    assert np.array_equal(frames, ep.poses_from_positions(r.positions))
+    assert frames.shape[0] == 26 and fall.shape == frames.shape  # 1 s at 0.04 s, both episodes whole
+    assert summary["seconds"] == 1.0 and summary["upright_s"] == r.measurements.upright_s

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import sys
 import threading
+from pathlib import Path
 import traceback
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -42,7 +43,7 @@ from sim.settings import PhysicsSettings
 from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
-from ..runs.genome_file import GenomeFile
+from ..runs.genome_file import GenomeFile, read_genome_file
 from ..runs import probe as probes
 from ..runs.probe import DEFAULT_TIMEOUT, ProbeFailed, ProbeResult, probe
 from ..runs.records import GenerationStats
@@ -52,8 +53,13 @@ from ..runs.version import code_version
 from .body_input import parse_body_input
 from .errors import Conflict, InvalidRequest, NotFound, Starting
 from .events import EventBus, GenerationCompleted, Listener, MarksChanged, ProgressMoved, RunChanged, StatusChanged
-from .views import (ActionRecord, BodyView, IndividualView, LiveGeneration, Progress, RunSnapshot, RunSummary,
+from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, Progress, RunSnapshot, RunSummary,
                     SelectionResult, Trajectory)
+
+BUNDLED_WALKER = Path(__file__).resolve().parents[1] / "web" / "static" / "walker.genome.json"
+"""The best evolved walker, committed as ``static/walker.genome.json`` (package data of
+:mod:`app.web`; found by path, not by import, so the lab stays below the web layer)."""
+REPLAY_TIMEOUT = 120.0  # s for a genome's replay and the null-AI's fall (a 10 s humanoid episode takes ~4 s)
 
 STOP_TIMEOUT = 120.0  # s to wait for a replaced run's loop (the generation in flight is abandoned)
 
@@ -427,6 +433,25 @@ class Lab:
             return probes.null_fall(cfg.body_text, cfg.body_name, cfg.physics, frame_dt, self.options.probe_timeout)
         except ProbeFailed as e:
             raise InvalidRequest(str(e)) from None
+
+    def bundled_walker(self, frame_dt: float = 0.02) -> Replay:
+        """The bundled walker (``static/walker.genome.json``) re-simulated over its whole
+        episode next to the null-AI's fall, in a child process with a time limit."""
+        if not BUNDLED_WALKER.exists():
+            raise NotFound(f"no bundled walker at {BUNDLED_WALKER}")
+        try:
+            gf = read_genome_file(str(BUNDLED_WALKER))
+        except UserError as e:
+            raise InvalidRequest(str(e)) from None
+        cfg = gf.config
+        try:
+            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, None, REPLAY_TIMEOUT)
+        except ProbeFailed as e:
+            raise InvalidRequest(str(e)) from None
+        return Replay(f"the bundled walker ({cfg.variant}, {cfg.evolution.model}, run {gf.run_id}"
+                      f" generation {gf.generation})", parse_body(cfg.body_text, cfg.body_name), cfg.physics,
+                      frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
+                      summary["seconds"])
 
     def runs(self) -> list[RunSummary]:
         """Every run in the store, newest first."""

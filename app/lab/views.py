@@ -16,7 +16,7 @@ from sim.body import Body
 from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
 
 __all__ = ["ActionRecord", "BodyView", "GenerationStats", "IndividualView", "LiveGeneration", "Progress",
-           "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
+           "Replay", "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
 
 
 @dataclass(frozen=True)
@@ -125,3 +125,20 @@ class LiveGeneration:
         if not self.heads:
             return None
         return max(range(len(self.heads)), key=lambda i: self.heads[i].fitness)
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A genome re-simulated for the showcase (e.g. the bundled walker): its body and
+    physics, its poses and the null-AI's fall every ``frame_dt`` s, what it achieved."""
+
+    title: str
+    body: Body
+    physics: object  # sim.settings.PhysicsSettings
+    frames: object  # (F, S, 7) float32
+    null_frames: object  # (F, S, 7) float32
+    frame_dt: float
+    fitness: float | None
+    upright_s: float | None
+    forward_m: float | None
+    seconds: float

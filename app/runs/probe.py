@@ -81,6 +81,49 @@ def null_fall(body_text: str, body_name: str, physics, frame_dt: float,
     return _in_child(_fall_main, (body_text, body_name, physics, frame_dt), timeout, "the null-AI's fall")[0]
 
 
+def _replay_main(conn, config, genome, frame_dt: float, seconds: float | None) -> None:  # pragma: no cover
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        from dataclasses import replace
+
+        from evolution.controllers import make_controller
+        from sim.controllers import NoneController
+        from sim.episode import Episode
+        from sim.parser import parse_body
+        from sim.rollout import run
+
+        physics = config.physics
+        if seconds is not None:
+            physics = replace(physics, episode_steps=max(1, int(round(seconds / physics.control_dt))))
+        body = parse_body(config.body_text, config.body_name)
+        every = max(1, int(round(frame_dt / physics.control_dt)))
+        ep = Episode(body, physics)
+        ctl = make_controller(body, config.variant, physics, config.controller, genome)
+        r = run(ep, ctl, record_every=every)
+        frames = ep.poses_from_positions(r.positions)
+        m = r.measurements
+        summary = {"seconds": r.sim_seconds, "upright_s": None if m is None else m.upright_s,
+                   "forward_m": None if m is None else m.forward_m}
+        fall = run(ep, NoneController(), record_every=every)
+        conn.send(("ok", (frames, ep.poses_from_positions(fall.positions)), summary))
+    except Exception as e:
+        conn.send(("error", f"{type(e).__name__}: {e}", None))
+    finally:
+        conn.close()
+
+
+def genome_replay(config, genome: np.ndarray, frame_dt: float, seconds: float | None = None,
+                  timeout: float = DEFAULT_TIMEOUT) -> tuple[np.ndarray, np.ndarray, dict]:
+    """A genome's whole episode under ``config`` (``seconds`` long if given) and the null-AI's
+    fall, both as drawable poses every ``frame_dt`` s, simulated in a child process with a
+    time limit; plus what the replay achieved (``seconds``, ``upright_s``, ``forward_m``)."""
+    (frames, fall), summary = _in_child(_replay_main, (config, genome, frame_dt, seconds), timeout,
+                                        "the genome's replay")
+    return frames, fall, summary
+
+
 def _in_child(target, args, timeout: float, what: str):
     """``target(conn, *args)`` in a spawned process: its ``("ok", a, b)`` → (a, b), else ProbeFailed."""
     context = mp.get_context("spawn")

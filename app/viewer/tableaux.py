@@ -164,9 +164,11 @@ def preview(body, physics) -> tuple[Tableau, str]:
 
 
 # ---- showcase ----------------------------------------------------------------------------------
-def showcase(run_id: int, generation: int, elite, stats, body, physics, null_frames) -> Tableau:
+def showcase(run_id: int | None, generation: int | None, elite, stats, body, physics, null_frames,
+             title: str | None = None) -> Tableau:
     """The elite of ``generation`` (``elite``: its Trajectory) replaying alone next to the
-    null-AI's fall, with filmstrips of both at 0.8 s intervals (Fig. 12/13)."""
+    null-AI's fall, with filmstrips of both at 0.8 s intervals (Fig. 12/13). ``title``
+    replaces the elite's label (e.g. the bundled walker, ``stats`` then unused)."""
     idx, dt, frames = elite.index, elite.frame_dt, elite.frames
     geometry = segment_geometry(body, physics)
     lo, hi = rest_box(frames[0], geometry)
@@ -184,7 +186,7 @@ def showcase(run_id: int, generation: int, elite, stats, body, physics, null_fra
             labels.append((label, np.asarray(off, float) + np.array([0.0, 0.0, top])))
 
     add(frames, (0.0, -w * 0.6, 0.0), ELITE_COLOR,
-        f"elite #{idx} of generation {generation}: fitness {stats.best:.3f}")
+        title or f"elite #{idx} of generation {generation}: fitness {stats.best:.3f}")
     if null_frames is not None:
         add(null_frames, (0.0, w * 0.6, 0.0), NULL_COLOR, "null-AI (motors off)")
     step = max(1, int(round(FILMSTRIP_DT / dt)))

@@ -267,6 +267,22 @@ class LabView:
         return (f"elite #{elite.index} of generation {generation} (fitness {st.best:.3f}) next to the null-AI;"
                 f" filmstrips every {tableaux.FILMSTRIP_DT} s behind them")
 
+    def showcase_walker(self) -> str:
+        """The bundled walker (static/walker.genome.json) replaying its whole episode alone
+        next to the null-AI's fall, with filmstrips of both. Slow: call it off the GUI thread."""
+        from ..lab import Trajectory
+
+        r = self.lab.bundled_walker()
+        label = (f"{r.title}: {r.upright_s:.1f} s upright · {r.forward_m:.1f} m" if r.upright_s is not None
+                 else r.title)
+        tab = tableaux.showcase(None, None, Trajectory(0, r.frame_dt, r.frames), None, r.body, r.physics,
+                                r.null_frames, title=label)
+        with self._lock:
+            self.view = "showcase"
+            self._show(tab, move_camera=True)
+        return (f"{r.title}: fitness {r.fitness:.3f}, {r.upright_s:.1f} s upright, {r.forward_m:.2f} m forward"
+                f" in {r.seconds:.0f} s, next to the null-AI; filmstrips every {tableaux.FILMSTRIP_DT} s")
+
     def preview(self, body) -> str:
         """The edited body at rest as DART builds it."""
         tab, text = tableaux.preview(body, self.lab.physics())

@@ -1,5 +1,6 @@
 """The Showcase tab: the elite of a past generation alone, next to the null-AI's fall, with
-filmstrips every 0.8 s (Fig. 12/13)."""
+filmstrips every 0.8 s (Fig. 12/13); or, on demand, the bundled walker (issue 8's best
+evolved walker, ``static/walker.genome.json``)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,9 @@ class ShowcaseTab:
                                      " with filmstrips every 0.8 s (Fig. 12/13)")
         self.show_elite.on_click(panel.gated(lambda e: view.submit(panel.guard(
             lambda: panel.say(view.showcase(int(self.generation.value)), self.info)))))
+        self.show_walker = gui.add_button("show the bundled walker", icon="walk")
+        self.show_walker.on_click(panel.gated(lambda e: view.submit(panel.guard(
+            lambda: panel.say(view.showcase_walker(), self.info)))))
 
     def set_generations(self, n: int) -> None:
         self.generation.max = max(0, n - 1)
