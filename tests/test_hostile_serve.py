@@ -7,6 +7,7 @@ from __future__ import annotations
 import http.client
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -79,7 +80,9 @@ class Serve:
 def serve(tmp_path):
     s = Serve(tmp_path / "data")
     yield s
-    s.stop()
+    out, err = s.stop()
+    # no request answered 500: each would be logged as "METHOD PATH failed" with its traceback
+    assert not re.search(r"^[A-Z]+ /\S* failed$", err, re.M), err
 
 
 def test_foreign_origin_and_host_are_refused_on_the_api_port(serve):
