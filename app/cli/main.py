@@ -93,7 +93,7 @@ def cmd_simulate(args) -> int:
         ("final_height", "final height"),
         ("distance", "forward distance (units)"),
         ("upright_s", "upright (s)"),
-        ("forward_m", "forward (m, centre of mass)"),
+        ("forward_m", "forward (m, COM)"),
         ("fitness", "fitness"),
         ("recorded_fitness", "recorded fitness"),
         ("outcome", "outcome"),

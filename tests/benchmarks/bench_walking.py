@@ -1,7 +1,8 @@
 """From falling to walking: configurations evolved for the same wall-clock budget, one table.
 
     python tests/benchmarks/bench_walking.py [--minutes 10] [--seeds 0 1 2] [--configs walk cpg/family ...]
-                                             [--workers 2] [--save-best static/walker.genome.json] [--json]
+                                             [--workers 2] [--save-best static/walker.genome.json]
+                                             [--rows rows.json] [--json]
 
 Every configuration × seed is a real run (the runner, the store, a process pool of
 ``--workers``) on the humanoid, stopped when its budget of ``--minutes`` of wall-clock
@@ -208,6 +209,7 @@ def main() -> None:
     ap.add_argument("--configs", nargs="+", default=["walk"])
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--save-best", default=None, help="write the best walker (by forward_m) as a genome file")
+    ap.add_argument("--rows", default=None, help="also write the rows as JSON to this file")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     body = load_body(REPO / "bodies" / "humanoid.body")
@@ -219,6 +221,8 @@ def main() -> None:
                 r = bench(spec, seed, args.minutes, args.workers, data, body)
                 rows.append(r)
                 print(fmt(r) if not args.json else json.dumps(r), file=sys.stderr, flush=True)
+                if args.rows:
+                    Path(args.rows).write_text(json.dumps(rows, indent=1))
                 if args.save_best and r.get("meets_target"):
                     best = max((x for x in rows if x.get("meets_target")), key=lambda x: x["forward_m"])
                     if best is r:
