@@ -201,13 +201,18 @@ class GenomeMap:
 
 
 def plan_remap(old_body: Body, new_body: Body, variant: str, settings: ControllerSettings | None = None,
-               physics: PhysicsSettings | None = None) -> GenomeMap:
+               physics: PhysicsSettings | None = None, new_variant: str | None = None) -> GenomeMap:
     """Plan the mapping of ``variant`` genomes from ``old_body`` onto ``new_body`` (same
-    controller settings: the hidden layer and the encodings stay as they are)."""
+    controller settings: the hidden layer and the encodings stay as they are).
+
+    ``new_variant`` (a fork with another variant): the hidden and output layers are the same
+    for every variant (§7.2.4), so b1, W2 and b2 carry over; of W1 only the columns of
+    inputs both variants have with the same encoding (the previous output of two plain, or
+    of two qualitative, recurrent variants) carry, the rest is new."""
     settings = settings or ControllerSettings()
     physics = physics or PhysicsSettings()
     old_v = Variant(variant, old_body, physics, settings)
-    new_v = Variant(variant, new_body, physics, settings)
+    new_v = Variant(new_variant or variant, new_body, physics, settings)
     old_shape = network_shape(old_v, old_body, settings)
     new_shape = network_shape(new_v, new_body, settings)
     old_in, new_in = input_elements(old_v, old_body), input_elements(new_v, new_body)
@@ -254,16 +259,16 @@ def plan_remap(old_body: Body, new_body: Body, variant: str, settings: Controlle
 def remap_genome(genome: np.ndarray, old_body: Body, new_body: Body, variant: str,
                  rng: np.random.Generator | None = None, settings: ControllerSettings | None = None,
                  physics: PhysicsSettings | None = None, scale: float = 1.0,
-                 init: Init = normal_init) -> Remapped:
+                 init: Init = normal_init, new_variant: str | None = None) -> Remapped:
     """One genome of ``variant`` from ``old_body`` onto ``new_body`` (see :class:`GenomeMap`)."""
-    return plan_remap(old_body, new_body, variant, settings, physics).apply(genome, rng, scale, init)
+    return plan_remap(old_body, new_body, variant, settings, physics, new_variant).apply(genome, rng, scale, init)
 
 
 def remap_population(genomes, old_body: Body, new_body: Body, variant: str,
                      rng: np.random.Generator | None = None, settings: ControllerSettings | None = None,
                      physics: PhysicsSettings | None = None, scale: float = 1.0,
-                     init: Init = normal_init) -> tuple[list[Remapped], GenomeMap]:
+                     init: Init = normal_init, new_variant: str | None = None) -> tuple[list[Remapped], GenomeMap]:
     """Every genome of a population (in order, new genes drawn from ``rng`` in that order),
     and the plan, whose :meth:`GenomeMap.summary` says how many weights were carried."""
-    plan = plan_remap(old_body, new_body, variant, settings, physics)
+    plan = plan_remap(old_body, new_body, variant, settings, physics, new_variant)
     return [plan.apply(g, rng, scale, init) for g in genomes], plan

@@ -205,3 +205,31 @@ def test_input_keys_name_the_element_the_input_measures(variant):
             assert value == pytest.approx(rel[slot] / r, abs=1e-6), element
             checked += 1
     assert checked == HUMANOID.dof + (3 * (len(HUMANOID.segments) - 1) if variant == "quant-vector" else 0)
+
+
+@pytest.mark.parametrize("old, new, shared_inputs", [
+    ("quant-vector", "quant-joint", "previous output"),  # plain previous output in both
+    ("qual-joint", "qual-vector", "previous output"),  # the same qualitative encoding in both
+    ("sin", "qual-joint", None),  # nothing in common on the input side
+    ("quant-joint", "qual-joint", None),  # the same data, another encoding: not the same input
+])
+def test_a_fork_with_another_variant_keeps_hidden_and_output_layers(old, new, shared_inputs):
+    g = genome_for(HUMANOID, old, 5)
+    r = remap_genome(g, HUMANOID, HUMANOID, old, np.random.default_rng(1), new_variant=new)
+    oc, nc = NeuralController(HUMANOID, old), NeuralController(HUMANOID, new)
+    assert r.genome.shape == (nc.genome_length,)
+    W1o, b1o, W2o, b2o = unpack(g, oc.shape)
+    W1n, b1n, W2n, b2n = unpack(r.genome, nc.shape)
+    assert np.array_equal(b1n, b1o) and np.array_equal(W2n, W2o) and np.array_equal(b2n, b2o)
+    old_keys = input_elements(oc.variant, HUMANOID)
+    carried_cols = 0
+    for i, key in enumerate(input_elements(nc.variant, HUMANOID)):
+        if shared_inputs and key[0].startswith(shared_inputs):
+            assert np.array_equal(W1n[:, i], W1o[:, old_keys.index(key)]), key
+            carried_cols += 1
+    expect = HUMANOID.dof if shared_inputs and old.startswith("quant") else 0
+    if shared_inputs and old.startswith("qual"):
+        expect = sum(p["inputs"] for p in nc.variant.describe() if p["name"].startswith(shared_inputs))
+    assert carried_cols == expect
+    assert r.carried == b1o.size + W2o.size + b2o.size + carried_cols * b1o.size
+    NeuralController(HUMANOID, new, genome=r.genome)
