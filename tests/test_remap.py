@@ -233,3 +233,20 @@ def test_a_fork_with_another_variant_keeps_hidden_and_output_layers(old, new, sh
     assert carried_cols == expect
     assert r.carried == b1o.size + W2o.size + b2o.size + carried_cols * b1o.size
     NeuralController(HUMANOID, new, genome=r.genome)
+
+
+def test_an_input_part_of_unknown_meaning_is_carried_only_between_identical_structures(monkeypatch):
+    """A part this module cannot tie to body elements (say a new variant's oscillator
+    phases): carried one to one when the structure is the same, new otherwise — no guess."""
+    real = Variant.describe
+
+    def describe(self):
+        return [dict(p, name="oscillator phases") if p["name"] == "joint angles (hinges)" else p for p in real(self)]
+
+    monkeypatch.setattr(Variant, "describe", describe)
+    g = genome_for(HUMANOID, "quant-joint", 6)
+    same = plan_remap(HUMANOID, NECK, "quant-joint")
+    assert same.identity and np.array_equal(same.apply(g).genome, g)
+    other = plan_remap(HUMANOID, HANDLESS, "quant-joint")
+    n_hinges = HANDLESS.n_hinge
+    assert other.inputs_new == n_hinges  # one plain input per hinge angle, all treated as new
