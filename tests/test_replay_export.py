@@ -165,3 +165,30 @@ def test_the_exported_replay_plays_in_a_browser(static_server):
             assert not errors, errors
         finally:
             browser.close()
+
+
+def test_a_lab_tableau_exports_as_shown_and_zips(fall, tmp_path):
+    """What a lab view shows (duck-typed like app.viewer.scene.Tableau) exports with its own
+    offsets, colours and label positions; the zip holds the whole directory."""
+    import io
+    import zipfile
+    from types import SimpleNamespace
+
+    from app.viewer.replay_export import export_tableau, zip_directory
+
+    body, physics, frames, dt = fall
+    tab = SimpleNamespace(kind="population", geometry=segment_geometry(body, physics), frames=[frames, frames[:5]],
+                          offsets=np.array([[0.0, -0.5, 0.0], [0.0, 0.5, 0.0]]),
+                          colors=np.array([RED, BLUE], np.uint8), labels=[("#0 1.234", np.array([0.0, -0.5, 1.2]))],
+                          frame_dt=dt, run_id=4, generation=2)
+    e = export_tableau(tmp_path / "tab", tab, standalone=False)
+    assert e.info["meta"] == {"kind": "population", "run": 4, "generation": 2}
+    assert [t["offset"] for t in e.info["tracks"]] == [[0.0, -0.5, 0.0], [0.0, 0.5, 0.0]]
+    rec = decode_recording(e.recording.read_bytes())
+    (label,) = [m for _, m in rec["messages"] if m["type"] == "LabelMessage"]
+    assert label["props"]["text"] == "#0 1.234" and label["name"] == "/replay/labels/0"
+    (at,) = [m["position"] for _, m in rec["messages"] if m["type"] == "SetPositionMessage"
+             and m["name"] == "/replay/labels/0"]
+    assert at == pytest.approx([0.0, -0.5, 1.2])
+    names = zipfile.ZipFile(io.BytesIO(zip_directory(e.directory))).namelist()
+    assert set(names) == {"index.html", "replay.viser", "replay.json", "viser-client/index.html"}

@@ -45,7 +45,8 @@ import numpy as np
 
 from .meshes import shape_groups
 
-__all__ = ["ReplayTrack", "ExportedReplay", "record_replay", "export_replay", "client_build_dir", "PLAYBACK_URL"]
+__all__ = ["ReplayTrack", "ExportedReplay", "record_replay", "export_replay", "export_tableau", "zip_directory",
+           "client_build_dir", "PLAYBACK_URL"]
 
 RECORDING = "replay.viser"
 CLIENT_DIR = "viser-client"
@@ -131,10 +132,11 @@ def _camera(lo: np.ndarray, hi: np.ndarray) -> tuple[tuple, tuple]:
 
 
 def record_replay(geometry: list, tracks: list[ReplayTrack], frame_dt: float, *, hold_seconds: float = 0.5,
-                  ground: bool = True) -> tuple[bytes, dict]:
+                  ground: bool = True, labels: list[tuple[str, np.ndarray]] | None = None) -> tuple[bytes, dict]:
     """The ``.viser`` recording of ``tracks`` replaying side by side (shorter tracks hold their
     last pose), one pose update per ``frame_dt`` s, the last pose held ``hold_seconds`` before
     the loop restarts. ``geometry`` is :func:`sim.world.segment_geometry` of the body.
+    ``labels`` [(text, xyz)] replace the tracks' own labels (which float above each track).
     Returns (bytes, info)."""
     import viser
 
@@ -157,10 +159,11 @@ def record_replay(geometry: list, tracks: list[ReplayTrack], frame_dt: float, *,
     # callers that print JSON there (evolab export-replay --json)
     with contextlib.redirect_stdout(sys.stderr):
         return _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, frame_dt, hold_seconds,
-                       ground)
+                       ground, labels)
 
 
-def _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, frame_dt, hold_seconds, ground):
+def _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, frame_dt, hold_seconds, ground,
+            labels):
     n = len(tracks)
     server = viser.ViserServer(host="127.0.0.1", port=_free_loopback_port(), verbose=False)
     try:
@@ -187,12 +190,15 @@ def _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, 
                 batched_colors=np.repeat(colors, len(g.segments), axis=0), flat_shading=g.flat_shading,
                 lod="off", cast_shadow=True, receive_shadow=True)
             meshes.append((h, p, q))
-        for i, t in enumerate(tracks):
-            if t.label:
-                top = stacked[0, i, :, :3].astype(float)
-                at = (float(top[:, 0].mean()), float(top[:, 1].mean()), float(hi[2] + 0.1))
-                scene.add_label(f"/replay/labels/{i}", t.label, position=at, anchor="bottom-center",
-                                font_screen_scale=0.8)
+        if labels is None:
+            labels = []
+            for i, t in enumerate(tracks):
+                if t.label:
+                    top = stacked[0, i, :, :3].astype(float)
+                    labels.append((t.label, (top[:, 0].mean(), top[:, 1].mean(), hi[2] + 0.1)))
+        for i, (text, at) in enumerate(labels):
+            scene.add_label(f"/replay/labels/{i}", str(text), position=tuple(float(v) for v in at),
+                            anchor="bottom-center", font_screen_scale=0.8)
         for k in range(1, n_frames):
             serializer.insert_sleep(frame_dt)
             with server.atomic():
@@ -236,12 +242,12 @@ INDEX_HTML = """<!doctype html>
 
 def export_replay(out_dir, geometry: list, tracks: list[ReplayTrack], frame_dt: float, *,
                   title: str = "evolab replay", standalone: bool = True, meta: dict | None = None,
-                  hold_seconds: float = 0.5) -> ExportedReplay:
+                  hold_seconds: float = 0.5, labels: list[tuple[str, np.ndarray]] | None = None) -> ExportedReplay:
     """Write the replay directory (see the module docstring) and return what was written.
     ``out_dir`` may exist; the files this writes are replaced, nothing else is touched."""
     out = Path(out_dir)
     build = client_build_dir()
-    data, info = record_replay(geometry, tracks, frame_dt, hold_seconds=hold_seconds)
+    data, info = record_replay(geometry, tracks, frame_dt, hold_seconds=hold_seconds, labels=labels)
     out.mkdir(parents=True, exist_ok=True)
     client = out / CLIENT_DIR
     if client.exists():
@@ -260,3 +266,30 @@ def export_replay(out_dir, geometry: list, tracks: list[ReplayTrack], frame_dt: 
     (out / "replay.json").write_text(json.dumps(info, indent=2) + "\n")
     return ExportedReplay(directory=out, recording=rec, index=index, standalone=alone, url=PLAYBACK_URL,
                           frames=info["frames"], seconds=info["seconds"], recording_bytes=len(data), info=info)
+
+
+def export_tableau(out_dir, tab, **kw) -> ExportedReplay:
+    """Export what a lab view shows (:class:`app.viewer.scene.Tableau`: ``geometry``,
+    ``frames``, ``offsets``, ``colors``, ``labels`` [(text, xyz)], ``frame_dt``) — the
+    generation's replay loop or the elite's showcase, as on screen."""
+    tracks = [ReplayTrack(np.asarray(f), tuple(float(v) for v in off), tuple(int(c) for c in col))
+              for f, off, col in zip(tab.frames, tab.offsets, tab.colors)]
+    meta = {"kind": getattr(tab, "kind", None), "run": getattr(tab, "run_id", None),
+            "generation": getattr(tab, "generation", None), **kw.pop("meta", {})}
+    return export_replay(out_dir, tab.geometry, tracks, tab.frame_dt or 0.02, labels=list(tab.labels), meta=meta,
+                         **kw)
+
+
+def zip_directory(directory) -> bytes:
+    """The exported directory as one zip (for a *download replay* button): unpack it and
+    serve it with any static file server."""
+    import io
+    import zipfile
+
+    d = Path(directory)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for p in sorted(d.rglob("*")):
+            if p.is_file():
+                z.write(p, p.relative_to(d).as_posix())
+    return buf.getvalue()
