@@ -3,7 +3,7 @@
 The simulation is deterministic on one machine (SPEC §6; a fresh collision detector per
 reset makes replays bit-identical), but a new DART, numpy or CPU may change the last bits
 of a step and, through the chaotic contacts, the whole gait. So each stored elite keeps a
-:func:`trajectory_hash` of its recorded generalised coordinates and the
+`trajectory_hash` (:mod:`sim.trajectory`, re-exported here) of its recorded generalised coordinates and the
 :func:`platform_fingerprint` it was simulated on; :class:`Verifier` re-simulates it with
 :class:`evolution.evaluate.EpisodeEvaluator` (the same code path as the run) and says
 whether the replay is identical and, if not, where it first differs and what fitness it
@@ -21,7 +21,6 @@ the divergence happened after the previous recorded frame and at or before that 
 
 from __future__ import annotations
 
-import hashlib
 import platform
 import sys
 from dataclasses import asdict, dataclass, field
@@ -34,18 +33,9 @@ from evolution.fitness import FitnessRule
 from evolution.individual import Evaluation
 from evolution.settings import ControllerSettings
 from sim.settings import PhysicsSettings, settings_from_dict
+from sim.trajectory import trajectory_hash
 
 __all__ = ["DriftReport", "Verifier", "verify_elite", "eval_context", "trajectory_hash", "platform_fingerprint"]
-
-
-def trajectory_hash(positions: np.ndarray) -> str:
-    """Hex BLAKE2b (128 bit) of recorded generalised coordinates: their shape, then their
-    float64 bytes (C order). Equal hashes ⇔ bit-identical trajectories of the same length."""
-    a = np.ascontiguousarray(positions, dtype=np.float64)
-    h = hashlib.blake2b(digest_size=16)
-    h.update(repr(tuple(int(n) for n in a.shape)).encode())
-    h.update(a.tobytes())
-    return h.hexdigest()
 
 
 def _version(dist: str) -> str | None:
