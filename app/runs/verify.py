@@ -3,8 +3,8 @@
 The simulation is deterministic on one machine (SPEC §6; a fresh collision detector per
 reset makes replays bit-identical), but a new DART, numpy or CPU may change the last bits
 of a step and, through the chaotic contacts, the whole gait. So each stored elite keeps a
-`trajectory_hash` (:mod:`sim.trajectory`, re-exported here) of its recorded generalised coordinates and the
-:func:`platform_fingerprint` it was simulated on; :class:`Verifier` re-simulates it with
+``trajectory_hash`` (:mod:`sim.trajectory`, re-exported here) of its recorded generalised
+coordinates and the :func:`platform_fingerprint` it was simulated on; :class:`Verifier` re-simulates it with
 :class:`evolution.evaluate.EpisodeEvaluator` (the same code path as the run) and says
 whether the replay is identical and, if not, where it first differs and what fitness it
 reaches now.

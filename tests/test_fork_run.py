@@ -1,0 +1,106 @@
+"""Forking a stored run (issue 12 item 1): app/runs/fork.py on real smoke runs of the small body."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.runs.fork import fork_run
+from app.runs.runner import RunConfig, Runner, create_run
+from app.runs.store import Store
+from evolution.evaluation.serial import SerialEvaluator
+
+REPO = Path(__file__).resolve().parent.parent
+SMALL = (REPO / "bodies" / "small.body").read_text()
+
+
+def drive(store, run_id, generations=None):
+    rec = store.get_run(run_id)
+    ev = SerialEvaluator(RunConfig.from_record(rec).eval_context())
+    try:
+        return Runner(store, run_id, ev).run(generations)
+    finally:
+        ev.close()
+
+
+def comparable(stats: dict) -> dict:
+    return {k: v for k, v in stats.items() if k not in ("seconds", "generation")}
+
+
+@pytest.fixture
+def parent(tmp_path):
+    store = Store(tmp_path)
+    cfg = RunConfig.from_preset("small", SMALL, "smoke", "quant-joint", seed=2, generations=2)
+    run_id = create_run(store, cfg)
+    drive(store, run_id)
+    yield store, run_id
+    store.close()
+
+
+def test_a_fork_with_nothing_changed_reproduces_the_parents_later_generations(parent):
+    store, pid = parent
+    before = store.generations(pid)
+    f = fork_run(store, pid, 1, generations=2)
+    assert f.continues_checkpoint and f.reused_evaluations == 4 and f.remap is None
+    assert store.get_run(f.run_id).parent_run == pid
+    assert store.generations(pid) == before  # the parent is untouched
+    drive(store, pid, 2)  # the parent goes on: generations 2 and 3
+    drive(store, f.run_id)  # the fork: its generations 1 and 2
+    p, k = store.generations(pid), store.generations(f.run_id)
+    assert len(p) == 4 and len(k) == 3
+    assert comparable(k[0]) == comparable(p[1])
+    for j in (1, 2):
+        assert comparable(k[j]) == comparable(p[1 + j]), j
+        pg = [h["genome"] for h in store.heads(pid, 1 + j)]
+        kg = [h["genome"] for h in store.heads(f.run_id, j)]
+        assert all(np.array_equal(a, b) for a, b in zip(pg, kg))
+    assert store.trajectory(f.run_id, 0) is not None  # the elite's replay came along
+
+
+def test_a_fork_with_a_seed_diverges(parent):
+    store, pid = parent
+    f = fork_run(store, pid, 1, seed=99, generations=1)
+    assert not f.continues_checkpoint and f.reused_evaluations == 4
+    drive(store, pid, 1)
+    drive(store, f.run_id)
+    pg = [h["genome"] for h in store.heads(pid, 2)]
+    kg = [h["genome"] for h in store.heads(f.run_id, 1)]
+    assert not all(np.array_equal(a, b) for a, b in zip(pg, kg))
+
+
+def test_an_earlier_generation_needs_a_seed(parent):
+    store, pid = parent
+    with pytest.raises(ValueError, match="with a seed"):
+        fork_run(store, pid, 0)
+    f = fork_run(store, pid, 0, seed=5)
+    assert store.heads(f.run_id, 0)[0]["fitness"] == store.heads(pid, 0)[0]["fitness"]
+    with pytest.raises(LookupError, match="generations 0..1"):
+        fork_run(store, pid, 2)
+    with pytest.raises(LookupError, match="no run"):
+        fork_run(store, 99, 0)
+
+
+def test_a_fork_with_an_edited_body_keeps_the_weights_and_evolves(parent):
+    store, pid = parent
+    edited = SMALL.replace("segmentDimension 0.8, 0.3, 1.6", "segmentDimension 0.8, 0.3, 1.4")  # a shorter foot
+    assert edited != SMALL
+    f = fork_run(store, pid, 1, body_text=edited, body_name="small-foot", generations=1)
+    assert f.remap["carried"] > 0 and f.remap["new"] == 0 and f.reused_evaluations == 0
+    rec = store.get_run(f.run_id)
+    assert rec.body_text == edited and rec.settings["fork"] == {"run": pid, "generation": 1, "reused_evaluations": 0,
+                                                                "remap": f.remap}
+    parent_genomes = [h["genome"] for h in store.heads(pid, 1)]
+    fork_heads = store.heads(f.run_id, 0)
+    assert all(np.array_equal(a, h["genome"]) for a, h in zip(parent_genomes, fork_heads))
+    assert any(h["fitness"] != p["fitness"] for h, p in zip(fork_heads, store.heads(pid, 1)))  # re-simulated
+    drive(store, f.run_id)
+    assert store.get_run(f.run_id).generations_done == 2
+
+
+def test_a_fork_with_another_variant_remaps(parent):
+    store, pid = parent
+    f = fork_run(store, pid, 1, variant="quant-vector", seed=3, generations=1)
+    assert f.remap["carried"] > 0 and f.remap["new"] > 0
+    drive(store, f.run_id)
+    assert store.get_run(f.run_id).variant == "quant-vector" and store.get_run(f.run_id).generations_done == 2
