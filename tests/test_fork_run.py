@@ -104,3 +104,19 @@ def test_a_fork_with_another_variant_remaps(parent):
     assert f.remap["carried"] > 0 and f.remap["new"] > 0
     drive(store, f.run_id)
     assert store.get_run(f.run_id).variant == "quant-vector" and store.get_run(f.run_id).generations_done == 2
+
+
+def test_verify_run_checks_every_stored_elite(parent):
+    """``evolab verify``'s core on a real stored run: every generation's elite replays
+    identically; a fork's generation 0 (the parent's generation G, carried) does too."""
+    from app.runs.verify import verify_run
+
+    store, pid = parent
+    reports = verify_run(store, pid)
+    assert [g for g, _ in reports] == [0, 1]
+    assert all(r.identical and r.localised and r.frames_compared > 1 for _, r in reports)
+    f = fork_run(store, pid, 1, generations=0)
+    ((g, r),) = verify_run(store, f.run_id)
+    assert g == 0 and r.identical
+    with pytest.raises(LookupError):
+        verify_run(store, 999)

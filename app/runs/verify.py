@@ -35,7 +35,8 @@ from evolution.settings import ControllerSettings
 from sim.settings import PhysicsSettings, settings_from_dict
 from sim.trajectory import trajectory_hash
 
-__all__ = ["DriftReport", "Verifier", "verify_elite", "eval_context", "trajectory_hash", "platform_fingerprint"]
+__all__ = ["DriftReport", "Verifier", "verify_elite", "verify_run", "eval_context", "trajectory_hash",
+           "platform_fingerprint"]
 
 
 def _version(dist: str) -> str | None:
@@ -189,3 +190,30 @@ class Verifier:
 def verify_elite(ctx: EvalContext, genome: np.ndarray, prev_best: float | None = None, **recorded) -> DriftReport:
     """One-off :meth:`Verifier.check` (builds a world; use a :class:`Verifier` for many)."""
     return Verifier(ctx).check(genome, prev_best, **recorded)
+
+
+def verify_run(store, run_id: int, generations=None) -> list[tuple[int, DriftReport]]:
+    """Drift-check every stored generation's elite of a run (``evolab verify``): re-simulate
+    it and compare with its stored pose frames, fitness and, where the store has one, its
+    trajectory hash. Uses the store's ``get_run``, ``generations``, ``trajectory`` and
+    ``heads``; ``generations`` limits the check to those generation numbers."""
+    rec = store.get_run(run_id)
+    if rec is None:
+        raise LookupError(f"no run {run_id}")
+    s = rec.settings
+    ctx = eval_context(rec.body_text, rec.variant, s["physics"], s["controller"], s["fitness"],
+                       s.get("record_every", 2), rec.body_name)
+    verifier = Verifier(ctx)
+    out = []
+    for gen in store.generations(run_id):
+        g = gen["generation"]
+        if generations is not None and g not in generations:
+            continue
+        traj = store.trajectory(run_id, g, kind="elite")
+        heads = store.heads(run_id, g)
+        idx = traj[0] if traj is not None else int(gen.get("elite_index", 0))
+        head = heads[idx]
+        out.append((g, verifier.check(head["genome"], head["prev_best"], recorded_fitness=head["fitness"],
+                                      recorded_frames=None if traj is None else traj[2],
+                                      recorded_hash=head.get("trajectory_hash"))))
+    return out

@@ -1,0 +1,98 @@
+"""A fork tree on the humanoid (issue 12's closing note): a run, a fork with another variant
+and a fork with an edited body (a shorter neck), with their best-fitness curves.
+
+    python tests/benchmarks/fork_tree.py [--data DIR] [--preset interactive] [--before 4] [--after 4]
+                                         [--backend process] [--workers 2] [--json]
+
+The parent (quant-joint, seed 1) runs ``--before`` generations; both forks start from its
+last one (generation before − 1): one with ``--variant quant-vector``, one on the humanoid
+with the neck 0.2 instead of 0.3 half-units tall (every weight carried). Then the parent
+and both forks evolve ``--after`` more generations. Prints each run's parent and its best
+fitness per generation (a fork's generation k is the parent's generation G + k).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO))
+
+from app.runs.fork import fork_run  # noqa: E402
+from app.runs.runner import RunConfig, Runner, create_run  # noqa: E402
+from app.runs.store import Store  # noqa: E402
+from evolution.evaluation.factory import make_evaluator  # noqa: E402
+
+
+def shorter_neck(text: str) -> str:
+    a = text.index("# neck\n")
+    b = text.index("\n# ", a + 1) + 1
+    neck = (text[a:b].replace("segmentDimension 1.0,  0.3,  1.0", "segmentDimension 1.0,  0.2,  1.0")
+            .replace("segmentPosition  0.0, -0.4,  0.0", "segmentPosition  0.0, -0.3,  0.0")
+            .replace("jointPosition  0.0,  0.4,  0.5", "jointPosition  0.0,  0.3,  0.5"))
+    assert neck != text[a:b]
+    return text[:a] + neck + text[b:]
+
+
+def drive(store, run_id, args, generations=None):
+    cfg = RunConfig.from_record(store.get_run(run_id))
+    ev = make_evaluator(args.backend, cfg.eval_context(), args.workers)
+    try:
+        Runner(store, run_id, ev).run(generations)
+    finally:
+        ev.close()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--data")
+    ap.add_argument("--preset", default="interactive")
+    ap.add_argument("--before", type=int, default=4)
+    ap.add_argument("--after", type=int, default=4)
+    ap.add_argument("--backend", default="process")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    data = args.data or tempfile.mkdtemp(prefix="fork-tree-")
+    store = Store(data)
+    text = (REPO / "bodies" / "humanoid.body").read_text()
+    cfg = RunConfig.from_preset("humanoid", text, args.preset, "quant-joint", seed=1,
+                                generations=args.before + args.after)
+    parent = create_run(store, cfg)
+    drive(store, parent, args, args.before)
+    g = args.before - 1
+    variant = fork_run(store, parent, g, variant="quant-vector", generations=args.after)
+    body = fork_run(store, parent, g, body_text=shorter_neck(text), body_name="humanoid-short-neck",
+                    generations=args.after)
+    drive(store, parent, args)
+    drive(store, variant.run_id, args)
+    drive(store, body.run_id, args)
+    out = []
+    for run_id, what, f in ((parent, "parent", None), (variant.run_id, "fork: variant quant-vector", variant),
+                            (body.run_id, "fork: shorter neck", body)):
+        rec = store.get_run(run_id)
+        out.append({"run": run_id, "what": what, "parent_run": rec.parent_run,
+                    "parent_generation": f.parent_generation if f else None, "variant": rec.variant,
+                    "body": rec.body_name, "remap": f.remap if f else None,
+                    "best": [round(s["best"], 4) for s in store.generations(run_id)],
+                    "seconds": [round(s["seconds"], 1) for s in store.generations(run_id)]})
+    store.close()
+    if args.json:
+        print(json.dumps({"data": data, "runs": out}, indent=1))
+        return 0
+    print(f"data: {data}")
+    for r in out:
+        fork = f" (fork of run {r['parent_run']} at generation {r['parent_generation']})" if r["parent_run"] else ""
+        carried = f", remap carried {r['remap']['carried']}/{r['remap']['carried'] + r['remap']['new']}" \
+            if r["remap"] else ""
+        print(f"run {r['run']}: {r['what']}{fork}, {r['body']}, {r['variant']}{carried}")
+        print("   best per generation: " + " ".join(f"{b:.3f}" for b in r["best"]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
