@@ -68,7 +68,7 @@ def main() -> int:
     variant = fork_run(store, parent, g, variant="quant-vector", generations=args.after)
     body = fork_run(store, parent, g, body_text=shorter_neck(text), body_name="humanoid-short-neck",
                     generations=args.after)
-    drive(store, parent, args)
+    drive(store, parent, args, args.after)
     drive(store, variant.run_id, args)
     drive(store, body.run_id, args)
     out = []
