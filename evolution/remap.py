@@ -42,12 +42,15 @@ from sim.settings import PhysicsSettings
 
 from .network import NetworkShape
 from .output import NODES_PER_JOINT
-from .settings import ControllerSettings
+from .settings import THESIS_VARIANTS, ControllerSettings
 from .variants import Variant
 
-__all__ = ["GenomeMap", "Remapped", "plan_remap", "remap_genome", "remap_population",
+__all__ = ["REMAPPABLE_VARIANTS", "GenomeMap", "Remapped", "plan_remap", "remap_genome", "remap_population",
            "input_elements", "network_shape", "normal_init"]
 
+#: The variants whose genome is the thesis network alone (§7.2.4); ``cpg`` and ``hybrid``
+#: carry per-leg gait genes (evolution.cpg) that this module does not map.
+REMAPPABLE_VARIANTS = THESIS_VARIANTS
 #: Input parts that belong to no body element (the same input for every body).
 BODY_FREE_PARTS = ("sin stimulus",)
 #: Parts with one element per non-base segment, tree order (the vector variants).
@@ -209,6 +212,11 @@ def plan_remap(old_body: Body, new_body: Body, variant: str, settings: Controlle
     for every variant (§7.2.4), so b1, W2 and b2 carry over; of W1 only the columns of
     inputs both variants have with the same encoding (the previous output of two plain, or
     of two qualitative, recurrent variants) carry, the rest is new."""
+    for v in (variant, new_variant or variant):
+        if v not in REMAPPABLE_VARIANTS:
+            raise ValueError(f"cannot remap variant {v!r} genomes: only the thesis' network variants "
+                             f"({', '.join(REMAPPABLE_VARIANTS)}) are mapped onto another body or variant; "
+                             f"{v!r} genomes hold body-specific gait genes (§8.6.4), start it fresh instead")
     settings = settings or ControllerSettings()
     physics = physics or PhysicsSettings()
     old_v = Variant(variant, old_body, physics, settings)

@@ -9,8 +9,8 @@ import pytest
 from evolution.controller import NeuralController
 from evolution.network import unpack
 from evolution.output import NODES_PER_JOINT
-from evolution.remap import input_elements, joint_key, plan_remap, remap_genome, remap_population
-from evolution.settings import VARIANTS, ControllerSettings
+from evolution.remap import REMAPPABLE_VARIANTS, input_elements, joint_key, plan_remap, remap_genome, remap_population
+from evolution.settings import ANIMATION_VARIANTS, VARIANTS, ControllerSettings
 from evolution.variants import Variant
 from sim.episode import Episode
 from sim.parser import parse_body
@@ -58,6 +58,19 @@ def genome_for(body, variant, seed=0):
     return NeuralController(body, variant).random_genome(np.random.default_rng(seed))
 
 
+def test_every_variant_is_either_remapped_or_refused():
+    assert set(REMAPPABLE_VARIANTS) | set(ANIMATION_VARIANTS) == set(VARIANTS)
+    assert not set(REMAPPABLE_VARIANTS) & set(ANIMATION_VARIANTS)
+
+
+@pytest.mark.parametrize("variant", ANIMATION_VARIANTS)
+def test_the_animation_variants_are_refused_with_a_clear_message(variant):
+    with pytest.raises(ValueError, match=f"cannot remap variant '{variant}' genomes: only the thesis"):
+        plan_remap(HUMANOID, NECK, variant)
+    with pytest.raises(ValueError, match=f"cannot remap variant '{variant}'"):
+        plan_remap(HUMANOID, HUMANOID, "quant-joint", new_variant=variant)
+
+
 def test_the_edited_bodies_are_what_the_tests_say():
     assert [joint_key(j) for j in NECK.joints] == [joint_key(j) for j in HUMANOID.joints]
     assert NECK.segment(1).half_extents != HUMANOID.segment(1).half_extents
@@ -65,7 +78,7 @@ def test_the_edited_bodies_are_what_the_tests_say():
     assert all(j.child != 14 for j in HANDLESS.joints)
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
 def test_identical_bodies_give_the_identical_genome(variant):
     g = genome_for(HUMANOID, variant)
     r = remap_genome(g, HUMANOID, HUMANOID, variant)
@@ -73,7 +86,7 @@ def test_identical_bodies_give_the_identical_genome(variant):
     assert np.array_equal(r.genome, g) and r.genome is not g
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
 def test_a_geometry_only_edit_carries_every_weight(variant):
     g = genome_for(HUMANOID, variant, 1)
     plan = plan_remap(HUMANOID, NECK, variant)
@@ -83,7 +96,7 @@ def test_a_geometry_only_edit_carries_every_weight(variant):
     assert np.array_equal(r.genome, g)
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
 def test_removing_a_hand_carries_every_weight_of_what_remains(variant):
     g = genome_for(HUMANOID, variant, 2)
     plan = plan_remap(HUMANOID, HANDLESS, variant)
@@ -166,7 +179,7 @@ def test_shared_inputs_mean_the_same_in_both_bodies(variant):
     assert len({round(float(x), 12) for x in new.values()}) > 10
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
 def test_a_remapped_genome_drives_the_new_body(variant):
     physics = PhysicsSettings(episode_steps=20)
     g = genome_for(HUMANOID, variant, 4)

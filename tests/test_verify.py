@@ -1,6 +1,8 @@
 """Drift checks (issue 12 item 5): app/runs/verify.py re-simulates a stored elite."""
 
+from dataclasses import asdict
 from pathlib import Path
+
 
 import numpy as np
 import pytest
@@ -46,7 +48,8 @@ def test_a_fresh_evaluation_verifies_identical(stored, verifier):
 
 def test_the_settings_can_come_as_the_stored_dicts(stored):
     ctx, genome, ev = stored
-    d = ctx.to_dict()
+    d = {"variant": ctx.variant, "physics": ctx.physics.to_dict(), "controller": asdict(ctx.controller),
+         "fitness": asdict(ctx.fitness), "record_every": ctx.record_every}
     ctx2 = eval_context(SMALL, d["variant"], d["physics"], d["controller"], d["fitness"], d["record_every"], "small")
     assert ctx2 == ctx
     r = verify_elite(ctx2, genome, None, recorded_hash=trajectory_hash(ev.positions))

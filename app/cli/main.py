@@ -1,9 +1,11 @@
-"""The ``evolab`` command line: check-body, simulate, run, runs, resume, export, serve.
+"""The ``evolab`` command line: check-body, simulate, run, runs, resume, export, fork, verify,
+export-replay, serve.
 
 Every user error (a broken body file, a bad option, an unknown run) is one readable line on
 stderr and exit status 1 (2 for usage errors, from argparse) — never a traceback. Each
 command module declares its arguments next to its command: :mod:`.bodies` (check-body,
-simulate), :mod:`.runs` (run, resume, runs, export), :mod:`.serve` (serve).
+simulate), :mod:`.runs` (run, resume, runs, export), :mod:`.tree` (fork, verify, export-replay),
+:mod:`.serve` (serve).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import sys
 from sim.errors import BodyFileError
 
 from ..runs.errors import UserError
-from . import bodies, runs, serve
+from . import bodies, runs, serve, tree
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     bodies.add_commands(sub)
     runs.add_commands(sub)
+    tree.add_commands(sub)
     serve.add_command(sub)
     return p
 

@@ -19,7 +19,8 @@ from .progress import ProgressBar
 from .signals import stop_on_signals
 
 
-def _drive(store: Store, run_id: int, args, generations: int | None) -> int:
+def _drive(store: Store, run_id: int, args, generations: int | None, extra: dict | None = None) -> int:
+    """Run it to its target (or ``generations`` more); ``extra`` joins the JSON (a fork's parent)."""
     rec = store.get_run(run_id)
     evaluator = make_evaluator(args.backend, rec.config.eval_context(), args.workers, args.ray_address)
     target = rec.generations_target if generations is None else rec.generations_done + generations
@@ -44,7 +45,7 @@ def _drive(store: Store, run_id: int, args, generations: int | None) -> int:
             listener.close()
     gens = store.generations(run_id)
     if args.json:
-        print(json.dumps({"run_id": run_id, "status": status, "generations": plain(gens)}, indent=1))
+        print(json.dumps({"run_id": run_id, "status": status, **(extra or {}), "generations": plain(gens)}, indent=1))
     else:
         best = gens[-1].best if gens else float("nan")
         print(f"run {run_id}: {status}, {len(gens)} generations, best fitness {best:.4f}"
@@ -87,10 +88,11 @@ def cmd_runs(args) -> int:
     if not runs:
         print(f"no runs in {store.path}")
         return 0
-    print(f"{'id':>4}  {'status':<10} {'generations':>11}  {'body':<12} {'variant':<13} {'preset':<12} seed")
+    print(f"{'id':>4}  {'status':<10} {'generations':>11}  {'body':<12} {'variant':<13} {'preset':<12} seed  parent")
     for r in runs:
         print(f"{r.id:>4}  {r.status:<10} {r.generations_done:>5}/{r.generations_target:<5}  "
-              f"{r.body:<12} {r.variant:<13} {r.preset:<12} {r.seed}")
+              f"{r.body:<12} {r.variant:<13} {r.preset:<12} {r.seed:<5} "
+              f"{'' if r.parent_run is None else r.parent_run}{'' if r.parent_generation is None else f'@{r.parent_generation}'}")
     return 0
 
 

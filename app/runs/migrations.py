@@ -123,10 +123,22 @@ def _3_heads_metrics(db: sqlite3.Connection) -> None:
         db.execute("ALTER TABLE heads ADD COLUMN metrics TEXT")
 
 
+def _4_runs_fork(db: sqlite3.Connection) -> None:
+    """A fork's origin (issue 12): the parent's generation it started from (``parent_run`` is
+    migration 1's) and what the fork kept (JSON: ``reused_evaluations``, ``continues_checkpoint``,
+    ``remap``); NULL for runs that are not forks."""
+    have = columns(db, "runs")
+    if "parent_generation" not in have:
+        db.execute("ALTER TABLE runs ADD COLUMN parent_generation INTEGER")
+    if "fork" not in have:
+        db.execute("ALTER TABLE runs ADD COLUMN fork TEXT")
+
+
 MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _1_initial,
     _2_drop_runs_note,
     _3_heads_metrics,
+    _4_runs_fork,
 )
 VERSION = len(MIGRATIONS)
 

@@ -31,6 +31,7 @@ class RunSummary:
     updated: float
     parent_run: int | None
     null_fitness: float | None
+    parent_generation: int | None = None  # a fork: the parent's generation it started from
 
     @property
     def unfinished(self) -> bool:
@@ -52,6 +53,8 @@ class RunRecord:
     null_fitness: float | None
     parent_run: int | None
     owner_pid: int | None
+    parent_generation: int | None = None  # a fork: the parent's generation it started from
+    fork: dict | None = None  # a fork: what it kept (app.runs.fork.Forked.summary)
 
 
 @dataclass(frozen=True)

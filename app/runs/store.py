@@ -104,17 +104,20 @@ class Store:
             self._db.execute("COMMIT")
 
     # ---- runs -------------------------------------------------------------------------
-    def create_run(self, config: RunConfig, parent_run: int | None = None) -> int:
-        """A new run (status ``created``), stored with the code version that creates it."""
+    def create_run(self, config: RunConfig, parent_run: int | None = None, parent_generation: int | None = None,
+                   fork: dict | None = None) -> int:
+        """A new run (status ``created``), stored with the code version that creates it; a
+        fork (issue 12) also with the parent's generation and what it kept."""
         d = config.to_dict()
         ident = [d[k] for k in IDENTITY_KEYS]
         now = time.time()
         with self.transaction() as db:
             cur = db.execute(
                 f"INSERT INTO runs (created, updated, status, {', '.join(IDENTITY_KEYS)}, settings, code_version,"
-                " generations_target, parent_run) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+                " generations_target, parent_run, parent_generation, fork) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                 (now, now, "created", *ident, json.dumps(config.settings()), code_version(),
-                 config.evolution.generations, parent_run),
+                 config.evolution.generations, parent_run, parent_generation,
+                 None if fork is None else json.dumps(fork)),
             )
             return int(cur.lastrowid)
 
@@ -123,13 +126,13 @@ class Store:
         config = RunConfig.from_dict({**{k: r[k] for k in IDENTITY_KEYS}, **json.loads(r["settings"])})
         return RunRecord(r["id"], r["created"], r["updated"], r["status"], config, r["code_version"],
                          r["generations_target"], r["generations_done"], r["null_fitness"], r["parent_run"],
-                         r["owner_pid"])
+                         r["owner_pid"], r["parent_generation"], json.loads(r["fork"]) if r["fork"] else None)
 
     @staticmethod
     def _summary(r: sqlite3.Row) -> RunSummary:
         return RunSummary(r["id"], r["status"], r["generations_done"], r["generations_target"], r["body_name"],
                           r["variant"], r["preset"], r["seed"], r["created"], r["updated"], r["parent_run"],
-                          r["null_fitness"])
+                          r["null_fitness"], r["parent_generation"])
 
     def get_run(self, run_id: int) -> RunRecord | None:
         rows = self._q("SELECT * FROM runs WHERE id=?", (run_id,))

@@ -194,26 +194,20 @@ def verify_elite(ctx: EvalContext, genome: np.ndarray, prev_best: float | None =
 
 def verify_run(store, run_id: int, generations=None) -> list[tuple[int, DriftReport]]:
     """Drift-check every stored generation's elite of a run (``evolab verify``): re-simulate
-    it and compare with its stored pose frames, fitness and, where the store has one, its
-    trajectory hash. Uses the store's ``get_run``, ``generations``, ``trajectory`` and
-    ``heads``; ``generations`` limits the check to those generation numbers."""
+    it and compare with its stored pose frames and fitness. ``generations`` limits the check
+    to those generation numbers. Raises LookupError for an unknown run."""
     rec = store.get_run(run_id)
     if rec is None:
         raise LookupError(f"no run {run_id}")
-    s = rec.settings
-    ctx = eval_context(rec.body_text, rec.variant, s["physics"], s["controller"], s["fitness"],
-                       s.get("record_every", 2), rec.body_name)
-    verifier = Verifier(ctx)
+    verifier = Verifier(rec.config.eval_context())
     out = []
     for gen in store.generations(run_id):
-        g = gen["generation"]
+        g = gen.generation
         if generations is not None and g not in generations:
             continue
-        traj = store.trajectory(run_id, g, kind="elite")
+        traj = store.elite_trajectory(run_id, g)
         heads = store.heads(run_id, g)
-        idx = traj[0] if traj is not None else int(gen.get("elite_index", 0))
-        head = heads[idx]
-        out.append((g, verifier.check(head["genome"], head["prev_best"], recorded_fitness=head["fitness"],
-                                      recorded_frames=None if traj is None else traj[2],
-                                      recorded_hash=head.get("trajectory_hash"))))
+        head = heads[traj.index if traj is not None else gen.elite_index]
+        out.append((g, verifier.check(head.genome, head.prev_best, recorded_fitness=head.fitness,
+                                      recorded_frames=None if traj is None else traj.frames)))
     return out

@@ -1,0 +1,144 @@
+"""CLI commands for runs as a tree (issue 12): ``fork`` (a new run from generation G of a
+stored run), ``verify`` (drift check of every stored elite), ``export-replay`` (a replay
+that plays in a browser from a static file server)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from evolution.settings import MODELS, PRESETS, VARIANTS
+from sim.parser import parse_body
+
+from ..lab.views import LiveGeneration
+from ..runs.bodies import load_body
+from ..runs.errors import RunBusy, UserError
+from ..runs.fork import fork_run
+from ..runs.probe import ProbeFailed, null_fall
+from ..runs.store import Store
+from ..runs.verify import platform_fingerprint, verify_run
+from ..viewer.replay_export import export_tableau
+from ..viewer.tableaux import population, showcase
+from .runs import _drive, evaluator_args
+
+
+def _run_or_fail(store: Store, run_id: int):
+    rec = store.get_run(run_id)
+    if rec is None:
+        raise UserError(f"no run {run_id} in {store.path}")
+    return rec
+
+
+def cmd_fork(args) -> int:
+    store = Store(args.data)
+    _run_or_fail(store, args.run_id)
+    body = load_body(args.body) if args.body is not None else None
+    try:
+        f = fork_run(store, args.run_id, args.generation, seed=args.seed, variant=args.variant,
+                     body_text=None if body is None else body.source, body_name=None if body is None else body.name,
+                     preset=args.preset, model=args.model, generations=args.generations)
+    except (LookupError, ValueError) as e:
+        raise UserError(str(e).strip("'\"")) from None
+    if not args.json:
+        how = ("continues the parent's checkpoint" if f.continues_checkpoint else
+               f"remapped: {f.remap['carried']} weights carried, {f.remap['new']} new" if f.remap else
+               f"{f.reused_evaluations} evaluations kept, a fresh generator")
+        print(f"run {f.run_id}: fork of run {f.parent_run} at generation {f.parent_generation} ({how})",
+              file=sys.stderr)
+    extra = {"parent": {"run": f.parent_run, "generation": f.parent_generation},
+             "continues_checkpoint": f.continues_checkpoint, "reused_evaluations": f.reused_evaluations,
+             "remap": f.remap}
+    try:
+        return _drive(store, f.run_id, args, None, extra)
+    except RunBusy as e:  # pragma: no cover - the fork is new
+        raise UserError(str(e)) from None
+
+
+def cmd_verify(args) -> int:
+    store = Store(args.data)
+    _run_or_fail(store, args.run_id)
+    reports = verify_run(store, args.run_id)
+    rows = [{"generation": g, "identical": r.identical, "first_differing_step": r.first_differing_step,
+             "fitness_recorded": r.fitness_recorded, "fitness_now": r.fitness_now, "outcome_now": r.outcome_now,
+             "frames_compared": r.frames_compared} for g, r in reports]
+    drifted = [row for row in rows if not row["identical"]]
+    if drifted:
+        d = drifted[0]
+        line = (f"run {args.run_id}: {len(drifted)} of {len(rows)} elites replay differently (first: generation"
+                f" {d['generation']}, step {d['first_differing_step']})")
+    else:
+        line = f"run {args.run_id}: all {len(rows)} elites replay identically"
+    if args.json:
+        print(json.dumps({"run_id": args.run_id, "identical": not drifted, "platform": platform_fingerprint(),
+                          "generations": rows}, indent=1))
+    else:
+        for row in rows:
+            state = "identical" if row["identical"] else f"DIFFERS from step {row['first_differing_step']}"
+            print(f"generation {row['generation']:>4}: {state}; fitness {row['fitness_recorded']:.6f}"
+                  f" recorded, {row['fitness_now']:.6f} now")
+    print(line, file=sys.stderr if args.json else sys.stdout)
+    return 1 if drifted else 0
+
+
+def cmd_export_replay(args) -> int:
+    store = Store(args.data)
+    rec = _run_or_fail(store, args.run_id)
+    if rec.generations_done == 0:
+        raise UserError(f"run {args.run_id} has no complete generation yet")
+    g = rec.generations_done - 1 if args.generation is None else args.generation
+    if not 0 <= g < rec.generations_done:
+        raise UserError(f"run {args.run_id} has complete generations 0..{rec.generations_done - 1}, not {g}")
+    cfg = rec.config
+    body = parse_body(cfg.body_text, cfg.body_name)
+    stats = store.generations(args.run_id)[g]
+    if args.elite:
+        elite = store.elite_trajectory(args.run_id, g)
+        if elite is None:
+            raise UserError(f"run {args.run_id} generation {g} has no stored elite replay")
+        try:
+            fall = null_fall(cfg.body_text, cfg.body_name, cfg.physics, elite.frame_dt)
+        except ProbeFailed as e:
+            raise UserError(f"the null-AI's fall: {e}") from None
+        tab = showcase(args.run_id, g, elite, stats, body, cfg.physics, fall)
+    else:
+        heads = store.head_individuals(args.run_id, g)
+        if not any(h.evaluation.frames is not None for h in heads):
+            raise UserError(f"run {args.run_id} keeps the replays of every head for its latest generation"
+                            f" ({rec.generations_done - 1}) only: use --elite for generation {g}")
+        tab = population(LiveGeneration(args.run_id, g, tuple(heads), stats, body), cfg.physics)
+    out = export_tableau(args.out, tab, title=f"evolab run {args.run_id} generation {g}"
+                         + (" elite" if args.elite else ""))
+    print(f"wrote {out.directory}: {out.frames} frames, {out.seconds:.2f} s, recording {out.recording_bytes} bytes;"
+          f" serve it with `python -m http.server -d {out.directory}` and open /")
+    return 0
+
+
+def add_commands(sub) -> None:
+    f = sub.add_parser("fork", help="a new run whose first population is generation G of a stored run")
+    f.add_argument("run_id", type=int)
+    f.add_argument("--generation", type=int, required=True)
+    f.add_argument("--seed", type=int, default=None, help="default: the parent's generator state (reproduces it)")
+    f.add_argument("--variant", choices=VARIANTS, default=None, help="default: the parent's (genomes remapped)")
+    f.add_argument("--model", choices=MODELS, default=None)
+    f.add_argument("--preset", choices=list(PRESETS), default=None)
+    f.add_argument("--body", default=None, help="an edited body (genomes remapped, §5.2 ids matched)")
+    f.add_argument("--generations", type=int, default=None,
+                   help="generations after the fork's first (default: what the parent had left)")
+    evaluator_args(f)
+    f.add_argument("--data", default="runs")
+    f.add_argument("--json", action="store_true")
+    f.set_defaults(func=cmd_fork)
+
+    v = sub.add_parser("verify", help="re-simulate every stored elite of a run: does it replay identically?")
+    v.add_argument("run_id", type=int)
+    v.add_argument("--data", default="runs")
+    v.add_argument("--json", action="store_true")
+    v.set_defaults(func=cmd_verify)
+
+    e = sub.add_parser("export-replay", help="a generation's replay (or its elite's showcase) for a static server")
+    e.add_argument("run_id", type=int)
+    e.add_argument("--generation", type=int, default=None, help="default: the latest complete one")
+    e.add_argument("--elite", action="store_true", help="the elite next to the null-AI's fall")
+    e.add_argument("--out", required=True)
+    e.add_argument("--data", default="runs")
+    e.set_defaults(func=cmd_export_replay)
