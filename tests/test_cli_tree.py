@@ -97,6 +97,7 @@ def test_verify_reports_identical_replays_and_finds_a_changed_one(parent, tmp_pa
     ok = evolab("verify", 1, "--data", data, "--json")
     out = json.loads(ok.stdout)
     assert out["identical"] is True and out["run_id"] == 1 and "dartpy" in out["platform"]
+    assert out["recorded_platform"] == out["platform"]  # stored with the run (migration 4), same machine
     assert [g["generation"] for g in out["generations"]] == [0, 1]
     assert all(g["identical"] and g["first_differing_step"] is None and g["fitness_now"] == g["fitness_recorded"]
                for g in out["generations"])

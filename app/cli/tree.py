@@ -56,8 +56,10 @@ def cmd_fork(args) -> int:
 
 def cmd_verify(args) -> int:
     store = Store(args.data)
-    _run_or_fail(store, args.run_id)
+    rec = _run_or_fail(store, args.run_id)
     reports = verify_run(store, args.run_id)
+    now = platform_fingerprint()
+    changed = sorted(k for k, v in (rec.platform or {}).items() if now.get(k) != v)
     rows = [{"generation": g, "identical": r.identical, "first_differing_step": r.first_differing_step,
              "fitness_recorded": r.fitness_recorded, "fitness_now": r.fitness_now, "outcome_now": r.outcome_now,
              "frames_compared": r.frames_compared} for g, r in reports]
@@ -68,8 +70,14 @@ def cmd_verify(args) -> int:
                 f" {d['generation']}, step {d['first_differing_step']})")
     else:
         line = f"run {args.run_id}: all {len(rows)} elites replay identically"
+    if rec.platform is None:
+        line += " (the run predates recorded platforms)"
+    elif changed:
+        line += " (recorded on " + ", ".join(f"{k} {rec.platform[k]}" for k in changed) + "; now " + \
+            ", ".join(f"{k} {now.get(k)}" for k in changed) + ")"
     if args.json:
-        print(json.dumps({"run_id": args.run_id, "identical": not drifted, "platform": platform_fingerprint(),
+        print(json.dumps({"run_id": args.run_id, "identical": not drifted, "platform": now,
+                          "recorded_platform": rec.platform,
                           "generations": rows}, indent=1))
     else:
         for row in rows:

@@ -124,10 +124,13 @@ def _3_heads_metrics(db: sqlite3.Connection) -> None:
 
 
 def _4_runs_fork(db: sqlite3.Connection) -> None:
-    """A fork's origin (issue 12): the parent's generation it started from (``parent_run`` is
-    migration 1's) and what the fork kept (JSON: ``reused_evaluations``, ``continues_checkpoint``,
-    ``remap``); NULL for runs that are not forks."""
+    """Runs as a tree (issue 12): a fork's origin, the parent's generation it started from
+    (``parent_run`` is migration 1's) and what it kept (JSON: ``reused_evaluations``,
+    ``continues_checkpoint``, ``remap``), NULL for runs that are not forks; and the platform
+    a run was created on (JSON: dartpy, numpy, python, OS, machine), NULL before."""
     have = columns(db, "runs")
+    if "platform" not in have:
+        db.execute("ALTER TABLE runs ADD COLUMN platform TEXT")
     if "parent_generation" not in have:
         db.execute("ALTER TABLE runs ADD COLUMN parent_generation INTEGER")
     if "fork" not in have:

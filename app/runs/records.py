@@ -55,6 +55,7 @@ class RunRecord:
     owner_pid: int | None
     parent_generation: int | None = None  # a fork: the parent's generation it started from
     fork: dict | None = None  # a fork: what it kept (app.runs.fork.Forked.summary)
+    platform: dict | None = None  # what it was created on (app.runs.version.platform_fingerprint)
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ from .config import IDENTITY_KEYS, RunConfig
 from .datadir import check_database, prepare
 from .migrations import migrate
 from .records import ActionRecord, GenerationStats, HeadRecord, RunRecord, RunSummary, Trajectory
-from .version import code_version
+from .version import code_version, platform_fingerprint
 
 DB_NAME = "evolab.sqlite"
 
@@ -114,10 +114,10 @@ class Store:
         with self.transaction() as db:
             cur = db.execute(
                 f"INSERT INTO runs (created, updated, status, {', '.join(IDENTITY_KEYS)}, settings, code_version,"
-                " generations_target, parent_run, parent_generation, fork) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                " generations_target, parent_run, parent_generation, fork, platform) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                 (now, now, "created", *ident, json.dumps(config.settings()), code_version(),
                  config.evolution.generations, parent_run, parent_generation,
-                 None if fork is None else json.dumps(fork)),
+                 None if fork is None else json.dumps(fork), json.dumps(platform_fingerprint())),
             )
             return int(cur.lastrowid)
 
@@ -126,7 +126,8 @@ class Store:
         config = RunConfig.from_dict({**{k: r[k] for k in IDENTITY_KEYS}, **json.loads(r["settings"])})
         return RunRecord(r["id"], r["created"], r["updated"], r["status"], config, r["code_version"],
                          r["generations_target"], r["generations_done"], r["null_fitness"], r["parent_run"],
-                         r["owner_pid"], r["parent_generation"], json.loads(r["fork"]) if r["fork"] else None)
+                         r["owner_pid"], r["parent_generation"], json.loads(r["fork"]) if r["fork"] else None,
+                         json.loads(r["platform"]) if r["platform"] else None)
 
     @staticmethod
     def _summary(r: sqlite3.Row) -> RunSummary:

@@ -21,10 +21,7 @@ the divergence happened after the previous recorded frame and at or before that 
 
 from __future__ import annotations
 
-import platform
-import sys
 from dataclasses import asdict, dataclass, field
-from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
@@ -35,30 +32,10 @@ from evolution.settings import ControllerSettings
 from sim.settings import PhysicsSettings, settings_from_dict
 from sim.trajectory import trajectory_hash
 
+from .version import platform_fingerprint
+
 __all__ = ["DriftReport", "Verifier", "verify_elite", "verify_run", "eval_context", "trajectory_hash",
            "platform_fingerprint"]
-
-
-def _version(dist: str) -> str | None:
-    try:
-        return version(dist)
-    except PackageNotFoundError:
-        return None
-
-
-def platform_fingerprint() -> dict:
-    """What a trajectory's last bits may depend on: the physics engine and numpy versions,
-    the interpreter, the OS and the CPU architecture."""
-    import dartpy
-
-    return {
-        "dartpy": getattr(dartpy, "__version__", None) or _version("dartpy"),
-        "numpy": np.__version__,
-        "python": platform.python_version(),
-        "implementation": sys.implementation.name,
-        "platform": platform.platform(),
-        "machine": platform.machine(),
-    }
 
 
 def eval_context(body_text: str, variant: str, physics=None, controller=None, fitness=None,

@@ -1,10 +1,13 @@
 """The code version stored with every run: the package version and, when running from a git
 checkout, the commit (with ``+dirty`` when the tree has uncommitted changes). An installed
-package (no ``.git`` beside it) reports its version alone."""
+package (no ``.git`` beside it) reports its version alone. Also stored: the platform a run
+was simulated on (:func:`platform_fingerprint`, what drift checks compare, issue 12)."""
 
 from __future__ import annotations
 
+import platform
 import subprocess
+import sys
 from functools import lru_cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -30,3 +33,26 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         pass
     return v
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return None
+
+
+@lru_cache(maxsize=1)
+def _fingerprint() -> tuple:
+    import dartpy
+    import numpy as np
+
+    return (("dartpy", getattr(dartpy, "__version__", None) or _version("dartpy")), ("numpy", np.__version__),
+            ("python", platform.python_version()), ("implementation", sys.implementation.name),
+            ("platform", platform.platform()), ("machine", platform.machine()))
+
+
+def platform_fingerprint() -> dict:
+    """What a trajectory's last bits may depend on: the physics engine and numpy versions,
+    the interpreter, the OS and the CPU architecture."""
+    return dict(_fingerprint())
