@@ -177,7 +177,7 @@ def breed(
             g = crossover(pool[i].genome, pool[j].genome, settings.dominance, rng)
             if settings.model == "ga" and settings.mutation > 0:
                 g = g + rng.normal(0.0, settings.mutation, length)
-            out.append(Individual(g, None, "child"))
+            out.append(Individual(g, None, "child", (pool[i].key, pool[j].key)))
     return out
 
 
@@ -205,7 +205,7 @@ def breed_aesthetic(
     for _ in range(n - len(out) - n_random):
         i, j = _draw_pair(p, rng)
         g = crossover(uniq[i].genome, uniq[j].genome, settings.dominance, rng)
-        out.append(Individual(g + rng.normal(0.0, sigma, length), None, "child"))
+        out.append(Individual(g + rng.normal(0.0, sigma, length), None, "child", (uniq[i].key, uniq[j].key)))
     for _ in range(n_random):
         out.append(Individual(rng.standard_normal(length) if sample is None else sample(rng), None, "random"))
     return out

@@ -53,6 +53,7 @@ class Individual:
     genome: np.ndarray
     evaluation: Evaluation | None = None
     origin: str = "initial"
+    parents: tuple[str, ...] = ()  # genome keys of the parents breeding used, dominant first (lineage)
 
     @property
     def fitness(self) -> float:
@@ -69,4 +70,4 @@ class Individual:
 
     def copy_as(self, origin: str) -> "Individual":
         """The same genome and evaluation under a new origin (carried over unchanged)."""
-        return Individual(self.genome, self.evaluation, origin)
+        return Individual(self.genome, self.evaluation, origin, (self.key,))

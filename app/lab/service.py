@@ -35,6 +35,7 @@ from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.protocol import Evaluator
 from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
+from evolution.lineage import Origin, ancestor_tree
 from sim.body import Body
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings
@@ -468,6 +469,25 @@ class Lab:
                 actions=tuple(acts.get(h.index, ())), upright_s=m.get("upright_s"), forward_m=m.get("forward_m"),
                 gait=m.get("gait")))
         return out
+
+    def lineage(self, run_id: int, generation: int, index: int, depth: int = 2) -> dict:
+        """The ancestor tree of head ``generation-index`` (issue 12 item 3): its origin and
+        its parents', ``depth`` generations deep (:func:`evolution.lineage.ancestor_tree`)."""
+        self.individuals(run_id, generation)  # NotFound for an unknown run or generation
+        cache: dict[int, list] = {}
+
+        def lookup(g: int, i: int):
+            if g not in cache:
+                cache[g] = self._store.heads(run_id, g, with_genomes=False)
+            heads = cache[g]
+            if not 0 <= i < len(heads) or heads[i].lineage is None:
+                return None
+            h = heads[i]
+            return Origin.from_dict(h.lineage), {"id": f"{g}-{i}", "fitness": h.fitness, "outcome": h.outcome}
+
+        if not 0 <= index < len(self._store.heads(run_id, generation, with_genomes=False)):
+            raise NotFound(f"generation {generation} of run {run_id} has no individual {index}")
+        return ancestor_tree(lookup, generation, index, depth, run_id)
 
     def elite_trajectory(self, run_id: int, generation: int) -> Trajectory | None:
         """The recorded replay of a generation's elite (kept for every generation)."""

@@ -162,5 +162,5 @@ def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None 
     run_id = store.create_run(cfg, parent_run=parent_id, parent_generation=generation, fork=forked.summary())
     if episodes_same and cfg.body_text == parent.body_text and cfg.variant == parent.variant and rec.null_fitness is not None:
         store.set_null_fitness(run_id, rec.null_fitness)
-    store.commit_generation(run_id, record, fork_heads, elite, checkpoint)
+    store.commit_generation(run_id, record, fork_heads, elite, checkpoint, (), [o.to_dict() for o in start.origins])
     return replace(forked, run_id=run_id)

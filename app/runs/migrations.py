@@ -137,11 +137,19 @@ def _4_runs_fork(db: sqlite3.Connection) -> None:
         db.execute("ALTER TABLE runs ADD COLUMN fork TEXT")
 
 
+def _5_heads_lineage(db: sqlite3.Connection) -> None:
+    """Where every head came from (issue 12 item 3; JSON: ``evolution.lineage.Origin.to_dict``);
+    NULL for heads stored before, and for strategies without parents (CMA-ES)."""
+    if "lineage" not in columns(db, "heads"):
+        db.execute("ALTER TABLE heads ADD COLUMN lineage TEXT")
+
+
 MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _1_initial,
     _2_drop_runs_note,
     _3_heads_metrics,
     _4_runs_fork,
+    _5_heads_lineage,
 )
 VERSION = len(MIGRATIONS)
 

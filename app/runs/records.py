@@ -110,6 +110,7 @@ class HeadRecord:
     prev_best: float | None
     genome: np.ndarray | None = None  # float64, when asked for
     metrics: dict | None = None  # upright_s, forward_m, gait (None: stored before they were measured)
+    lineage: dict | None = None  # evolution.lineage.Origin as a dict (None: not recorded)
 
 
 @dataclass(frozen=True)

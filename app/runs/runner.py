@@ -34,6 +34,7 @@ from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.family import Generation
 from evolution.genome import GenomeSpace
 from evolution.individual import Evaluation, Individual
+from evolution.lineage import ORIGINS, generation_origins
 from evolution.strategy import make_strategy
 
 from .config import MODES
@@ -286,6 +287,20 @@ class Runner:
                 self._pending_actions = []
             return gen, state, applied
 
+    def _lineage(self, g: int, starts: list[Individual], gen: Generation) -> list[dict] | None:
+        """Each head's origin (issue 12 item 3) with its parents as stored heads; None for a
+        strategy whose individuals are not bred from parents (CMA-ES samples)."""
+        if any(s.origin not in ORIGINS for s in starts):
+            return None
+        prev = {h.key: (g - 1, i) for i, h in reversed(list(enumerate(self.heads or [])))}
+        try:
+            origins = generation_origins([s.origin for s in starts], [s.parents for s in starts],
+                                         [s.key for s in starts], [h.key for h in gen.heads], gen.learned,
+                                         lambda k: prev.get(k) or self.store.find_head(self.run_id, k, g))
+        except (LookupError, ValueError):  # a parent that is not a stored head: nothing half-true is stored
+            return None
+        return [o.to_dict() for o in origins]
+
     def run_generation(self) -> GenerationStats | None:
         g = self.next_generation
         t0 = time.perf_counter()
@@ -295,6 +310,7 @@ class Runner:
             self._set_status(f"waiting: {e}")
             self._paused.set()
             return None
+        starts = list(gen.heads)  # the families' start individuals, as bred (lineage)
         prev = self.prev_best if g > 0 else None
         families, members = len(gen.families), gen.members
         done_before = 0
@@ -328,7 +344,8 @@ class Runner:
         checkpoint = {**state, "prev_best": stats["best"], "mode": self.mode}
         record = GenerationStats(generation=g, **stats)
         try:
-            self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied)
+            self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied,
+                                         self._lineage(g, starts, gen))
         except sqlite3.OperationalError as e:  # disk full, read-only: rolled back, nothing half-stored
             raise StoreWriteError(f"run {self.run_id} stopped: cannot store generation {g} ({e}); the"
                                   f" {g} completed generations are safe: free some space, then resume") from None

@@ -172,8 +172,10 @@ class Store:
         elite_index: int,
         checkpoint: dict,
         applied_actions: list[int] = (),
+        lineage: list[dict] | None = None,
     ) -> None:
-        """Everything about one completed generation, atomically."""
+        """Everything about one completed generation, atomically (``lineage``: each head's
+        origin, :meth:`evolution.lineage.Origin.to_dict`)."""
         generation = stats.generation
         record = stats.to_dict()
         del record["generation"]
@@ -187,9 +189,10 @@ class Store:
                            (h.key, g.shape[0], g.tobytes()))
                 db.execute(
                     "INSERT INTO heads (run_id, generation, idx, origin, genome_key, fitness, outcome, steps,"
-                    " wall_seconds, prev_best, metrics) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+                    " wall_seconds, prev_best, metrics, lineage) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
                     (run_id, generation, i, h.origin, h.key, ev.fitness, ev.outcome.value, ev.steps,
-                     ev.wall_seconds, ev.prev_best, json.dumps(ev.metrics())),
+                     ev.wall_seconds, ev.prev_best, json.dumps(ev.metrics()),
+                     None if lineage is None else json.dumps(lineage[i])),
                 )
             db.execute("DELETE FROM trajectories WHERE run_id=? AND kind='head'", (run_id,))
             for i, h in enumerate(heads):
@@ -219,14 +222,22 @@ class Store:
         return (rows[0]["generation"], json.loads(rows[0]["state"])) if rows else None
 
     _HEAD_SQL = ("SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best,"
-                 " h.metrics{} FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
+                 " h.metrics, h.lineage{} FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
 
     @staticmethod
     def _head(r: sqlite3.Row, with_genome: bool) -> HeadRecord:
         genome = np.frombuffer(r["data"], dtype=np.float64).copy() if with_genome else None
         metrics = json.loads(r["metrics"]) if r["metrics"] else None
+        lineage = json.loads(r["lineage"]) if r["lineage"] else None
         return HeadRecord(r["idx"], r["origin"], r["genome_key"], r["fitness"], r["outcome"], r["steps"],
-                          r["wall_seconds"], r["prev_best"], genome, metrics)
+                          r["wall_seconds"], r["prev_best"], genome, metrics, lineage)
+
+    def find_head(self, run_id: int, genome_key: str, before: int) -> tuple[int, int] | None:
+        """(generation, index) of the newest stored head of a run before generation
+        ``before`` with this genome, or None."""
+        rows = self._q("SELECT generation, idx FROM heads WHERE run_id=? AND genome_key=? AND generation<?"
+                       " ORDER BY generation DESC, idx LIMIT 1", (run_id, genome_key, before))
+        return (rows[0]["generation"], rows[0]["idx"]) if rows else None
 
     def heads(self, run_id: int, generation: int, with_genomes: bool = True) -> list[HeadRecord]:
         sql = (self._HEAD_SQL.format(", g.data", " JOIN genomes g ON g.key = h.genome_key") if with_genomes

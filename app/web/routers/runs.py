@@ -1,6 +1,6 @@
 """The stored runs: the list, each run's generations, individuals, actions and export."""
 
-from fastapi import APIRouter, Depends, Query
+from fastapi import APIRouter, Depends, Path, Query
 from fastapi.responses import Response
 
 from ...lab import Lab
@@ -25,6 +25,17 @@ def generations(run_id: RunId, lab: Lab = Depends(get_lab)):
 def individuals(run_id: RunId, generation: GenerationNo, lab: Lab = Depends(get_lab)):
     """The family heads of a complete generation; ``mark`` is pending (current run only)."""
     return lab.individuals(run_id, generation)
+
+
+@router.get("/{run_id}/individuals/{individual}/lineage")
+def lineage(run_id: RunId, individual: str = Path(pattern=r"^[0-9]{1,18}-[0-9]{1,18}$"),
+            depth: int = Query(2, ge=0, le=8), lab: Lab = Depends(get_lab)):
+    """The ancestor tree of individual ``g-i``: how it came to be (carried elite, lottery
+    carry, crossover of A and B, fresh random, a family member that mimicked its head, a
+    human pick), and its parents' and grandparents' (``depth``) likewise; a node not
+    recorded is ``missing``, another run's (a fork's parent) names its ``run``."""
+    g, i = (int(x) for x in individual.split("-"))
+    return lab.lineage(run_id, g, i, depth)
 
 
 @router.get("/{run_id}/actions", response_model=list[ActionRecord])
