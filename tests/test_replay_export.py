@@ -122,8 +122,7 @@ def colored_share(png: bytes, color: tuple[int, int, int]) -> float:
     """Share of pixels whose hue is clearly that of ``color`` (one channel dominant)."""
     from browser_support import decode_png
 
-    w, h, ch, px = decode_png(png)
-    a = np.frombuffer(px, np.uint8).reshape(h, w, ch)[::2, ::2, :3].astype(int)
+    a = decode_png(png)[::2, ::2, :3].astype(int)
     k = int(np.argmax(color))
     others = [i for i in range(3) if i != k]
     mask = (a[..., k] > a[..., others[0]] + 50) & (a[..., k] > a[..., others[1]] + 50)
