@@ -30,8 +30,7 @@ sys.path.insert(0, str(REPO))
 from app.runs.verify import Verifier, eval_context, trajectory_hash  # noqa: E402
 from app.viewer.replay_export import ReplayTrack, export_replay  # noqa: E402
 from evolution.controller import NeuralController  # noqa: E402
-from evolution.remap import plan_remap  # noqa: E402
-from evolution.settings import VARIANTS  # noqa: E402
+from evolution.remap import REMAPPABLE_VARIANTS, plan_remap  # noqa: E402
 from sim.parser import parse_body  # noqa: E402
 from sim.world import segment_geometry  # noqa: E402
 
@@ -52,7 +51,7 @@ def main() -> int:
     old, new = parse_body(text, "humanoid.body"), parse_body(handless(text), "handless.body")
     out: dict = {"remap": {}}
     rng = np.random.default_rng(0)
-    for v in VARIANTS:
+    for v in REMAPPABLE_VARIANTS:  # cpg/hybrid are refused
         genomes = [NeuralController(old, v).random_genome(rng) for _ in range(args.families)]
         t0 = time.perf_counter()
         plan = plan_remap(old, new, v)

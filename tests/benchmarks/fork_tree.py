@@ -23,7 +23,8 @@ REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
 from app.runs.fork import fork_run  # noqa: E402
-from app.runs.runner import RunConfig, Runner, create_run  # noqa: E402
+from app.runs.config import RunConfig  # noqa: E402
+from app.runs.runner import Runner  # noqa: E402
 from app.runs.store import Store  # noqa: E402
 from evolution.evaluation.factory import make_evaluator  # noqa: E402
 
@@ -39,7 +40,7 @@ def shorter_neck(text: str) -> str:
 
 
 def drive(store, run_id, args, generations=None):
-    cfg = RunConfig.from_record(store.get_run(run_id))
+    cfg = store.get_run(run_id).config
     ev = make_evaluator(args.backend, cfg.eval_context(), args.workers)
     try:
         Runner(store, run_id, ev).run(generations)
@@ -62,7 +63,7 @@ def main() -> int:
     text = (REPO / "bodies" / "humanoid.body").read_text()
     cfg = RunConfig.from_preset("humanoid", text, args.preset, "quant-joint", seed=1,
                                 generations=args.before + args.after)
-    parent = create_run(store, cfg)
+    parent = store.create_run(cfg)
     drive(store, parent, args, args.before)
     g = args.before - 1
     variant = fork_run(store, parent, g, variant="quant-vector", generations=args.after)
@@ -76,10 +77,10 @@ def main() -> int:
                             (body.run_id, "fork: shorter neck", body)):
         rec = store.get_run(run_id)
         out.append({"run": run_id, "what": what, "parent_run": rec.parent_run,
-                    "parent_generation": f.parent_generation if f else None, "variant": rec.variant,
-                    "body": rec.body_name, "remap": f.remap if f else None,
-                    "best": [round(s["best"], 4) for s in store.generations(run_id)],
-                    "seconds": [round(s["seconds"], 1) for s in store.generations(run_id)]})
+                    "parent_generation": rec.parent_generation, "variant": rec.config.variant,
+                    "body": rec.config.body_name, "remap": f.remap if f else None,
+                    "best": [round(s.best, 4) for s in store.generations(run_id)],
+                    "seconds": [round(s.seconds, 1) for s in store.generations(run_id)]})
     store.close()
     if args.json:
         print(json.dumps({"data": data, "runs": out}, indent=1))
