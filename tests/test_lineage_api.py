@@ -80,6 +80,9 @@ def test_the_lineage_endpoint_returns_the_ancestor_tree(stored):
         assert shallow["parents"] == []
         fork = c.get("/api/runs/2/individuals/0-1/lineage").json()
         assert fork["origin"]["kind"] == "forked" and fork["parents"] == [{"generation": 2, "index": 1, "run": run}]
+        rows = {r["id"]: r for r in c.get("/api/runs").json()}  # the tree: each run's parent
+        assert (rows[2]["parent_run"], rows[2]["parent_generation"]) == (run, 2)
+        assert (rows[run]["parent_run"], rows[run]["parent_generation"]) == (None, None)
         assert c.get(f"/api/runs/{run}/individuals/2-99/lineage").status_code == 404
         assert c.get(f"/api/runs/{run}/individuals/9-0/lineage").status_code == 404
         assert c.get("/api/runs/999/individuals/0-0/lineage").status_code == 404
