@@ -123,10 +123,33 @@ def _3_heads_metrics(db: sqlite3.Connection) -> None:
         db.execute("ALTER TABLE heads ADD COLUMN metrics TEXT")
 
 
+def _4_runs_fork(db: sqlite3.Connection) -> None:
+    """Runs as a tree (issue 12): a fork's origin, the parent's generation it started from
+    (``parent_run`` is migration 1's) and what it kept (JSON: ``reused_evaluations``,
+    ``continues_checkpoint``, ``remap``), NULL for runs that are not forks; and the platform
+    a run was created on (JSON: dartpy, numpy, python, OS, machine), NULL before."""
+    have = columns(db, "runs")
+    if "platform" not in have:
+        db.execute("ALTER TABLE runs ADD COLUMN platform TEXT")
+    if "parent_generation" not in have:
+        db.execute("ALTER TABLE runs ADD COLUMN parent_generation INTEGER")
+    if "fork" not in have:
+        db.execute("ALTER TABLE runs ADD COLUMN fork TEXT")
+
+
+def _5_heads_lineage(db: sqlite3.Connection) -> None:
+    """Where every head came from (issue 12 item 3; JSON: ``evolution.lineage.Origin.to_dict``);
+    NULL for heads stored before, and for strategies without parents (CMA-ES)."""
+    if "lineage" not in columns(db, "heads"):
+        db.execute("ALTER TABLE heads ADD COLUMN lineage TEXT")
+
+
 MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _1_initial,
     _2_drop_runs_note,
     _3_heads_metrics,
+    _4_runs_fork,
+    _5_heads_lineage,
 )
 VERSION = len(MIGRATIONS)
 

@@ -31,6 +31,7 @@ class RunSummary:
     updated: float
     parent_run: int | None
     null_fitness: float | None
+    parent_generation: int | None = None  # a fork: the parent's generation it started from
 
     @property
     def unfinished(self) -> bool:
@@ -52,6 +53,9 @@ class RunRecord:
     null_fitness: float | None
     parent_run: int | None
     owner_pid: int | None
+    parent_generation: int | None = None  # a fork: the parent's generation it started from
+    fork: dict | None = None  # a fork: what it kept (app.runs.fork.Forked.summary)
+    platform: dict | None = None  # what it was created on (app.runs.version.platform_fingerprint)
 
 
 @dataclass(frozen=True)
@@ -106,6 +110,7 @@ class HeadRecord:
     prev_best: float | None
     genome: np.ndarray | None = None  # float64, when asked for
     metrics: dict | None = None  # upright_s, forward_m, gait (None: stored before they were measured)
+    lineage: dict | None = None  # evolution.lineage.Origin as a dict (None: not recorded)
 
 
 @dataclass(frozen=True)

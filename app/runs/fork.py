@@ -1,0 +1,166 @@
+"""Fork a run from any stored generation (issue 12 item 1): a new run whose generation 0 is
+generation G of the parent, stored with its parent ``(run, generation)``; the parent is not
+touched.
+
+* Nothing changed and no new seed: the heads keep their genomes and evaluations and the
+  fork continues from the parent's checkpoint (the strategy state, RNG included), so its
+  generation k is the parent's generation G + k, bit for bit. The store keeps the
+  checkpoint of a run's latest generation only, so this works from the parent's latest
+  generation; forking an earlier one needs a seed.
+* A new seed (or another preset / model with the same episodes): the same population and
+  evaluations, a fresh strategy state from the seed: the fork diverges.
+* Another body or variant, or other episode settings: every genome is remapped
+  (:func:`evolution.fork.fork_population`) and simulated once (the fork's generation 0 is
+  that evaluation: one round, no members); then evolution goes on from there.
+
+What the fork kept is stored in the run's ``fork`` column (:meth:`Forked.summary`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from evolution.evaluate import EpisodeEvaluator
+from evolution.family import Generation
+from evolution.fork import fork_population
+from evolution.genome import GenomeSpace
+from evolution.individual import Individual
+from evolution.lineage import Origin
+from evolution.strategy import make_strategy
+from sim.parser import parse_body
+
+from .config import RunConfig
+from .records import GenerationStats
+from .store import Store
+
+__all__ = ["Forked", "fork_run"]
+
+
+@dataclass(frozen=True)
+class Forked:
+    run_id: int
+    parent_run: int
+    parent_generation: int
+    continues_checkpoint: bool  # True: same strategy state, reproduces the parent's later generations
+    reused_evaluations: int
+    remap: dict | None
+    origins: tuple[Origin, ...]
+
+    def summary(self) -> dict:
+        """What the store keeps in the run's ``fork`` column."""
+        return {"continues_checkpoint": self.continues_checkpoint, "reused_evaluations": self.reused_evaluations,
+                "remap": self.remap}
+
+    def to_dict(self) -> dict:
+        return {"run_id": self.run_id, "parent_run": self.parent_run, "parent_generation": self.parent_generation,
+                **self.summary()}
+
+
+def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | None = None,
+                body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
+                model: str | None = None) -> RunConfig:
+    """The fork's configuration: the parent's, with what is given replaced (a preset or a
+    model takes that preset's evolution, physics and fitness, as ``evolab run`` would)."""
+    cfg = parent
+    if preset is not None or model is not None:
+        fresh = RunConfig.from_preset(parent.body_name, parent.body_text, preset or parent.preset,
+                                      variant or parent.variant, parent.seed, None, model or parent.evolution.model)
+        cfg = replace(cfg, preset=fresh.preset, evolution=fresh.evolution, physics=fresh.physics,
+                      fitness=fresh.fitness)
+    if body_text is not None:
+        cfg = replace(cfg, body_text=body_text, body_name=body_name or parent.body_name)
+    if variant is not None:
+        cfg = replace(cfg, variant=variant)
+    if seed is not None:
+        cfg = replace(cfg, seed=int(seed))
+    return cfg
+
+
+def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None = None, variant: str | None = None,
+             body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
+             model: str | None = None, generations: int | None = None, scale: float = 1.0,
+             evaluator=None) -> Forked:
+    """Create the fork (its generation 0 stored; drive it like any run, e.g.
+    ``Runner(store, id, …).run()``). ``generations``: how many generations the fork evolves
+    after its generation 0 (default: what the parent had left after G). ``evaluator`` (an
+    :class:`evolution.evaluation.protocol.Evaluator` for the fork's settings) simulates a
+    remapped population; default: serially, here. Raises LookupError / ValueError with a
+    readable message; nothing is stored then."""
+    rec = store.get_run(parent_id)
+    if rec is None:
+        raise LookupError(f"no run {parent_id}")
+    if not 0 <= generation < rec.generations_done:
+        last = f"0..{rec.generations_done - 1}" if rec.generations_done else "none"
+        raise LookupError(f"run {parent_id} has complete generations {last}, not {generation}")
+    parent = rec.config
+    cfg = fork_config(parent, seed=seed, variant=variant, body_text=body_text, body_name=body_name, preset=preset,
+                      model=model)
+    remaining = max(0, rec.generations_target - (generation + 1))
+    more = remaining if generations is None else int(generations)
+    if more < 0:
+        raise ValueError(f"--generations must be >= 0, found {more}")
+    cfg = replace(cfg, evolution=replace(cfg.evolution, generations=1 + more))
+
+    heads = store.head_individuals(parent_id, generation)
+    stats = store.generations(parent_id)[generation]
+    old_body = parse_body(parent.body_text, parent.body_name)
+    new_body = parse_body(cfg.body_text, cfg.body_name)
+    init_rng = np.random.default_rng([cfg.seed, 12])  # the new weights of a remap (its own stream)
+    start = fork_population(heads, generation, parent_id, old_body, parent.variant, new_body, cfg.variant,
+                            parent.controller, parent.physics, init_rng, scale, prev_best=stats.best)
+
+    episodes_same = (cfg.physics == parent.physics and cfg.fitness == parent.fitness
+                     and cfg.controller == parent.controller and cfg.record_every == parent.record_every)
+    reuse = start.remap is None and episodes_same
+    continues = reuse and seed is None and cfg.evolution == replace(parent.evolution, generations=cfg.evolution.generations)
+    ev = EpisodeEvaluator(cfg.eval_context())
+    strategy = make_strategy(cfg.evolution, GenomeSpace.of(ev.controller, cfg.evolution))
+    if continues:
+        cp = store.checkpoint(parent_id)
+        if cp is None or cp[0] != generation:
+            raise ValueError(f"run {parent_id} keeps the strategy state of its latest generation "
+                             f"({cp[0] if cp else '-'}) only: fork generation {generation} with --seed "
+                             f"(it then diverges from the parent)")
+        checkpoint = cp[1]
+    else:
+        checkpoint = strategy.init(cfg.seed)
+
+    if reuse:
+        fork_heads = start.heads
+        traj = store.elite_trajectory(parent_id, generation)
+        if traj is not None:  # the elite's replay comes along (the other heads' are kept for the latest only)
+            e = fork_heads[traj.index].evaluation
+            e.frames, e.frame_dt = traj.frames, traj.frame_dt
+        record = replace(stats, generation=0)
+        elite = stats.elite_index
+        if not continues:
+            checkpoint = {**checkpoint, "prev_best": stats.best, "mode": "fitness"}
+    else:  # simulate the remapped population once: the fork's generation 0
+        t0 = time.perf_counter()
+        fork_heads = [Individual(h.genome, None, h.origin) for h in start.heads]
+        gen = Generation(fork_heads, cfg.evolution, np.random.default_rng([cfg.seed, 13]), 1, 1)
+        while not gen.done:
+            batch = [i.genome for i in gen.ask()]
+            gen.tell(evaluator.evaluate(batch, None, True) if evaluator is not None
+                     else [ev.evaluate(g, None) for g in batch])
+        fork_heads = gen.heads
+        for h in fork_heads:
+            ev.attach_frames(h.evaluation)
+            h.evaluation.positions = None
+        s = gen.stats()
+        elite = int(np.argmax([h.fitness for h in fork_heads]))
+        record = GenerationStats(generation=0, **{**s, "seconds": time.perf_counter() - t0, "null_fitness": None,
+                                                  "prev_best": None, "elite_index": elite, "mode": "fitness",
+                                                  "head_changes": 0})
+        checkpoint = {**checkpoint, "prev_best": record.best, "mode": "fitness"}
+
+    forked = Forked(0, parent_id, generation, continues, start.reused_evaluations,
+                    start.remap.summary() if start.remap is not None else None, tuple(start.origins))
+    run_id = store.create_run(cfg, parent_run=parent_id, parent_generation=generation, fork=forked.summary())
+    if episodes_same and cfg.body_text == parent.body_text and cfg.variant == parent.variant and rec.null_fitness is not None:
+        store.set_null_fitness(run_id, rec.null_fitness)
+    store.commit_generation(run_id, record, fork_heads, elite, checkpoint, (), [o.to_dict() for o in start.origins])
+    return replace(forked, run_id=run_id)
