@@ -162,11 +162,11 @@ class WalkingMonitor(FitnessMonitor):
             return True
         if self._x is None:
             self._x = float(episode.rest_com[0])
-            self._down = np.ones(len(episode.feet), dtype=bool)
+            self._footless = not episode.feet
         x = float(episode.com()[0])
         dt = episode.settings.control_dt
         gain = 0.0
-        if not self._down.size or episode.feet_down(self._down).any():  # supported: walking, not flying
+        if self._footless or any(episode.feet_down()):  # supported: walking, not flying
             gain = r.upright_weight * dt + r.forward_weight * (x - self._x)
         self._x = x
         v = episode.last_command

@@ -70,6 +70,8 @@ class Episode:
         self._feet = [self._nodes[body.order.index(f)] for f in body.feet]
         self._foot_names = {n.getName(): k for k, n in enumerate(self._feet)}
         self.feet = body.feet  # segment ids of the feet (the segments touching the ground at rest)
+        self._feet_step = -1  # the step feet_down() last looked at, and what it found
+        self._feet_now: tuple[bool, ...] = ()
         self.n_segments = len(self._nodes)
         self.dof = body.dof
         self.rest_com = np.array(self._skel.getCOM(), dtype=float)  # (3,) m, whole body at rest
@@ -91,6 +93,7 @@ class Episode:
         self._world.reset()
         self._solver.setCollisionDetector(make_collision_detector(self.settings.collision_detector))
         self.steps = 0
+        self._feet_step = -1
         self.blown_up = False
         self.height = 1.0
         self.distance = 0.0
@@ -235,33 +238,35 @@ class Episode:
         """(3,) world angular velocity of the base segment, rad/s."""
         return self._base.getAngularVelocity()
 
-    def feet_down(self, out: np.ndarray | None = None) -> np.ndarray:
-        """(len(feet),) bool: which feet touch the ground, from DART's contacts of the
-        last physics step (at rest, before any step, every foot is down by definition).
-        Cheap: one set lookup per foot; contacts are walked one by one only when some
-        other segment is in contact too (then a foot touching a segment is not "down")."""
-        out = np.empty(len(self._feet), dtype=bool) if out is None else out
+    def feet_down(self) -> tuple[bool, ...]:
+        """Which feet touch the ground (one bool per foot of :attr:`feet`), from DART's
+        contacts of the last physics step; at rest, before any step, every foot is down by
+        definition. Cheap, and computed once per step however often it is asked: one set
+        lookup per foot, and the contacts are walked one by one only when some other
+        segment is in contact too (then a foot touching a segment is not "down")."""
+        if self._feet_step == self.steps:
+            return self._feet_now
+        self._feet_step = self.steps
         if self.steps == 0:
-            out[:] = True
-            return out
+            self._feet_now = (True,) * len(self._feet)
+            return self._feet_now
         r = self._world.getLastCollisionResult()
-        n = 0
-        for k, f in enumerate(self._feet):
-            d = r.inCollision(f)
-            out[k] = d
-            n += d
+        now = tuple(r.inCollision(f) for f in self._feet)
+        n = sum(now)
         if n and len(r.getCollidingBodyNodes()) > n + 1:  # something besides feet and ground
-            out[:] = False
+            hit = [False] * len(self._feet)
             ground, feet = self._ground, self._foot_names
             for i in range(r.getNumContacts()):
                 c = r.getContact(i)
                 a = c.collisionObject1.getShapeFrame().getBodyNodePtr().getName()
                 b = c.collisionObject2.getShapeFrame().getBodyNodePtr().getName()
                 if a == ground and b in feet:
-                    out[feet[b]] = True
+                    hit[feet[b]] = True
                 elif b == ground and a in feet:
-                    out[feet[a]] = True
-        return out
+                    hit[feet[a]] = True
+            now = tuple(hit)
+        self._feet_now = now
+        return now
 
     def heading(self) -> np.ndarray:
         """(3,) unit horizontal direction the base faces (its x axis on the ground plane;

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
+import math
 
 from .episode import Episode
 
@@ -71,9 +71,6 @@ class Tracker:
     def __init__(self, episode: Episode):
         self.ep = episode
         self.n_feet = len(episode.feet)
-        self._now = np.ones(self.n_feet, dtype=bool)
-        self._last_xy = np.zeros((self.n_feet, 2))
-        self._air = np.zeros(self.n_feet, dtype=np.int64)  # consecutive steps off the ground
         self._min_air = max(1, round(MIN_SWING_S / episode.settings.control_dt))
         self.reset()
 
@@ -84,11 +81,10 @@ class Tracker:
         self.forward = 0.0
         self.upright_steps = 0
         self.airborne_steps = 0
-        self.touchdowns = np.zeros(self.n_feet, dtype=np.int64)
+        self.touchdowns = [0] * self.n_feet
         self.stride_sum = 0.0
-        self._air[:] = 0
-        for k in range(self.n_feet):
-            self._last_xy[k] = ep.foot_com(k)[:2]
+        self._air = [0] * self.n_feet  # consecutive steps off the ground, per foot
+        self._last_xy = [tuple(ep.foot_com(k)[:2]) for k in range(self.n_feet)]
 
     def observe(self) -> None:
         if not self.upright:
@@ -101,24 +97,28 @@ class Tracker:
         self.forward = float(ep.com()[0]) - self._x0
         if not self.n_feet:
             return
-        now = ep.feet_down(self._now)
-        if not now.any():
+        down = ep.feet_down()
+        if not any(down):
             self.airborne_steps += 1
         air = self._air
-        for k in np.flatnonzero(now & (air >= self._min_air)):
-            xy = ep.foot_com(k)[:2]
-            self.stride_sum += float(np.hypot(*(xy - self._last_xy[k])))
-            self._last_xy[k] = xy
-            self.touchdowns[k] += 1
-        air += 1
-        air[now] = 0
+        for k, d in enumerate(down):
+            if not d:
+                air[k] += 1
+                continue
+            if air[k] >= self._min_air:  # back on the ground after a swing: a touchdown
+                p = ep.foot_com(k)
+                x0, y0 = self._last_xy[k]
+                self.stride_sum += math.hypot(p[0] - x0, p[1] - y0)
+                self._last_xy[k] = (p[0], p[1])
+                self.touchdowns[k] += 1
+            air[k] = 0
 
     def result(self) -> Measurements:
         ep = self.ep
         upright_s = self.upright_steps * ep.settings.control_dt
         gait = None
         if self.n_feet:
-            total = int(self.touchdowns.sum())
+            total = sum(self.touchdowns)
             gait = Gait(
                 touchdowns={str(f): int(n) for f, n in zip(ep.feet, self.touchdowns)},
                 cadence_hz=total / upright_s if upright_s > 0 else 0.0,

@@ -62,9 +62,8 @@ class FakeEpisode:
     def foot_com(self, k):
         return np.array([self.script[3][self.steps][k], 0.1 * k, 0.05])
 
-    def feet_down(self, out):
-        out[:] = self.script[2][self.steps]
-        return out
+    def feet_down(self):
+        return tuple(self.script[2][self.steps])
 
 
 def test_tracker_counts_touchdowns_strides_and_flight_exactly():
