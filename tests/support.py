@@ -57,3 +57,18 @@ def newest_run_done(db_path) -> int:
         return 0
     finally:
         db.close()
+
+
+def evolab(*args, check: bool = True, timeout: float = 300):
+    """Run the ``evolab`` command line (``python -m app.cli``) from the checkout; with
+    ``check``, a non-zero exit fails the test with its stderr."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parent.parent
+    r = subprocess.run([sys.executable, "-m", "app.cli", *[str(a) for a in args]], capture_output=True, text=True,
+                       cwd=repo, timeout=timeout)
+    if check and r.returncode != 0:
+        raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
+    return r

@@ -10,18 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import evolab
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 SERIAL = ("--backend", "serial")
-
-
-def evolab(*args, check=True, timeout=300):
-    r = subprocess.run(EVOLAB + [str(a) for a in args], capture_output=True, text=True, cwd=REPO, timeout=timeout)
-    if check and r.returncode != 0:
-        raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
-    return r
 
 
 def comparable(gens):

@@ -27,6 +27,7 @@ from evolution.individual import Evaluation, Individual
 from evolution.settings import EvolutionSettings
 from sim.parser import load_body
 from sim.settings import PhysicsSettings
+from support import evolab
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
@@ -86,13 +87,6 @@ def test_numpys_global_rng_does_not_change_a_run(tmp_path):
     plain, _ = headless(tmp_path, "plain", "serial")
     scrambled, _ = headless(tmp_path, "scrambled", "serial", listener=Scramble())
     assert stats_without_time(plain) == stats_without_time(scrambled)
-
-
-def evolab(*args, check=True, timeout=300):
-    r = subprocess.run(EVOLAB + [str(a) for a in args], capture_output=True, text=True, cwd=REPO, timeout=timeout)
-    if check and r.returncode != 0:
-        raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
-    return r
 
 
 def test_kill_9_mid_run_then_resume_gives_the_uninterrupted_statistics(tmp_path):

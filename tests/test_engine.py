@@ -21,18 +21,11 @@ from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import newest_run_done
+from support import evolab, newest_run_done
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
-
-
-def evolab(*args, check=True, timeout=300):
-    r = subprocess.run(EVOLAB + [str(a) for a in args], capture_output=True, text=True, cwd=REPO, timeout=timeout)
-    if check and r.returncode != 0:
-        raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
-    return r
 
 
 def stats_without_time(gens):

@@ -23,6 +23,7 @@ from sim.episode import Episode
 from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
+from support import evolab
 
 REPO = Path(__file__).resolve().parent.parent
 HUMANOID = REPO / "bodies" / "humanoid.body"
@@ -30,13 +31,6 @@ SMALL = REPO / "bodies" / "small.body"
 WALKER = REPO / "static" / "walker.genome.json"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 sys.path.insert(0, str(REPO / "tests" / "benchmarks"))
-
-
-def evolab(*args, check=True, timeout=300):
-    r = subprocess.run(EVOLAB + [str(a) for a in args], capture_output=True, text=True, cwd=REPO, timeout=timeout)
-    if check and r.returncode != 0:
-        raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
-    return r
 
 
 # ---- the walking fitness ----------------------------------------------------------------
