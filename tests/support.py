@@ -72,3 +72,29 @@ def evolab(*args, check: bool = True, timeout: float = 300):
     if check and r.returncode != 0:
         raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
     return r
+
+
+class FakeCamera:
+    """A client's camera as a ClientView uses it: position, look_at, on_update."""
+
+    def __init__(self):
+        self.position = self.look_at = None
+        self.callbacks = []
+
+    def on_update(self, cb):
+        self.callbacks.append(cb)
+        return cb
+
+
+class FakeClient:
+    """What a :class:`~app.viewer.client.ClientView` needs of a viser client, drawing on the
+    server's own scene and GUI: in-process viewer tests, no browser (``view.connect(FakeClient(server))``)."""
+
+    def __init__(self, server, client_id: int = 7):
+        self.client_id = client_id
+        self.scene, self.gui, self.atomic = server.scene, server.gui, server.atomic
+        self.camera = FakeCamera()
+        self.notes: list[str] = []
+
+    def add_notification(self, title, body, **kw):
+        self.notes.append(title)

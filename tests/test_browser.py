@@ -77,7 +77,7 @@ def test_population_renders(lab, page):
     n = run["settings"]["evolution"]["families"]
     wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS, 30, what="the batched mesh")
     labels = wait_until(lambda: [t for t in page.evaluate(LABELS_JS) if t.startswith("#")], 20, what="labels")
-    assert len(labels) == n and any("★ elite" in t for t in labels)
+    assert len(labels) == n and any("elite" in t for t in labels)
     dismiss_notifications(page)
     stats = wait_until(lambda: _rendered(page), 30, 0.5, "a non-blank canvas")
     assert stats["distinct"] > 40, stats
@@ -272,32 +272,34 @@ def _view(tmp_path, body: str, token: str | None = None):
     from app.runs.store import Store
     from app.viewer.view import LabView
     from browser_support import free_port
+    from support import FakeClient
 
     text = (REPO / "bodies" / f"{body}.body").read_text()
     store = Store(tmp_path)
     lab = Lab(store, LabOptions(body_name=body, body_text=text, preset="smoke"))
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    return lab, server, LabView(server, lab, token=token), store
+    hub = LabView(server, lab, token=token)
+    return lab, server, hub, hub.connect(FakeClient(server)), store
 
 
 def test_token_gates_state_changing_controls(tmp_path):
     from types import SimpleNamespace
 
-    lab, server, view, store = _view(tmp_path, "small", token="s3cret")
+    lab, server, hub, view, store = _view(tmp_path, "small", token="s3cret")
     try:
         called = []
         control = view.gui.control(lambda e: called.append(e.client_id) or "done")
         control(SimpleNamespace(client_id=7, client=None))
-        assert called == [] and not view.allowed(None)
-        view._tokens[7] = SimpleNamespace(value="wrong")
+        assert called == [] and not view.allowed()
+        view._token_field = SimpleNamespace(value="wrong")
         control(SimpleNamespace(client_id=7, client=None))
         assert called == []
-        view._tokens[7] = SimpleNamespace(value="s3cret")
+        view._token_field = SimpleNamespace(value="s3cret")
         control(SimpleNamespace(client_id=7, client=None))
         assert called == [7] and view.gui.message.content == "done"
     finally:
         lab.shutdown()
-        view.close()
+        hub.close()
         server.stop()
         store.close()
 
@@ -310,7 +312,7 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
     from evolution.individual import Individual
     from sim.settings import PhysicsSettings
 
-    lab, server, view, store = _view(tmp_path, "quadruped")
+    lab, server, hub, view, store = _view(tmp_path, "quadruped")
     try:
         ev = EpisodeEvaluator(EvalContext((REPO / "bodies" / "quadruped.body").read_text(), "quadruped",
                                           physics=PhysicsSettings(episode_steps=60)))
@@ -320,7 +322,7 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         stats = GenerationStats(generation=0, best=evals[2].fitness, mean=0.0, median=0.0, dropped=0.0,
                                 rejected=0.0, learned_by_mimicking=0.0, evaluations=3, seconds=0.0, elite_index=2)
         live = LiveGeneration(1, 0, heads, stats, ev.body, (None, "favour", None))
-        view._on_event(GenerationCompleted(live))
+        hub._on_event(GenerationCompleted(live))
         tab = view.stage.tableau
         assert tab.kind == "population" and len(tab.frames) == 3
         keys = {g.key for g, _ in view.stage._meshes}
@@ -328,12 +330,14 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         assert view.stage.instances == 3 * len(ev.body.segments)
         assert view.stage.loop_seconds == pytest.approx(max(len(e.frames) for e in evals) * evals[0].frame_dt)
         texts = [t for t, _ in tab.labels]
-        assert "★ elite" in texts[2] and "favoured" in texts[1]
+        assert "elite" in texts[2] and "favoured" in texts[1]
+        shown = [h.text for h in view.stage._labels]
         view._on_pick(0)
-        assert view.selected == 0 and texts[0] != view.stage.tableau.labels[0][0]
+        assert view.selected == 0 and shown[0] != view.stage._labels[0].text
+        assert [t for t, _ in tab.labels] == texts  # the shared tableau is not changed by one viewer's selection
     finally:
         lab.shutdown()
-        view.close()
+        hub.close()
         server.stop()
         store.close()
 

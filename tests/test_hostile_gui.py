@@ -1,7 +1,9 @@
 """Issue 10 item 4 in the viewer: with a token, every shared control needs it — a shared
-input changed by a client without the token is refused and reverted, and the buttons that
-change what every browser sees (validate, preview, upload, compare, showcase) do nothing
-for it. Non-ASCII tokens work. In process: viser's callbacks are called as viser calls
+input (the run's settings) changed by a client without the token is refused and reverted,
+and the controls that change the run (restart, apply, pause, marks) do nothing for it. Since
+issue 11 item 4 every browser tab has its own view, so the buttons that change only what
+that tab shows (validate, preview, upload, showcase) work without the token and change no
+other tab. Non-ASCII tokens work. In process: viser's callbacks are called as viser calls
 them for a client's message (the value is already set, then every callback runs)."""
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from app.lab import Lab, LabOptions
 from app.lab.access import AccessPolicy
 from app.runs.store import Store
 from app.viewer.view import LabView
-from support import free_port
+from support import FakeClient, free_port
 
 REPO = Path(__file__).resolve().parent.parent
 TOKEN = "geheim-ÄÖÜ-✓"
@@ -28,10 +30,11 @@ def view(tmp_path):
     store = Store(tmp_path)
     lab = Lab(store, LabOptions(body_name="small", body_text=text, preset="smoke", backend="serial"))
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    v = LabView(server, lab, policy=AccessPolicy.for_bind("127.0.0.1", (1, 2), TOKEN))
+    hub = LabView(server, lab, policy=AccessPolicy.for_bind("127.0.0.1", (1, 2), TOKEN))
+    v = hub.connect(FakeClient(server))
     yield v
     lab.shutdown()
-    v.close()
+    hub.close()
     server.stop()
     store.close()
 
@@ -57,8 +60,7 @@ def shared_inputs(v):
     g = v.gui
     return {"seed": (g.run.seed, 99), "preset": (g.run.preset, "thesis" if g.run.preset.value != "thesis" else "smoke"),
             "variant": (g.run.variant, "quant-joint" if g.run.variant.value != "quant-joint" else "sin"),
-            "body name": (g.body.name, "evil"), "body text": (g.body.text, "basesegment 0\n"),
-            "compare runs": (g.graphs.compare_runs, "1, 2"), "showcase generation": (g.showcase.generation, 3)}
+            "body name": (g.body.name, "evil"), "body text": (g.body.text, "basesegment 0\n")}
 
 
 def test_shared_inputs_are_reverted_without_the_token(view):
@@ -71,21 +73,29 @@ def test_shared_inputs_are_reverted_without_the_token(view):
 
 
 def test_shared_inputs_change_with_the_token(view):
-    view._tokens[7] = SimpleNamespace(value=TOKEN)  # the client typed it (non-ASCII: compared as bytes)
+    view._token_field = SimpleNamespace(value=TOKEN)  # the client typed it (non-ASCII: compared as bytes)
     for name, (handle, new) in shared_inputs(view).items():
         client = client_sets(handle, new)
         assert handle.value == new and client.notes == [], name
-    view._tokens[7] = SimpleNamespace(value="geheim-AOU-?")
-    assert not view.allowed(7)
+    view._token_field = SimpleNamespace(value="geheim-AOU-?")
+    assert not view.allowed()
 
 
-@pytest.mark.parametrize("button", ["validate", "preview", "upload", "compare", "show elite"])
-def test_view_changing_buttons_need_the_token(view, button):
+@pytest.mark.parametrize("button", ["restart", "apply & restart", "pause", "favour", "breed from picks"])
+def test_run_changing_controls_need_the_token(view, button):
     g = view.gui
-    handle = {"validate": g.body.validate, "preview": g.body.preview, "upload": g.body.upload,
-              "compare": g.graphs.compare, "show elite": g.showcase.show_elite}[button]
-    status_before, view_before = g.body.status.content, view.view
+    handle = {"restart": g.run.restart, "apply & restart": g.body.apply, "pause": g.run.pause,
+              "favour": g.selection.buttons["favour"], "breed from picks": g.selection.breed}[button]
+    lab = view.lab
+    before = (lab.current_run_id, lab.snapshot().paused, len(lab.runs()))
     client = client_sets(handle, handle.value)
     view.submit(lambda: None).result(10)  # anything submitted has run
     assert client.notes == ["token required"]
-    assert g.body.status.content == status_before and view.view == view_before
+    assert (lab.current_run_id, lab.snapshot().paused, len(lab.runs())) == before
+
+
+def test_view_only_buttons_work_without_the_token(view):
+    """Validate shows its verdict in this tab without the token: it changes no one else's view."""
+    g = view.gui
+    client = client_sets(g.body.validate, g.body.validate.value)
+    assert client.notes == [] and "valid:" in g.body.status.content

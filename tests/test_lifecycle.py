@@ -22,7 +22,7 @@ from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import free_port, wait_until
+from support import FakeClient, free_port, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
@@ -111,7 +111,8 @@ def test_restart_resume_and_step_at_once_from_api_and_gui_run_one_loop(tmp_path,
     store = Store(tmp_path)
     lab = Lab(store, options(start_paused=True), evaluator_factory=evaluators)
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    view = LabView(server, lab)
+    hub = LabView(server, lab)
+    view = hub.connect(FakeClient(server))
     lab.start()
     errors: list[BaseException] = []
     try:
@@ -154,7 +155,7 @@ def test_restart_resume_and_step_at_once_from_api_and_gui_run_one_loop(tmp_path,
             wait_until(lambda: lab.snapshot().status in ("paused", "finished", "stopped"), 60, what="an idle run")
     finally:
         lab.shutdown()  # first: it delivers the last events to the view
-        view.close()
+        hub.close()
         server.stop()
     try:
         assert loops.max == {"run": 1, "run_generation": 1}, loops.max
@@ -225,8 +226,8 @@ def test_no_picks_is_waiting_and_other_errors_are_not_hidden(tmp_path, monkeypat
         runner = Runner(store, rid, ev)
         runner.run(1)
         runner.set_mode("aesthetic")
-        assert runner.run_generation() is None  # no picks: the runner waits for them
-        assert runner.paused and runner.status.startswith("waiting: aesthetic mode")
+        assert runner.run_generation() is None  # no picks: the runner waits for them, not paused in silence
+        assert not runner.paused and runner.status == "waiting for picks" and runner.in_flight is None
         assert len(store.generations(rid)) == 1
 
         import evolution.strategy as strategy_module

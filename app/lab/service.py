@@ -309,9 +309,12 @@ class Lab:
         self._push_status()
 
     def step(self) -> None:
-        """One generation (also while paused or finished; in aesthetic mode: breed from the picks)."""
+        """One generation (also while paused or finished; in aesthetic mode: breed from the
+        picks, refused without any: InvalidRequest, nothing changes)."""
         with self._lifecycle:
             cur = self._require()
+            if cur.runner.needs_picks():
+                raise InvalidRequest("pick at least one individual first: favour or make elite one, then breed")
             if not cur.runner.step():
                 self._start_loop(cur, 1)
         self._push_status()
@@ -325,14 +328,15 @@ class Lab:
         self._push_status()
 
     def mark(self, run_id: int | None, generation: int, index: int, action: str) -> SelectionResult:
-        """A human action on an individual of the current run (SPEC §7)."""
+        """A human action on an individual of the current run (SPEC §7); the same action
+        again on the same individual and generation is recorded once (``recorded`` False)."""
         with self._lifecycle:
             cur = self._require()
             if run_id is not None and run_id != cur.run_id:
                 raise Conflict(f"run {run_id} is not the current run ({cur.run_id}); marks act on the current run")
             try:
                 key = cur.runner.key_of(generation, index)
-                aid = cur.runner.mark(generation, index, action)
+                done = cur.runner.mark(generation, index, action)
             except IndexError as e:
                 raise NotFound(str(e)) from None
             except ValueError as e:
@@ -344,8 +348,10 @@ class Lab:
                     live = self._live = replace(live, marks=tuple(pending.get(h.key) for h in live.heads))
                 else:
                     live = None
-        self._events.publish(MarksChanged(live, generation, index, action))
-        return SelectionResult(aid, cur.run_id, generation, index, action, pending.get(key))
+        if done.recorded:
+            self._events.publish(MarksChanged(live, generation, index, action))
+        return SelectionResult(done.action_id, cur.run_id, generation, index, action, pending.get(key), done.recorded,
+                               done.applies_at)
 
     def validate_body(self, text: str, name: str = "body") -> Body:
         """Check a body as the lab would take it; changes nothing."""
@@ -385,9 +391,10 @@ class Lab:
             return RunSnapshot(error=error)
         r, cfg = cur.runner, cur.runner.config
         stats = r.last_stats
+        in_flight = r.in_flight
         return RunSnapshot(
             id=cur.run_id, status=r.status, paused=r.paused, mode=r.mode, generation=r.next_generation,
-            in_flight=r.next_generation if r.status == "running" else None, progress=Progress(*r.progress),
+            in_flight=in_flight, pausing_after=in_flight if r.paused else None, progress=Progress(*r.progress),
             best=stats.best if stats else None, null_fitness=r.null_fitness, body=cfg.body_name,
             variant=cfg.variant, preset=cfg.preset, seed=cfg.seed, generations_target=r.target,
             settings=cfg.settings(), parent_run=cur.parent_run, error=error)

@@ -8,7 +8,7 @@ from these classes (:mod:`app.web.schemas`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from evolution.individual import Individual
 from sim.body import Body
@@ -35,8 +35,9 @@ class RunSnapshot:
     status: str = "starting"
     paused: bool = False
     mode: str = "fitness"
-    generation: int = 0  # completed generations
-    in_flight: int | None = None  # the generation being evaluated
+    generation: int = 0  # completed generations (numbered from 0: the last complete is generation - 1)
+    in_flight: int | None = None  # the generation bred and being evaluated
+    pausing_after: int | None = None  # a pause asked for: the run pauses once this generation completes
     progress: Progress | None = None
     best: float | None = None
     null_fitness: float | None = None
@@ -52,9 +53,7 @@ class RunSnapshot:
     def status_line(self) -> "RunSnapshot":
         """What a status display shows (progress and the in-flight counter left out):
         the lab pushes a status event only when this changes."""
-        return RunSnapshot(self.id, self.status, self.paused, self.mode, self.generation, None, None, self.best,
-                           self.null_fitness, self.body, self.variant, self.preset, self.seed,
-                           self.generations_target, None, self.parent_run, self.error)
+        return replace(self, in_flight=None, progress=None, settings=None)
 
 
 @dataclass(frozen=True)
@@ -84,12 +83,14 @@ class IndividualView:
 class SelectionResult:
     """A stored human action and the mark it leaves pending."""
 
-    action_id: int
+    action_id: int | None  # None: nothing was recorded (a clear with no mark to clear)
     run_id: int
     generation: int
     index: int
     action: str
     mark: str | None
+    recorded: bool = True  # False: the same action was already pending on it (marks are idempotent)
+    applies_at: int | None = None  # the generation whose breeding takes it ("applies when generation N is bred")
 
 
 @dataclass(frozen=True)

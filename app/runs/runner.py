@@ -25,6 +25,7 @@ import os
 import sqlite3
 import threading
 import time
+from typing import NamedTuple
 
 import numpy as np
 
@@ -41,6 +42,15 @@ from .config import MODES
 from .errors import AlreadyRunning, NoPicks, RunBusy, StoreWriteError
 from .records import GenerationStats
 from .store import Store
+
+
+class Marked(NamedTuple):
+    """What a human action did: its stored id (the earlier one when it repeated a pending
+    action, then ``recorded`` is False) and the generation whose breeding applies it."""
+
+    action_id: int | None
+    recorded: bool
+    applies_at: int
 
 
 class RunListener:
@@ -90,6 +100,7 @@ class Runner:
         self._running = False
         self.status = "idle"
         self.progress = (0, 0)  # evaluations done / expected in the generation in flight
+        self.in_flight: int | None = None  # the generation bred and being evaluated, if any
         self.last_stats: GenerationStats | None = None
         self.null_fitness = rec.null_fitness
         self.null_evaluation = None
@@ -115,6 +126,7 @@ class Runner:
             self.last_stats = gens[-1] if gens else None
         self.marks = Marks()
         self._pending_actions: list[int] = []
+        self._last_action: dict[tuple[int, int], tuple[str, int]] = {}  # pending: (gen, index) → (action, id)
         for a in self.store.actions(self.run_id):
             if a.applied_generation is None:
                 self._apply_action(a.generation, a.index, a.action, a.id)
@@ -134,18 +146,36 @@ class Runner:
     def _apply_action(self, generation: int, index: int, action: str, action_id: int) -> None:
         self.marks.apply(action, self._individual(generation, index))
         self._pending_actions.append(action_id)
+        self._last_action[(generation, index)] = (action, action_id)
 
-    def mark(self, generation: int, index: int, action: str) -> int:
+    @property
+    def applies_at(self) -> int:
+        """The generation whose breeding takes a mark made now: the next one, unless it has
+        already been bred (it is in flight), then the one after."""
+        with self._lock:
+            return self.next_generation + (1 if self.in_flight is not None else 0)
+
+    def mark(self, generation: int, index: int, action: str) -> Marked:
         """A human action on an individual of a completed generation; stored, and applied
-        when the next generation is bred (SPEC §7). Returns the action's id."""
+        when the next generation is bred (SPEC §7). Idempotent: the action that is already
+        the pending one of that individual and generation is not stored again."""
         if action not in ACTIONS:
             raise ValueError(f"unknown action {action!r}; choose one of {', '.join(ACTIONS)}")
         with self._lock:
             ind = self._individual(generation, index)
+            last = self._last_action.get((generation, index))
+            if last is not None and last[0] == action:
+                return Marked(last[1], False, self.applies_at)
+            if last is None and action == "clear" and self.marks.mark_of(ind) is None:
+                return Marked(None, False, self.applies_at)  # nothing to clear
             aid = self.store.add_action(self.run_id, generation, index, action)
-            self.marks.apply(action, ind)
-            self._pending_actions.append(aid)
-            return aid
+            self._apply_action(generation, index, action, aid)
+            return Marked(aid, True, self.applies_at)
+
+    def needs_picks(self) -> bool:
+        """In aesthetic mode, breeding the next generation needs a favoured or elite pick."""
+        with self._lock:
+            return self.mode == "aesthetic" and self.heads is not None and not (self.marks.favour or self.marks.elite)
 
     def key_of(self, generation: int, index: int) -> str:
         """The genome key of individual ``index`` of a completed generation (IndexError if none)."""
@@ -277,15 +307,19 @@ class Runner:
             self._set_status(final)
         return final
 
-    def _breed(self) -> tuple[Generation, dict, list[int]]:
-        """The next generation from the strategy (marks applied), and its state after it."""
+    def _breed(self) -> tuple[Generation, dict, list[int], str]:
+        """The next generation from the strategy (marks applied), its state after it and the
+        mode it was bred with; from here on it is in flight (marks made now wait for the next)."""
         with self._lock:
             applied = list(self._pending_actions) if self.heads is not None else []
-            gen, state = self.strategy.generation(self.state, self.heads, self.marks, self.mode)
+            mode = self.mode
+            gen, state = self.strategy.generation(self.state, self.heads, self.marks, mode)
             if self.heads is not None:
                 self.marks = Marks()
                 self._pending_actions = []
-            return gen, state, applied
+                self._last_action = {}
+            self.in_flight = self.next_generation
+            return gen, state, applied, mode
 
     def _lineage(self, g: int, starts: list[Individual], gen: Generation) -> list[dict] | None:
         """Each head's origin (issue 12 item 3) with its parents as stored heads; None for a
@@ -305,11 +339,18 @@ class Runner:
         g = self.next_generation
         t0 = time.perf_counter()
         try:
-            gen, state, applied = self._breed()
-        except NoPicks as e:  # aesthetic mode without picks: wait for them
-            self._set_status(f"waiting: {e}")
-            self._paused.set()
+            gen, state, applied, mode = self._breed()
+        except NoPicks:  # aesthetic mode, the picks cleared since the step: wait for picks (no pause)
+            self._set_status("waiting for picks")
             return None
+        try:
+            return self._evaluate(g, t0, gen, state, applied, mode)
+        finally:
+            with self._lock:
+                self.in_flight = None
+
+    def _evaluate(self, g: int, t0: float, gen: Generation, state: dict, applied: list[int],
+                  mode: str) -> GenerationStats:
         starts = list(gen.heads)  # the families' start individuals, as bred (lineage)
         prev = self.prev_best if g > 0 else None
         families, members = len(gen.families), gen.members
@@ -338,7 +379,7 @@ class Runner:
             null_fitness=self.null_fitness,
             prev_best=prev,
             elite_index=elite,
-            mode=self.mode,
+            mode=mode,  # the mode it was bred with (switching during a generation changes the next)
             head_changes=sum(gen.head_changes),
         )
         checkpoint = {**state, "prev_best": stats["best"], "mode": self.mode}
@@ -354,6 +395,7 @@ class Runner:
             self.heads = heads
             self.prev_best = stats["best"]
             self.next_generation = g + 1
+            self.in_flight = None
             self.last_stats = record
         self.listener.on_generation(g, record, heads)
         return record

@@ -7,8 +7,10 @@ are precomputed into arrays (F_max, N·S_group, 3|4), so an animation tick is on
 assignment per batched mesh. Clicking a body reports it (viser 1.1.1 gives the batched
 mesh's ``instance_index``; instance // segments-in-that-mesh is the track).
 
-A stage draws on a viser ``scene`` (``server.scene`` for every browser, or one client's
-``client.scene``), so one stage per client is possible.
+Each browser tab has its own stage on its own ``client.scene`` (issue 11 item 4): the
+tableau it shows is shared (built once per generation), its colours and labels (the
+selection) are the stage's own. :meth:`Stage.hit` tells which track a ray from the camera
+meets, so a click on empty ground can be told from a click on a body.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ class Stage:
     of instances change); :meth:`tick` writes the poses of the frame due at a wall time."""
 
     def __init__(self, scene, atomic, on_pick):
-        self.scene = scene  # viser's SceneApi: server.scene (shared) or client.scene (one browser's)
+        self.scene = scene  # viser's SceneApi: one browser tab's client.scene
         self.atomic = atomic  # the matching server.atomic / client.atomic
         self.on_pick = on_pick  # fn(track_index, client)
         self._lock = threading.RLock()
@@ -39,6 +41,8 @@ class Stage:
         self._pos: list[np.ndarray] = []
         self._quat: list[np.ndarray] = []
         self._n_frames = 1
+        self._stacked: np.ndarray | None = None  # (F, N, S, 7) of the tableau shown
+        self._radii = np.zeros(0)  # (S,) bounding-sphere radius of each segment
         self._dt = 0.02
         self._t0 = time.perf_counter()
         self._last_k = -1
@@ -79,7 +83,9 @@ class Stage:
         quat = np.ascontiguousarray(sub[..., 3:].reshape(f, -1, 4))
         return pos, quat
 
-    def show(self, tab: Tableau) -> None:
+    def show(self, tab: Tableau, colors: np.ndarray | None = None, labels: list | None = None) -> None:
+        """Put ``tab`` on the stage with its own colours and labels, or the given ones (a
+        tableau may be shown by several stages: it is never modified here)."""
         groups = shape_groups(tab.geometry)
         n = len(tab.frames)
         stacked = stack_tracks(tab.frames, tab.offsets)
@@ -92,13 +98,15 @@ class Stage:
             self._pos = [a[0] for a in arrays]
             self._quat = [a[1] for a in arrays]
             self._n_frames = stacked.shape[0]
+            self._stacked = stacked
+            self._radii = np.array([np.linalg.norm(np.asarray(sz, float)) / 2.0 for _, sz in tab.geometry])
             self._dt = tab.frame_dt or 0.02
             self._t0 = time.perf_counter()
             self._last_k = -1
             self.tableau = tab
             self.instances = n * sum(len(g.segments) for g in groups)
-            self._set_colors(tab.colors)
-            self._set_labels(tab.labels)
+            self._set_colors(tab.colors if colors is None else colors)
+            self._set_labels(tab.labels if labels is None else labels)
             lo, hi = tab.bounds
             c = (lo + hi) / 2.0
             self.ground.position = (float(c[0]), float(c[1]), 0.0)
@@ -112,8 +120,6 @@ class Stage:
 
     def set_colors(self, colors: np.ndarray) -> None:
         with self._lock:
-            if self.tableau is not None:
-                self.tableau.colors = colors
             self._set_colors(colors)
 
     def _set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
@@ -130,9 +136,27 @@ class Stage:
 
     def set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
         with self._lock:
-            if self.tableau is not None:
-                self.tableau.labels = labels
             self._set_labels(labels)
+
+    def hit(self, origin, direction) -> int | None:
+        """The track whose segments (as bounding spheres, in the pose on screen) a ray
+        meets first, or None: empty ground. viser's scene click carries only the ray."""
+        with self._lock:
+            if self._stacked is None or not len(self._radii):
+                return None
+            k = max(self._last_k, 0) % self._stacked.shape[0]
+            centres = self._stacked[k, :, :, :3].astype(float)  # (N, S, 3)
+        o = np.asarray(origin, float)
+        d = np.asarray(direction, float)
+        d = d / (np.linalg.norm(d) or 1.0)
+        rel = centres - o
+        t = rel @ d  # distance along the ray to the closest approach
+        miss2 = (rel * rel).sum(axis=-1) - t * t
+        inside = (miss2 <= self._radii[None, :] ** 2) & (t > 0)
+        if not inside.any():
+            return None
+        t = np.where(inside, t, np.inf)
+        return int(np.unravel_index(np.argmin(t), t.shape)[0])
 
     # ---- animation ------------------------------------------------------------------------
     def tick(self, now: float) -> bool:
@@ -161,3 +185,4 @@ class Stage:
             for h in self._labels:
                 h.remove()
             self._meshes, self._labels, self._sig = [], [], None
+            self.ground.remove()

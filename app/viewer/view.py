@@ -1,76 +1,63 @@
-"""The Viser lab (SPEC §8) on a :class:`~app.lab.Lab`: the stage, the GUI, the animation.
+"""The Viser lab (SPEC §8) on a :class:`~app.lab.Lab`: the shared hub of every browser tab.
 
 :class:`LabView` is what ``evolab serve`` builds: ``LabView(server, lab, policy=...)``
 (the lab's :class:`~app.lab.access.AccessPolicy`, whose token the GUI's changes need). It
-subscribes to the lab's events, builds the GUI panels (:mod:`app.viewer.gui`), puts
-tableaux (:mod:`app.viewer.tableaux`) on the stage (:mod:`app.viewer.stage`) and runs one
-animation thread that replays them at real time; the tick rate is measured server-side
-(:attr:`LabView.tick_hz`, also shown in the Run panel).
+subscribes to the lab's events and keeps only what every viewer shares: the live
+generation and its population tableau (built once per generation, :mod:`app.viewer.tableaux`).
+Everything a person looks at — the selection, the preview, the showcase, the opened run,
+the camera, the messages — belongs to one browser tab: a :class:`~app.viewer.client.ClientView`
+created in ``server.on_client_connect`` on that client's own ``client.scene`` and
+``client.gui`` (issue 11 item 4), dropped on disconnect. Every lab event is forwarded to
+every ClientView, so the run, its marks, mode, status and progress update everyone.
 
 Threads: lab events arrive on the lab's event thread (never the evolution thread), where
-tableaux are built and the GUI's queries run; slow lab calls from the GUI (restart,
-preview, showcase) run on the view's one background worker; the animation thread only
-slices arrays. The view talks to the lab alone (no store, no runner).
-
-What a person looks at — the selection, the view (population, showcase, preview) — is
-the view's own state, separate from the run state every browser shares; today one view
-serves every browser (``server.scene``/``server.gui``), and stage and panels take their
-viser handles as arguments so that one per client (``client.scene``/``client.gui``) is a
-matter of wiring. A selection belongs to the generation on screen and is cleared when the
-next generation arrives. Clicking a body selects it.
+the tableau is built and the clients' GUIs are updated; slow lab calls from a GUI
+(restart, preview, showcase) run on the hub's one background worker; one animation thread
+ticks every client's stage at real time and only slices arrays; its rate is measured
+server-side (:attr:`LabView.tick_hz`, shown in each Run tab's diagnostics). The view talks
+to the lab alone (no store, no runner).
 """
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 import traceback
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
-import numpy as np
-
-from ..lab import GenerationCompleted, LabError, MarksChanged, ProgressMoved, RunChanged, StatusChanged
+from ..lab import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
 from ..lab.access import AccessPolicy
 from . import tableaux
-from .stage import Stage
-from .style import MARK_WORDS
+from .client import ClientView
+
+PROGRESS_PERIOD = 0.25  # s between progress updates sent to the browsers
 
 
 class LabView:
-    """Attributes tests and tools may read: ``selected`` (index in the shown generation, or
-    None), ``selected_generation``, ``tick_hz`` (measured animation rate), ``view``
-    (population | showcase | preview | waiting), ``stage`` (its ``tableau`` and
-    ``instances``), ``gui`` (the :class:`~app.viewer.gui.LabGui` panels)."""
+    """Attributes tests and tools may read: ``clients`` (client id → ClientView),
+    ``live`` (the latest generation), ``population`` (its tableau, or the waiting one),
+    ``tick_hz`` (measured animation rate), ``token`` (bytes, or None)."""
 
     def __init__(self, server, lab, token: str | None = None, fps: float = 40.0, policy: AccessPolicy | None = None):
-        from .gui import LabGui
-
         self.server = server
         self.lab = lab
         self.policy = policy if policy is not None else AccessPolicy.for_bind("127.0.0.1", (), token)
         self.token = self.policy.token  # bytes, or None: no token needed
         self.fps = float(fps)
-        self.selected: int | None = None
-        self.selected_generation: int | None = None
         self.tick_hz = 0.0
-        self.view = "waiting"
         self.live = None
         self.population: tableaux.Tableau | None = None
+        self.clients: dict[int, ClientView] = {}
         self._closed = False
         self._stop = threading.Event()
         self._lock = threading.RLock()
         self._work = ThreadPoolExecutor(max_workers=1, thread_name_prefix="evolab-view")
-        self._tokens: dict[int, object] = {}
-        self._last_progress = 0.0
-        self._camera_key = None
+        self._last_progress = (None, 0.0)  # (generation, time) of the last progress forwarded
         server.scene.set_up_direction("+z")
         server.scene.configure_environment_map("warehouse", environment_intensity=0.45)
-        self.stage = Stage(server.scene, server.atomic, self._on_pick)
-        self.gui = LabGui(server.gui, self)
-        server.on_client_connect(self._on_connect)
-        server.on_client_disconnect(lambda client: self._tokens.pop(client.client_id, None))
+        server.on_client_connect(self.connect)
+        server.on_client_disconnect(self.disconnect)
         lab.subscribe(self._on_event)
         self._thread = threading.Thread(target=self._animate, name="evolab-animation", daemon=True)
         self._thread.start()
@@ -83,16 +70,24 @@ class LabView:
         self._thread.join(2.0)
         self._work.shutdown(wait=False, cancel_futures=True)
 
-    def _on_connect(self, client) -> None:
-        if self.token is not None:
-            self._tokens[client.client_id] = client.gui.add_text(
-                "token", "", hint="this lab is reachable from the network: type its token to make changes",
-                order=-100)
-        tab = self.stage.tableau
-        if tab is not None:
-            pos, look = tableaux.camera_for(tab)
-            client.camera.position = pos
-            client.camera.look_at = look
+    def connect(self, client) -> ClientView:
+        """A new browser tab: its own view, showing the shared population (or whatever
+        ``client`` is: anything with viser's ``client_id, scene, gui, camera, atomic``)."""
+        cv = ClientView(self, client)
+        with self._lock:
+            self.clients[client.client_id] = cv
+        cv.refresh()  # events that arrived while it was being built
+        return cv
+
+    def disconnect(self, client) -> None:
+        with self._lock:
+            cv = self.clients.pop(client.client_id, None)
+        if cv is not None:
+            cv.closed = True
+
+    def _each(self) -> list[ClientView]:
+        with self._lock:
+            return list(self.clients.values())
 
     # ---- the animation thread ----------------------------------------------------------------
     def _animate(self) -> None:
@@ -102,18 +97,22 @@ class LabView:
         nxt = time.perf_counter()
         while not self._stop.is_set():
             now = time.perf_counter()
-            try:
-                if self.stage.tick(now):
-                    stamps.append(now)
-            except Exception:  # never let a bad frame stop the animation
-                traceback.print_exc()
+            ticked = False
+            for cv in self._each():
+                try:
+                    ticked = cv.tick(now) or ticked
+                except Exception:  # never let a bad frame stop the animation
+                    traceback.print_exc()
+            if ticked:
+                stamps.append(now)
             while stamps and now - stamps[0] > 2.0:
                 stamps.popleft()
             if len(stamps) > 1 and stamps[-1] > stamps[0]:
                 self.tick_hz = (len(stamps) - 1) / (stamps[-1] - stamps[0])
             if now - shown > 1.0:
                 shown = now
-                self.gui.show_rate(self.tick_hz, self.stage.instances, self.stage.loop_seconds)
+                for cv in self._each():
+                    cv.show_rate(self.tick_hz)
             nxt += period
             delay = nxt - time.perf_counter()
             if delay < -period:  # fell behind (a long pause): don't burst to catch up
@@ -133,172 +132,57 @@ class LabView:
         elif isinstance(event, ProgressMoved):
             self._on_progress(event)
         elif isinstance(event, StatusChanged):
-            self.gui.show_status(event.run)
+            for cv in self._each():
+                cv.on_status(event.run)
         elif isinstance(event, RunChanged):
             self._on_run(event.run_id)
+
+    def _frame_new_clients(self, tab) -> None:
+        """What a browser opened from now on sees first (viser's initial camera)."""
+        if tab is None:
+            return
+        pos, look = tableaux.camera_for(tab)
+        self.server.initial_camera.position = pos
+        self.server.initial_camera.look_at = look
 
     def _on_run(self, run_id: int) -> None:
         """A new (or resumed) run: until its first generation, its body stands at rest."""
         with self._lock:
             self.live = None
-            self.selected = self.selected_generation = None
             self.population = tableaux.waiting(run_id, self.lab.current_body(), self.lab.physics(),
                                                self.lab.null_evaluation())
-            if self.population is not None and self.view in ("population", "waiting"):
-                self.view = "waiting"
-                self._show(self.population)
-        self.gui.on_run(run_id)
+            self._frame_new_clients(self.population)
+        for cv in self._each():
+            cv.on_run(run_id, self.population)
 
     def _on_generation(self, live) -> None:
+        tab = tableaux.population(live, self.lab.physics())
         with self._lock:
             self.live = live
-            self.selected = self.selected_generation = None
-            tab = tableaux.population(live, self.lab.physics())
             self.population = tab
-            if self.view in ("population", "waiting"):
-                self.view = "population"
-                self._show(tab)
-        self.gui.on_generation(live)
+            self._frame_new_clients(tab)
+        for cv in self._each():
+            cv.on_generation(live, tab)
 
     def _on_marks(self, event: MarksChanged) -> None:
         with self._lock:
             live = self.live
             if event.live is not None and live is not None and event.live.run_id == live.run_id \
                     and event.live.generation == live.generation:
-                self.live = event.live
-                self._recolor()
-        self.gui.show_history()
-        self.gui.show_selected()
+                self.live = live = event.live
+        for cv in self._each():
+            cv.on_marks(live)
 
     def _on_progress(self, event: ProgressMoved) -> None:
         now = time.perf_counter()
-        if event.done < event.total and now - self._last_progress < 0.25:
+        gen, last = self._last_progress
+        if event.done < event.total and gen == event.generation and now - last < PROGRESS_PERIOD:
             return
-        self._last_progress = now
-        self.gui.show_progress(event.generation, event.done, event.total, event.elapsed)
+        self._last_progress = (event.generation, now)
+        for cv in self._each():
+            cv.on_progress(event)
 
-    # ---- the stage ------------------------------------------------------------------------------------
-    def _selected_in(self, live) -> int | None:
-        return self.selected if self.selected_generation == live.generation else None
-
-    def _recolor(self) -> None:
-        live, tab = self.live, self.population
-        if live is None or tab is None or tab.kind != "population":
-            return
-        tab.colors, tab.labels = tableaux.population_looks(live, tab, self._selected_in(live))
-        if self.stage.tableau is tab:
-            self.stage.set_colors(tab.colors)
-            self.stage.set_labels(tab.labels)
-
-    def _show(self, tab: tableaux.Tableau, move_camera: bool = False) -> None:
-        """Put ``tab`` on the stage. Cameras are moved only when the layout changes (a new
-        run or body, the showcase, the preview), never between generations of one run."""
-        self.stage.show(tab)
-        key = (tab.kind, len(tab.frames), tuple(np.round(np.concatenate(tab.bounds), 1)))
-        if key != self._camera_key or move_camera:
-            self._camera_key = key
-            pos, look = tableaux.camera_for(tab)
-            self.server.initial_camera.position = pos
-            self.server.initial_camera.look_at = look
-            for cl in list(self.server.get_clients().values()):
-                cl.camera.position = pos
-                cl.camera.look_at = look
-        self.gui.show_view(self.view)
-
-    # ---- selection ------------------------------------------------------------------------------------
-    def _on_pick(self, index: int, client=None) -> None:
-        with self._lock:
-            if self.view != "population" or self.live is None or not 0 <= index < len(self.live.heads):
-                return
-            self.selected, self.selected_generation = index, self.live.generation
-            self._recolor()
-        self.gui.show_selected()
-
-    def mark_selected(self, action: str) -> str:
-        """Apply a human action (favour / elite / veto / clear) to the selected individual."""
-        with self._lock:
-            live, index, gen = self.live, self.selected, self.selected_generation
-        if live is None or index is None or gen != live.generation:
-            return "select an individual first: click one in the scene"
-        self.lab.mark(live.run_id, live.generation, index, action)
-        if action == "clear":
-            return f"cleared the mark of #{index} (generation {live.generation})"
-        return (f"{MARK_WORDS[action]} #{index} of generation {live.generation}; "
-                f"applies when generation {live.generation + 1} is bred")
-
-    # ---- views ---------------------------------------------------------------------------------------
-    def back_to_population(self) -> None:
-        with self._lock:
-            tab = self.population
-            self.view = "waiting" if tab is None or tab.kind == "waiting" else "population"
-            if tab is not None:
-                self._show(tab, move_camera=True)
-            else:
-                self.gui.show_view(self.view)
-        self.gui.say("")
-
-    def showcase(self, generation: int) -> str:
-        """The elite of ``generation`` (current run) replaying alone next to the null-AI's
-        fall, with filmstrips of both (Fig. 12/13). Slow: call it off the GUI thread."""
-        lab = self.lab
-        run_id = lab.current_run_id
-        if run_id is None:
-            return "the lab is starting"
-        gens = lab.generations(run_id)
-        if not gens:
-            return "no generation is complete yet"
-        if not 0 <= generation < len(gens):
-            return f"run {run_id} has generations 0..{len(gens) - 1}"
-        elite = lab.elite_trajectory(run_id, generation)
-        if elite is None:
-            return f"generation {generation} has no recorded elite trajectory"
-        body, physics = lab.current_body(), lab.physics()
-        try:  # simulated in a child process with a time limit, never on a thread of this server
-            fall = lab.null_fall(elite.frame_dt)
-        except LabError as e:  # the evaluation's own frames (to the drop) rather than nothing
-            print(f"evolab: showcase: {e}", file=sys.stderr)
-            null = lab.null_evaluation()
-            fall = None if null is None else null.frames
-        st = gens[generation]
-        tab = tableaux.showcase(run_id, generation, elite, st, body, physics, fall)
-        with self._lock:
-            self.view = "showcase"
-            self._show(tab, move_camera=True)
-        return (f"elite #{elite.index} of generation {generation} (fitness {st.best:.3f}) next to the null-AI;"
-                f" filmstrips every {tableaux.FILMSTRIP_DT} s behind them")
-
-    def showcase_walker(self) -> str:
-        """The bundled walker (static/walker.genome.json) replaying its whole episode alone
-        next to the null-AI's fall, with filmstrips of both. Slow: call it off the GUI thread."""
-        from ..lab import Trajectory
-
-        r = self.lab.bundled_walker()
-        label = (f"{r.title}: {r.upright_s:.1f} s upright · {r.forward_m:.1f} m" if r.upright_s is not None
-                 else r.title)
-        tab = tableaux.showcase(None, None, Trajectory(0, r.frame_dt, r.frames), None, r.body, r.physics,
-                                r.null_frames, title=label)
-        with self._lock:
-            self.view = "showcase"
-            self._show(tab, move_camera=True)
-        return (f"{r.title}: fitness {r.fitness:.3f}, {r.upright_s:.1f} s upright, {r.forward_m:.2f} m forward"
-                f" in {r.seconds:.0f} s, next to the null-AI; filmstrips every {tableaux.FILMSTRIP_DT} s")
-
-    def preview(self, body) -> str:
-        """The edited body at rest as DART builds it."""
-        tab, text = tableaux.preview(body, self.lab.physics())
-        with self._lock:
-            self.view = "preview"
-            self._show(tab, move_camera=True)
-        return text
-
-    # ---- token ---------------------------------------------------------------------------------------
-    def allowed(self, client_id: int | None) -> bool:
-        """True if state-changing controls may act for this client (no token, or it typed it)."""
-        if self.token is None:
-            return True
-        h = self._tokens.get(client_id) if client_id is not None else None
-        return self.policy.token_ok(h.value if h is not None else "")
-
+    # ---- for the clients -------------------------------------------------------------------------
     def submit(self, fn, *args):
-        """Run ``fn(*args)`` on the view's background worker (slow lab calls)."""
+        """Run ``fn(*args)`` on the hub's background worker (slow lab calls)."""
         return self._work.submit(fn, *args)

@@ -1,6 +1,6 @@
 """The Showcase tab: the elite of a past generation alone, next to the null-AI's fall, with
 filmstrips every 0.8 s (Fig. 12/13); or, on demand, the bundled walker (issue 8's best
-evolved walker, ``static/walker.genome.json``)."""
+evolved walker, ``static/walker.genome.json``). It shows in this browser tab only."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 class ShowcaseTab:
     def __init__(self, gui, panel):
         view = panel.view
-        self.generation = panel.shared(gui.add_number("generation", 0, min=0, step=1))
+        self.generation = gui.add_number("generation", 0, min=0, step=1)  # this tab's own choice
         self.show_elite = gui.add_button("show elite", icon="trophy")
         self.info = gui.add_markdown("the elite of a past generation, alone, next to the null-AI's fall,"
                                      " with filmstrips every 0.8 s (Fig. 12/13)")

@@ -1,0 +1,328 @@
+"""One browser tab's own view of the lab (issue 11 item 4; viser's per-client scene and GUI).
+
+A :class:`ClientView` is made by the hub (:class:`~app.viewer.view.LabView`) when a browser
+connects: its :class:`~app.viewer.stage.Stage` draws on ``client.scene``, its
+:class:`~app.viewer.gui.LabGui` on ``client.gui``. What it holds is this viewer's alone —
+the selection, the view mode (population | showcase | preview | ancestors | waiting), the
+run it opened (None: follow the current run), whether the user moved the camera, its
+messages — so a preview, a showcase or a selection in one tab never changes another.
+What it shows of the run (the population, marks, mode, status, progress) comes from the
+hub's events, the same for every tab.
+
+Camera rule (issue 11 item 3): the camera frames the population when a new generation
+arrives unless this viewer moved it; a new layout (a new run, the showcase, the preview,
+*back to the population*) is always framed. A move is the user's when a camera report
+from the browser differs from where this view last put the camera, once the browser has
+had :data:`CAMERA_SETTLE` s to apply it (its reports of our own move come back first).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import numpy as np
+
+from ..lab import LabError
+from . import tableaux
+from .stage import Stage
+from .style import MARK_WORDS
+
+CAMERA_SETTLE = 0.75  # s after a camera move of ours during which the browser's reports are echoes
+CAMERA_TOLERANCE = 0.02  # m: a reported camera this close to ours is ours
+
+
+class ClientView:
+    """Attributes tests and tools may read: ``selected`` (index in the shown generation, or
+    None), ``selected_generation``, ``view``, ``opened``, ``camera_moved``, ``stage`` (its
+    ``tableau`` and ``instances``), ``gui`` (the :class:`~app.viewer.gui.LabGui` panels)."""
+
+    def __init__(self, hub, client):
+        from .gui import LabGui
+
+        self.hub = hub
+        self.client = client
+        self.lab = hub.lab
+        self.token = hub.token
+        self.selected: int | None = None
+        self.selected_generation: int | None = None
+        self.view = "waiting"
+        self.opened: int | None = None
+        self.camera_moved = False
+        self.closed = False
+        self._lock = threading.RLock()
+        self._camera_target = None
+        self._camera_set_at = 0.0
+        self._token_field = None
+        if self.token is not None:
+            self._token_field = client.gui.add_text(
+                "token", "", hint="this lab is reachable from the network: type its token to make changes",
+                order=-100)
+        self.stage = Stage(client.scene, client.atomic, self._on_pick)
+        self.gui = LabGui(client.gui, self)
+        client.scene.on_click()(self._on_scene_click)
+        client.camera.on_update(self._on_camera)
+
+    @property
+    def live(self):
+        """The current run's latest completed generation (shared)."""
+        return self.hub.live
+
+    # ---- from the hub -----------------------------------------------------------------------
+    def refresh(self) -> None:
+        """Show the shared state as it is now (a new tab, or events missed while building)."""
+        run_id = self.lab.current_run_id
+        if run_id is not None:
+            self.gui.on_run(run_id)
+        live = self.hub.live
+        if live is not None:
+            self.gui.on_generation(live)
+        self.gui.show_status(self.lab.snapshot())
+        with self._lock:
+            tab = self.hub.population
+            if tab is not None and self.view in ("population", "waiting"):
+                self.view = "waiting" if tab.kind == "waiting" else "population"
+                self._show(tab, frame=True)
+
+    def on_run(self, run_id: int, tab) -> None:
+        """A new (or resumed) run: a preview or a population gives way to its body at rest
+        (a showcase stays: it names its run); the selection goes."""
+        with self._lock:
+            self.selected = self.selected_generation = None
+            if self.view in ("population", "waiting", "preview"):
+                self.view = "waiting"
+                if tab is not None:
+                    self._show(tab, frame=True)
+                else:
+                    self.gui.show_view(self.view)
+        self.gui.on_run(run_id)
+
+    def on_generation(self, live, tab) -> None:
+        """A new generation: its population replaces the old one (framed unless this viewer
+        moved the camera); the selection, which named the old generation, goes."""
+        with self._lock:
+            self.selected = self.selected_generation = None
+            if self.view in ("population", "waiting"):
+                self.view = "population"
+                self._show(tab, frame=not self.camera_moved)
+        self.gui.on_generation(live)
+
+    def on_marks(self, live) -> None:
+        with self._lock:
+            self._recolor()
+        self.gui.show_history()
+        self.gui.show_selected()
+
+    def on_status(self, snap) -> None:
+        self.gui.show_status(snap)
+
+    def on_progress(self, event) -> None:
+        self.gui.show_progress(event.generation, event.done, event.total, event.elapsed)
+
+    def tick(self, now: float) -> bool:
+        """The animation thread: this tab's frame due at ``now``; expired messages go."""
+        if self.closed:
+            return False
+        self.gui.expire(now)
+        return self.stage.tick(now)
+
+    def show_rate(self, hz: float) -> None:
+        if not self.closed:
+            self.gui.show_rate(hz, self.stage.instances, self.stage.loop_seconds)
+
+    # ---- the stage ------------------------------------------------------------------------------------
+    def _looks(self, tab):
+        """(colours, labels) of ``tab`` as this viewer sees it (its selection), or (None, None)."""
+        live = self.hub.live
+        if tab is None or tab.kind != "population" or live is None or live.run_id != tab.run_id \
+                or live.generation != tab.generation:
+            return None, None
+        sel = self.selected if self.selected_generation == live.generation else None
+        return tableaux.population_looks(live, tab, sel)
+
+    def _recolor(self) -> None:
+        tab = self.stage.tableau
+        colors, labels = self._looks(tab)
+        if colors is not None:
+            self.stage.set_colors(colors)
+            self.stage.set_labels(labels)
+
+    def _show(self, tab, frame: bool) -> None:
+        colors, labels = self._looks(tab)
+        self.stage.show(tab, colors, labels)
+        if frame:
+            self.frame(tab)
+        self.gui.show_view(self.view)
+
+    def frame(self, tab=None) -> None:
+        """Point this viewer's camera at ``tab`` (default: what its stage shows)."""
+        tab = tab if tab is not None else self.stage.tableau
+        if tab is None:
+            return
+        pos, look = tableaux.camera_for(tab)
+        self._camera_target = (np.asarray(pos, float), np.asarray(look, float))
+        self._camera_set_at = time.monotonic()
+        self.camera_moved = False
+        try:
+            self.client.camera.position = pos
+            self.client.camera.look_at = look
+        except (AssertionError, ValueError):  # no camera report from the browser yet: viser can't move it
+            pass
+
+    def _on_camera(self, camera) -> None:
+        """A camera report from the browser: the user's move, or the echo of ours."""
+        target = self._camera_target
+        if target is None or time.monotonic() - self._camera_set_at < CAMERA_SETTLE:
+            return
+        pos, look = np.asarray(camera.position, float), np.asarray(camera.look_at, float)
+        if np.abs(pos - target[0]).max() > CAMERA_TOLERANCE or np.abs(look - target[1]).max() > CAMERA_TOLERANCE:
+            self.camera_moved = True
+
+    def show_tableau(self, tab) -> None:
+        """Put any tableau (e.g. an individual's ancestors) on this viewer's stage, framed."""
+        with self._lock:
+            self.view = tab.kind
+            self._show(tab, frame=True)
+
+    # ---- selection ------------------------------------------------------------------------------------
+    def _on_pick(self, index: int, client=None) -> None:
+        self.select(index)
+
+    def _on_scene_click(self, event) -> None:
+        """A click anywhere in this viewer's scene: on empty ground it deselects (a click on a
+        body is the body's own click, which selects)."""
+        if self.view == "population" and self.stage.hit(event.ray_origin, event.ray_direction) is None:
+            self.select(None)
+
+    def select(self, index: int | None) -> None:
+        """Select individual ``index`` of the shown generation (None: deselect)."""
+        with self._lock:
+            live = self.hub.live
+            if index is None:
+                if self.selected is None:
+                    return
+                self.selected = self.selected_generation = None
+            else:
+                if self.view != "population" or live is None or not 0 <= index < len(live.heads):
+                    return
+                self.selected, self.selected_generation = index, live.generation
+            self._recolor()
+        self.gui.show_selected()
+
+    def mark_selected(self, action: str) -> str:
+        """Apply a human action (favour / elite / veto / clear) to the selected individual."""
+        with self._lock:
+            live, index, gen = self.hub.live, self.selected, self.selected_generation
+        if live is None or index is None or gen != live.generation:
+            return "select an individual first: click one in the scene or in the list"
+        r = self.lab.mark(live.run_id, live.generation, index, action)
+        what = f"#{index} of generation {live.generation}"
+        if not r.recorded:
+            return (f"{what} has no mark: nothing to clear" if action == "clear" and r.mark is None else
+                    f"{what} is already {MARK_WORDS.get(action, 'cleared')}: nothing new recorded")
+        if action == "clear":
+            return f"cleared the mark of {what}"
+        return f"{MARK_WORDS[action]} {what}; applies when generation {r.applies_at} is bred"
+
+    # ---- views ---------------------------------------------------------------------------------------
+    def back_to_population(self) -> None:
+        with self._lock:
+            tab = self.hub.population
+            self.view = "waiting" if tab is None or tab.kind == "waiting" else "population"
+            if tab is not None:
+                self._show(tab, frame=True)
+            else:
+                self.gui.show_view(self.view)
+        self.say("")
+
+    def open_run(self, run_id: int | None) -> str:
+        """Look at a stored run read-only (its graphs, its elites through the showcase) while
+        the current run goes on; None: follow the current run again."""
+        self.opened = run_id
+        shown = run_id if run_id is not None else self.lab.current_run_id
+        if shown is not None:
+            self.gui.graphs.show(shown)
+        return "following the current run" if run_id is None else f"opened run {run_id} (read-only)"
+
+    def _run_world(self, run_id: int, generation: int):
+        """(body, physics) a run's poses are drawn with."""
+        if run_id == self.lab.current_run_id:
+            return self.lab.current_body(), self.lab.physics()
+        from sim.parser import parse_body
+
+        cfg = self.lab.export(run_id, generation).config
+        return parse_body(cfg.body_text, cfg.body_name), cfg.physics
+
+    def showcase(self, generation: int, run_id: int | None = None) -> str:
+        """The elite of ``generation`` (of ``run_id``, default the opened or current run)
+        replaying alone next to the null-AI's fall, with filmstrips of both (Fig. 12/13).
+        Slow: call it off the GUI thread."""
+        lab = self.lab
+        run_id = run_id if run_id is not None else (self.opened if self.opened is not None else lab.current_run_id)
+        if run_id is None:
+            return "the lab is starting"
+        gens = lab.generations(run_id)
+        if not gens:
+            return f"run {run_id} has no complete generation yet"
+        if not 0 <= generation < len(gens):
+            return f"run {run_id} has generations 0..{len(gens) - 1}"
+        elite = lab.elite_trajectory(run_id, generation)
+        if elite is None:
+            return f"generation {generation} has no recorded elite trajectory"
+        body, physics = self._run_world(run_id, generation)
+        fall = None
+        if run_id == lab.current_run_id:
+            try:  # simulated in a child process with a time limit, never on a thread of this server
+                fall = lab.null_fall(elite.frame_dt)
+            except LabError as e:  # the evaluation's own frames (to the drop) rather than nothing
+                print(f"evolab: showcase: {e}", file=sys.stderr)
+                null = lab.null_evaluation()
+                fall = None if null is None else null.frames
+        st = gens[generation]
+        tab = tableaux.showcase(run_id, generation, elite, st, body, physics, fall)
+        with self._lock:
+            self.view = "showcase"
+            self._show(tab, frame=True)
+        return (f"elite #{elite.index} of run {run_id}, generation {generation} (fitness {st.best:.3f})"
+                + (" next to the null-AI" if fall is not None else "")
+                + f"; filmstrips every {tableaux.FILMSTRIP_DT} s behind")
+
+    def showcase_walker(self) -> str:
+        """The bundled walker (static/walker.genome.json) replaying its whole episode alone
+        next to the null-AI's fall, with filmstrips of both. Slow: call it off the GUI thread."""
+        from ..lab import Trajectory
+
+        r = self.lab.bundled_walker()
+        label = (f"{r.title}: {r.upright_s:.1f} s upright · {r.forward_m:.1f} m" if r.upright_s is not None
+                 else r.title)
+        tab = tableaux.showcase(None, None, Trajectory(0, r.frame_dt, r.frames), None, r.body, r.physics,
+                                r.null_frames, title=label)
+        with self._lock:
+            self.view = "showcase"
+            self._show(tab, frame=True)
+        return (f"{r.title}: fitness {r.fitness:.3f}, {r.upright_s:.1f} s upright, {r.forward_m:.2f} m forward"
+                f" in {r.seconds:.0f} s, next to the null-AI; filmstrips every {tableaux.FILMSTRIP_DT} s")
+
+    def preview(self, body) -> str:
+        """The edited body at rest as DART builds it (this viewer only)."""
+        tab, text = tableaux.preview(body, self.lab.physics())
+        with self._lock:
+            self.view = "preview"
+            self._show(tab, frame=True)
+        return text
+
+    # ---- acting -------------------------------------------------------------------------------------
+    def allowed(self, client_id: int | None = None) -> bool:
+        """True if state-changing controls may act for this viewer (no token, or it typed it)."""
+        if self.token is None:
+            return True
+        return self.hub.policy.token_ok(self._token_field.value if self._token_field is not None else "")
+
+    def submit(self, fn, *args):
+        """Run ``fn(*args)`` on the hub's background worker (slow lab calls)."""
+        return self.hub.submit(fn, *args)
+
+    def say(self, text: str) -> None:
+        """A message to this viewer alone (it expires)."""
+        self.gui.say(text)
