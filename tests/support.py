@@ -86,13 +86,28 @@ class FakeCamera:
         return cb
 
 
+class _PrefixedScene:
+    """The server's scene with every node this client adds under its own prefix (two fake
+    clients on one server must not replace each other's nodes)."""
+
+    def __init__(self, scene, prefix: str):
+        self._scene, self._prefix = scene, prefix
+
+    def __getattr__(self, name):
+        fn = getattr(self._scene, name)
+        if name.startswith("add_"):
+            return lambda path, *a, **kw: fn(self._prefix + path, *a, **kw)
+        return fn
+
+
 class FakeClient:
     """What a :class:`~app.viewer.client.ClientView` needs of a viser client, drawing on the
     server's own scene and GUI: in-process viewer tests, no browser (``view.connect(FakeClient(server))``)."""
 
     def __init__(self, server, client_id: int = 7):
         self.client_id = client_id
-        self.scene, self.gui, self.atomic = server.scene, server.gui, server.atomic
+        self.scene = _PrefixedScene(server.scene, f"/client{client_id}")
+        self.gui, self.atomic = server.gui, server.atomic
         self.camera = FakeCamera()
         self.notes: list[str] = []
 

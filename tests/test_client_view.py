@@ -1,0 +1,294 @@
+"""Issue 11 items 2, 4, 5 and the camera rule of 3, in process (no browser): every browser
+tab's view is its own (selection, preview, camera, messages) while the run's state reaches
+every tab; marks are idempotent in the runner, the lab and the API; "applies when
+generation N is bred" follows the runner's real schedule; breed-from-picks without a pick
+changes nothing; a pending pause is in the snapshot and ``/api/run``; a generation's stored
+mode is the mode it was bred with; the ETA is this generation's own rate; no emoji.
+Viewer tests use :class:`support.FakeClient` (the server's own scene and GUI for a tab)."""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import viser
+from fastapi.testclient import TestClient
+
+from app.lab import InvalidRequest, Lab, LabOptions
+from app.runs.config import RunConfig
+from app.runs.runner import Runner, RunListener
+from app.runs.store import Store
+from app.viewer import client as client_module
+from app.viewer import tableaux
+from app.viewer.gui import MESSAGE_SECONDS, eta_seconds, generations_text
+from app.viewer.view import LabView
+from app.web.app import create_app
+from evolution.evaluation.factory import make_evaluator
+from evolution.evaluation.serial import SerialEvaluator
+from sim.parser import load_body
+from support import FakeClient, free_port, wait_until
+
+REPO = Path(__file__).resolve().parent.parent
+SMALL = load_body(REPO / "bodies" / "small.body")
+EMOJI = re.compile("[\U0001F300-\U0001FAFF\u2600-\u27BF]")
+
+
+def options(**kw) -> LabOptions:
+    return LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial", **kw)
+
+
+class Gated:
+    """An evaluator factory whose evaluations wait at a gate: a generation stays in flight
+    until the test opens it."""
+
+    def __init__(self):
+        self.gate = threading.Event()
+        self.gate.set()
+        self.entered = threading.Event()
+
+    def __call__(self, *a, **kw):
+        ev = make_evaluator(*a, **kw)
+        inner = ev.evaluate
+
+        def evaluate(*args, **kw2):
+            self.entered.set()
+            self.gate.wait(120)
+            return inner(*args, **kw2)
+
+        ev.evaluate = evaluate
+        return ev
+
+
+def click(handle):
+    """What viser runs for a client's click on a button."""
+    for cb in list(handle._impl.update_cb):
+        cb(SimpleNamespace(client=None, client_id=None, target=handle))
+
+
+def one_generation(lab: Lab) -> None:
+    n = lab.snapshot().generation
+    lab.step()
+    wait_until(lambda: lab.snapshot().generation == n + 1 and lab.snapshot().status in ("paused", "finished"), 120,
+               what=f"generation {n}")
+    lab.flush_events()
+
+
+@pytest.fixture
+def lab(tmp_path):
+    store = Store(tmp_path)
+    gated = Gated()
+    lab = Lab(store, options(start_paused=True), evaluator_factory=gated)
+    lab.gated = gated
+    yield lab
+    gated.gate.set()
+    lab.shutdown()
+    store.close()
+
+
+@pytest.fixture
+def hub(lab):
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    h = LabView(server, lab)
+    yield h
+    h.close()
+    server.stop()
+
+
+# ---- the runner's schedule, idempotent marks, the bred-with mode -----------------------------------
+def test_marks_are_idempotent_and_apply_when_the_runner_breeds_them(tmp_path):
+    store = Store(tmp_path)
+    cfg = RunConfig.from_preset(SMALL.name, SMALL.source, "smoke")
+    rid = store.create_run(cfg)
+    ev = SerialEvaluator(cfg.eval_context())
+    seen = {}
+
+    class During(RunListener):
+        def on_progress(self, generation, done, total, elapsed):
+            if generation == 1 and not seen:  # generation 1 is bred and in flight
+                seen["veto"] = runner.mark(0, 2, "veto")
+                seen["in_flight"] = runner.in_flight
+                runner.set_mode("aesthetic")  # switched during generation 1: it changes the next one
+
+    try:
+        runner = Runner(store, rid, ev, During())
+        runner.run(1)
+        assert runner.applies_at == 1 and runner.in_flight is None
+        first = runner.mark(0, 1, "favour")
+        again = runner.mark(0, 1, "favour")
+        assert first.recorded and not again.recorded and again.action_id == first.action_id
+        assert first.applies_at == 1
+        assert [(a.index, a.action) for a in store.actions(rid)] == [(1, "favour")]
+        nothing = runner.mark(0, 3, "clear")
+        assert not nothing.recorded and nothing.action_id is None
+        runner.run(1)
+        assert seen["in_flight"] == 1 and seen["veto"].recorded and seen["veto"].applies_at == 2
+        assert store.generations(rid)[1].mode == "fitness"  # the mode it was bred with
+        runner.set_mode("fitness")
+        runner.run(1)
+        applied = {a.action: a.applied_generation for a in store.actions(rid)}
+        assert applied == {"favour": 1, "veto": 2}
+        assert runner.mark(0, 2, "veto").recorded  # bred: marking it again is a new action
+    finally:
+        ev.close()
+        store.close()
+
+
+def test_breed_from_picks_without_picks_changes_nothing(lab):
+    lab.start()
+    one_generation(lab)
+    lab.set_mode("aesthetic")
+    before = lab.snapshot()
+    with pytest.raises(InvalidRequest, match="pick at least one individual first"):
+        lab.step()
+    threading.Event().wait(0.7)  # longer than the paused runner's 0.5 s poll: it would have moved
+    assert lab.snapshot() == before and before.status == "paused"
+    with TestClient(create_app(lab), base_url="http://127.0.0.1") as api:
+        r = api.post("/api/run/step")
+        assert r.status_code == 422 and "pick at least one individual first" in r.text
+    assert lab.snapshot() == before
+
+
+def test_a_pending_pause_and_the_schedule_are_reported(lab):
+    lab.start()
+    one_generation(lab)
+    lab.gated.gate.clear()
+    lab.gated.entered.clear()
+    lab.resume()
+    assert lab.gated.entered.wait(60)  # generation 1 is bred and in flight
+    lab.pause()
+    snap = lab.snapshot()
+    assert snap.in_flight == 1 and snap.pausing_after == 1 and snap.status == "running"
+    with TestClient(create_app(lab), base_url="http://127.0.0.1") as api:
+        run = api.get("/api/run").json()
+        assert run["pausing_after"] == 1 and run["in_flight"] == 1
+        body = {"generation": 0, "index": 1, "action": "favour"}
+        first, again = api.post("/api/selection", json=body).json(), api.post("/api/selection", json=body).json()
+        assert first["recorded"] and not again["recorded"] and again["action_id"] == first["action_id"]
+        assert first["applies_at"] == 2  # generation 1 was bred before the mark
+        assert [a["action"] for a in api.get(f"/api/runs/{snap.id}/actions").json()] == ["favour"]
+        lab.gated.gate.set()
+        wait_until(lambda: lab.snapshot().status == "paused", 60, what="the pause")
+        assert lab.snapshot().pausing_after is None
+        one_generation(lab)
+        acts = api.get(f"/api/runs/{snap.id}/actions").json()
+        assert acts[0]["applied_generation"] == first["applies_at"]
+
+
+# ---- per-viewer views -----------------------------------------------------------------------------
+def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
+    a = hub.connect(FakeClient(hub.server, 1))
+    b = hub.connect(FakeClient(hub.server, 2))
+    lab.start()
+    one_generation(lab)
+    assert a.view == b.view == "population" and a.stage.tableau is b.stage.tableau is hub.population
+    a.select(1)
+    assert a.selected == 1 and b.selected is None
+    assert a.stage._labels[1].text != b.stage._labels[1].text  # a's selection is marked in a's scene only
+    a.preview(SMALL)
+    assert a.view == "preview" and b.view == "population" and b.stage.tableau is hub.population
+    a.say("only for a")
+    assert a.gui.message.content == "only for a" and b.gui.message.content != "only for a"
+    a.gui.expire(time.perf_counter() + MESSAGE_SECONDS + 1)
+    assert a.gui.message.content == ""
+
+    # the run's state reaches both: a mark, the status
+    b.select(2)
+    assert "favoured" in b.mark_selected("favour")
+    lab.flush_events()
+    assert "favoured" in b.stage._labels[2].text and hub.live.marks[2] == "favour"
+    assert "generation 0, #2: favour" in a.gui.selection.history.content
+    a.back_to_population()
+    assert a.view == "population" and "favoured" in a.stage._labels[2].text
+
+    # a new run: a's preview gives way to it by itself; the selection goes
+    lab.restart(seed=3)
+    lab.flush_events()
+    assert a.view == b.view == "waiting" and a.stage.tableau is hub.population and b.selected is None
+    hub.disconnect(a.client)
+    assert 1 not in hub.clients and a.closed
+
+
+def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
+    v = hub.connect(FakeClient(hub.server, 1))
+    lab.start()
+    one_generation(lab)
+    sel = v.gui.selection
+    live = hub.live
+    assert len(sel.rows) == len(live.heads) and sel.rows[0].label.startswith("#0 · family 0 · ")
+    sel.sort.value = "fitness"
+    sel.show_list()
+    fits = [live.heads[i].fitness for i in sel.order]
+    assert fits == sorted(fits, reverse=True)
+    k = 2
+    click(sel.rows[k])  # a row selects its body
+    assert v.selected == sel.order[k] and sel.rows[k].color == "blue"
+    assert sum(r.color is not None for r in sel.rows) == 1
+    v._on_pick(0)  # a click on a body selects its row
+    assert sel.rows[sel.order.index(0)].color == "blue" and sel.rows[k].color is None or sel.order[k] == 0
+
+    # a click on empty ground deselects; a click that meets a body does not
+    stacked = v.stage._stacked
+    centre = stacked[max(v.stage._last_k, 0), 0, 0, :3].astype(float)
+    v._on_scene_click(SimpleNamespace(ray_origin=tuple(centre + [50.0, 0, 0]), ray_direction=(-1.0, 0, 0)))
+    assert v.selected == 0
+    v._on_scene_click(SimpleNamespace(ray_origin=(0.0, 0.0, 50.0), ray_direction=(0.0, 0.0, 1.0)))
+    assert v.selected is None and all(r.color is None for r in sel.rows)
+
+
+def test_the_camera_frames_each_generation_unless_the_viewer_moved_it(hub, lab, monkeypatch):
+    monkeypatch.setattr(client_module, "CAMERA_SETTLE", 0.0)
+    moved = hub.connect(FakeClient(hub.server, 1))
+    still = hub.connect(FakeClient(hub.server, 2))
+    lab.start()
+    one_generation(lab)
+    framed = tableaux.camera_for(hub.population)
+    assert tuple(moved.client.camera.position) == framed[0] and tuple(still.client.camera.look_at) == framed[1]
+    assert tuple(hub.server.initial_camera.position) == pytest.approx(framed[0])  # a new browser's camera
+    moved._on_camera(SimpleNamespace(position=framed[0], look_at=framed[1]))  # the echo of our own move
+    assert not moved.camera_moved
+    moved._on_camera(SimpleNamespace(position=(9.0, 9.0, 9.0), look_at=(0.0, 0.0, 0.0)))  # the user's
+    moved.client.camera.position = (9.0, 9.0, 9.0)
+    assert moved.camera_moved
+    first = hub.population
+    one_generation(lab)
+    assert hub.population is not first
+    assert moved.client.camera.position == (9.0, 9.0, 9.0)
+    assert tuple(still.client.camera.position) == tableaux.camera_for(hub.population)[0]
+    moved.back_to_population()  # asked for: framed again, and followed from then on
+    assert not moved.camera_moved and tuple(moved.client.camera.position) == tableaux.camera_for(hub.population)[0]
+
+
+# ---- words ------------------------------------------------------------------------------------------
+def test_one_way_of_counting_generations_and_the_eta_of_this_generation(hub, lab):
+    from app.lab import RunSnapshot
+
+    assert generations_text(RunSnapshot(id=1, generation=3, in_flight=3, generations_target=100)) == \
+        "generation 3 in flight · 3 of 100 complete"
+    assert generations_text(RunSnapshot(id=1, generation=3, generations_target=100)) == "3 of 100 complete"
+    assert eta_seconds(0, 4.0, 10) is None and eta_seconds(10, 2.0, 30) == pytest.approx(6.0)
+    v = hub.connect(FakeClient(hub.server, 1))
+    g = v.gui
+    g.show_progress(3, 1, 101, 30.0)  # the first report: start-up time, no rate yet
+    assert "ETA" not in g.progress_text.content
+    g.show_progress(3, 21, 101, 32.0)  # 20 evaluations in 2 s: 80 left take 8 s (not 80 · 32/21)
+    assert g.progress_text.content.endswith("ETA 8 s") and "generation 3 in flight" in g.progress_text.content
+
+
+# files of other helpers this session (issue 11 items 1, 3, 6, 7): they drop their emoji there
+EMOJI_ELSEWHERE = {"app/viewer/gui/body_tab.py", "app/viewer/gui/graphs_tab.py", "app/viewer/tableaux.py"}
+
+
+def test_no_emoji_in_the_app():
+    found = []
+    for path in sorted((REPO / "app").rglob("*.py")):
+        rel = str(path.relative_to(REPO))
+        if rel in EMOJI_ELSEWHERE:
+            continue
+        for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+            if EMOJI.search(line):
+                found.append(f"{rel}:{n}: {line.strip()}")
+    assert not found, "\n".join(found)
