@@ -226,9 +226,9 @@ def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
     k = 2
     click(sel.rows[k])  # a row selects its body
     assert v.selected == sel.order[k] and sel.rows[k].color == "blue"
-    assert sum(r.color is not None for r in sel.rows) == 1
+    assert sum(r.color == "blue" for r in sel.rows) == 1
     v._on_pick(0)  # a click on a body selects its row
-    assert sel.rows[sel.order.index(0)].color == "blue" and sel.rows[k].color is None or sel.order[k] == 0
+    assert sel.rows[sel.order.index(0)].color == "blue" and sum(r.color == "blue" for r in sel.rows) == 1
 
     # a click on empty ground deselects; a click that meets a body does not
     stacked = v.stage._stacked
@@ -236,7 +236,7 @@ def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
     v._on_scene_click(SimpleNamespace(ray_origin=tuple(centre + [50.0, 0, 0]), ray_direction=(-1.0, 0, 0)))
     assert v.selected == 0
     v._on_scene_click(SimpleNamespace(ray_origin=(0.0, 0.0, 50.0), ray_direction=(0.0, 0.0, 1.0)))
-    assert v.selected is None and all(r.color is None for r in sel.rows)
+    assert v.selected is None and all(r.color == "gray" for r in sel.rows)
 
 
 def test_the_camera_frames_each_generation_unless_the_viewer_moved_it(hub, lab, monkeypatch):

@@ -17,7 +17,7 @@ from ..style import LEGEND, MARK_WORDS
 MARK_BUTTONS = (("favour", "favour", "heart", "green"), ("make elite", "elite", "crown", "violet"),
                 ("veto", "veto", "ban", "gray"), ("clear mark", "clear", "eraser", None))
 SORTS = ("index", "fitness")
-ROW_COLOR = "blue"  # the selected row
+ROW_COLOR, ROW_PLAIN = "blue", "gray"  # the selected row, the others
 
 
 def row_text(i: int, head, mark: str | None, elite: bool) -> str:
@@ -116,7 +116,7 @@ class SelectionTab:
             self.rows.pop().remove()
         with self.list_folder:
             while len(self.rows) < len(heads):
-                b = self.gui.add_button(f"row {len(self.rows)}")
+                b = self.gui.add_button(f"row {len(self.rows)}", color=ROW_PLAIN)
                 b.on_click(lambda e, k=len(self.rows): self._row_clicked(k))
                 self.rows.append(b)
         if live is None:
@@ -135,7 +135,7 @@ class SelectionTab:
         live = v.live
         sel = v.selected if live is not None and v.selected_generation == live.generation else None
         for b, i in zip(self.rows, self.order):
-            want = ROW_COLOR if i == sel else None
+            want = ROW_COLOR if i == sel else ROW_PLAIN
             if b.color != want:
                 b.color = want
 

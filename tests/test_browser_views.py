@@ -1,0 +1,191 @@
+"""Issue 11 items 2, 4, 5 end to end: a real ``evolab serve`` (smoke preset, small body) and
+two browser tabs (Debian's headless Chromium through Playwright). A row of the list of
+individuals selects its body, a click on a body on the canvas selects its row and a click
+on empty ground deselects; a preview in tab A leaves tab B's scene as it was; the
+"applies when generation N is bred" of a favour is the ``applied_generation`` the API
+reports once it is bred; *breed from picks* without a pick says so and changes nothing;
+marks are idempotent through the API."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from browser_support import (INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button, launch_chromium,
+                             open_tab, wait_until)
+
+pytestmark = pytest.mark.browser
+
+SMALL_SEGMENTS = 4
+PANEL_LEFT = 870  # the GUI panel covers the canvas right of this (1280 px wide viewport)
+
+ROW_COLOR_JS = """(prefix) => {
+  const b = [...document.querySelectorAll('button')].find(x => x.innerText.trim().startsWith(prefix));
+  return b ? getComputedStyle(b).backgroundColor : null;
+}"""
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    srv = LabServer(tmp_path_factory.mktemp("views"), body="small", preset="smoke", extra=("--paused",))
+    try:
+        srv.wait_healthy()
+        run = srv.run()
+        srv.post("/api/run/step")
+        wait_until(lambda: srv.generations(run["id"]), 60, what="generation 0")
+        srv.wait_idle()
+        yield srv
+    finally:
+        srv.stop()
+        print(srv.log()[-2000:])
+
+
+@pytest.fixture(scope="module")
+def browser(lab):
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as pw:
+        b = launch_chromium(pw)
+        yield b
+        b.close()
+
+
+def _open(browser, lab):
+    pg = browser.new_page(viewport=VIEWPORT)
+    pg.errors = []
+    pg.on("pageerror", lambda e: pg.errors.append(str(e)))
+    pg.goto(lab.viser_url)
+    pg.wait_for_selector("canvas", timeout=30_000)
+    pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+    return pg
+
+
+@pytest.fixture(scope="module")
+def page(browser, lab):
+    return _open(browser, lab)
+
+
+@pytest.fixture(scope="module")
+def other(browser, lab):
+    return _open(browser, lab)
+
+
+def _population(page, n: int) -> None:
+    wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS, 30, what="the population")
+
+
+def _row(page, i: int):
+    return page.get_by_role("button", name=re.compile(rf"^#{i} · family {i} · ")).first
+
+
+def _selected_text(page, i: int, g: int):
+    return page.get_by_text(re.compile(rf"selected: #{i} of generation {g}\b")).first
+
+
+def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
+    run = lab.wait_idle()
+    g = run["generation"] - 1
+    n = run["settings"]["evolution"]["families"]
+    _population(page, n)
+    open_tab(page, "Selection")
+    _row(page, 2).click()
+    _selected_text(page, 2, g).wait_for(timeout=10_000)
+    wait_until(lambda: any(t.startswith("▶ #2 ") for t in page.evaluate(LABELS_JS)), 10, what="body 2 selected")
+    plain = page.evaluate(ROW_COLOR_JS, "#0 · family 0 ")
+    assert page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") != plain  # the selected row has its colour
+
+    k = 1
+
+    def click_body():  # a real click on the canvas, at body k's base segment as the page's camera projects it
+        pos = page.evaluate(PROJECT_JS, ["/lab/box", k * SMALL_SEGMENTS])
+        assert pos is not None and 0 < pos["x"] < PANEL_LEFT and 0 < pos["y"] < VIEWPORT["height"], pos
+        page.mouse.click(pos["x"], pos["y"])
+        try:
+            _selected_text(page, k, g).wait_for(timeout=1500)
+            return True
+        except Exception:
+            return False
+
+    wait_until(click_body, 30, 0.2, f"a canvas click to select #{k}")
+    wait_until(lambda: page.evaluate(ROW_COLOR_JS, f"#{k} · family {k} ") != page.evaluate(
+        ROW_COLOR_JS, "#0 · family 0 "), 10, what=f"row {k} coloured")
+    assert page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") == plain  # the old row is plain again
+
+    def click_ground():  # empty ground in front of the bodies (the bottom of the canvas)
+        page.mouse.click(420, VIEWPORT["height"] - 80)
+        try:
+            page.get_by_text("nothing selected: click a body").first.wait_for(timeout=1500)
+            return True
+        except Exception:
+            return False
+
+    wait_until(click_ground, 20, 0.2, "a click on empty space to deselect")
+    assert not any(t.startswith("▶ ") for t in page.evaluate(LABELS_JS))
+    assert not page.errors, page.errors
+
+
+def test_a_preview_in_one_tab_leaves_the_other_tabs_scene_unchanged(lab, page, other):
+    run = lab.wait_idle()
+    n = run["settings"]["evolution"]["families"]
+    _population(page, n)
+    _population(other, n)
+    before = sorted(other.evaluate(LABELS_JS))
+    assert any(t.startswith("#0 ") for t in before)
+    open_tab(page, "Body")
+    click_button(page, "preview")
+    wait_until(lambda: any(t.startswith("preview: ") for t in page.evaluate(LABELS_JS)), 30, what="A's preview")
+    assert page.evaluate(INSTANCES_JS, "/lab/box") == SMALL_SEGMENTS
+    assert other.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS
+    assert sorted(other.evaluate(LABELS_JS)) == before
+    click_button(page, "back to the population")
+    _population(page, n)
+
+
+def test_applies_when_generation_n_is_bred_is_what_the_api_applies(lab, page):
+    run = lab.wait_idle()
+    g = run["generation"] - 1
+    open_tab(page, "Selection")
+    _row(page, 3).click()
+    _selected_text(page, 3, g).wait_for(timeout=10_000)
+    click_button(page, "favour")
+    said = page.get_by_text(re.compile(rf"favoured #3 of generation {g}; applies when generation \d+ is bred")).first
+    said.wait_for(timeout=10_000)
+    n = int(re.search(r"applies when generation (\d+) is bred", said.inner_text())[1])
+    acts = [a for a in lab.get(f"/api/runs/{run['id']}/actions") if a["index"] == 3 and a["generation"] == g]
+    assert len(acts) == 1 and acts[0]["applied_generation"] is None
+    while lab.run()["generation"] <= n:  # breed up to generation n
+        done = lab.run()["generation"]
+        lab.post("/api/run/step")
+        wait_until(lambda: lab.run()["generation"] > done, 60, what=f"generation {done}")
+        lab.wait_idle()
+    act = next(a for a in lab.get(f"/api/runs/{run['id']}/actions") if a["id"] == acts[0]["id"])
+    assert act["applied_generation"] == n
+
+
+def test_breed_from_picks_without_picks_says_so_and_changes_nothing(lab, page):
+    lab.wait_idle()
+    lab.post("/api/run/mode", {"mode": "aesthetic"})
+    try:
+        before = lab.run()
+        open_tab(page, "Selection")
+        click_button(page, "breed from picks")
+        page.get_by_text("pick at least one individual first").first.wait_for(timeout=10_000)
+        page.wait_for_timeout(1000)  # the runner polls every 0.5 s: a step would have started by now
+        after = lab.run()
+        assert {k: after[k] for k in ("id", "status", "paused", "generation", "in_flight", "pausing_after")} == \
+            {k: before[k] for k in ("id", "status", "paused", "generation", "in_flight", "pausing_after")}
+        assert len(lab.generations(before["id"])) == before["generation"]
+    finally:
+        lab.post("/api/run/mode", {"mode": "fitness"})
+
+
+def test_marks_are_idempotent_through_the_api(lab):
+    run = lab.wait_idle()
+    g = run["generation"] - 1
+    body = {"generation": g, "index": 0, "action": "veto"}
+    first, again = lab.post("/api/selection", body), lab.post("/api/selection", body)
+    assert first["recorded"] and not again["recorded"] and again["action_id"] == first["action_id"]
+    vetoes = [a for a in lab.get(f"/api/runs/{run['id']}/actions") if (a["generation"], a["index"], a["action"])
+              == (g, 0, "veto")]
+    assert len(vetoes) == 1
+    assert first["applies_at"] == run["generation"]  # nothing in flight: the next generation takes it
