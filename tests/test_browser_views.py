@@ -189,3 +189,75 @@ def test_marks_are_idempotent_through_the_api(lab):
               == (g, 0, "veto")]
     assert len(vetoes) == 1
     assert first["applies_at"] == run["generation"]  # nothing in flight: the next generation takes it
+
+
+def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, tmp_path):
+    """In process (the hub's client views are read directly): our own camera moves are not
+    taken for the user's; a drag on the canvas is; then a new generation leaves the camera
+    where the user put it, and *back to the population* frames it again."""
+    import numpy as np
+    import viser
+
+    from app.lab import Lab, LabOptions
+    from app.runs.store import Store
+    from app.viewer import tableaux
+    from app.viewer.view import LabView
+    from browser_support import REPO, free_port
+
+    text = (REPO / "bodies" / "small.body").read_text()
+    store = Store(tmp_path)
+    lab = Lab(store, LabOptions(body_name="small", body_text=text, preset="smoke", backend="serial",
+                                start_paused=True))
+    port = free_port()
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    hub = LabView(server, lab)
+    pg = None
+    try:
+        run_id = lab.start()
+
+        def generation(n):
+            lab.step()
+            wait_until(lambda: len(store.generations(run_id)) == n + 1 and lab.snapshot().status in (
+                "paused", "finished"), 60, what=f"generation {n}")
+            lab.flush_events()
+
+        generation(0)
+        pg = browser.new_page(viewport=VIEWPORT)
+        pg.goto(f"http://127.0.0.1:{port}/")
+        pg.wait_for_selector("canvas", timeout=30_000)
+        cv = wait_until(lambda: next(iter(hub.clients.values()), None), 30, what="the tab's view")
+        _population(pg, lab.snapshot().settings["evolution"]["families"])
+        framed = tableaux.camera_for(hub.population)
+        wait_until(lambda: np.allclose(cv.client.camera.position, framed[0], atol=0.02), 20,
+                   what="the browser at our framing")
+        pg.wait_for_timeout(1500)  # its reports of our move have come back
+        assert not cv.camera_moved
+
+        pg.mouse.move(300, 600)
+        pg.mouse.down()
+        pg.mouse.move(450, 560, steps=8)
+        pg.mouse.up()
+        wait_until(lambda: cv.camera_moved, 20, what="the drag to count as the user's move")
+
+        def settled():  # the orbit controls glide on a little after the mouse is released
+            a = np.array(cv.client.camera.position)
+            pg.wait_for_timeout(700)
+            return np.allclose(a, cv.client.camera.position, atol=1e-3)
+
+        wait_until(settled, 20, 0.0, "the camera to come to rest")
+        where = np.array(cv.client.camera.position)
+        generation(1)
+        pg.wait_for_timeout(1000)
+        assert np.allclose(cv.client.camera.position, where, atol=0.05)  # left where the user put it
+
+        cv.back_to_population()  # what the button does (it shows only away from the population)
+        framed = tableaux.camera_for(hub.population)
+        wait_until(lambda: np.allclose(cv.client.camera.position, framed[0], atol=0.02), 20, what="framed again")
+        assert not cv.camera_moved
+    finally:
+        if pg is not None:
+            pg.close()
+        lab.shutdown()
+        hub.close()
+        server.stop()
+        store.close()
