@@ -30,7 +30,8 @@ def resume(lab: Lab = Depends(get_lab)):
 
 @router.post("/step", response_model=Ack, dependencies=CHANGES)
 def step(lab: Lab = Depends(get_lab)):
-    """Run one generation (also while paused; in aesthetic mode: breed from the picks)."""
+    """Run one generation (also while paused; in aesthetic mode: breed from the picks, 422
+    "pick at least one individual first" without any, and nothing changes)."""
     lab.step()
     return Ack(run_id=lab.current_run_id)
 

@@ -23,5 +23,7 @@ def _individual(req: SelectionRequest) -> tuple[int, int]:
 
 @router.post("/selection", response_model=SelectionResult, dependencies=CHANGES)
 def selection(req: SelectionRequest, lab: Lab = Depends(get_lab)):
+    """Mark an individual; idempotent (the same pending action again: ``recorded`` false);
+    ``applies_at`` is the generation whose breeding takes it."""
     g, i = _individual(req)
     return lab.mark(req.run_id, g, i, req.action)
