@@ -5,7 +5,8 @@ deterministic) is evolved for ``--generations`` generations in four ways, each i
 data directory, with ``--workers`` worker processes:
 
 1. headless: the runner alone, as ``evolab run`` does;
-2. lab, no client: the Lab with the Viser scene and GUI running (animation thread at work);
+2. lab, no client: the Lab with the Viser hub running (every browser tab has its own scene
+   and GUI, so with no tab the animation thread has nothing to update);
 3. lab + browser, lab tab in the background: Debian's headless Chromium connected to the
    Viser page, receiving and applying every scene update, while another tab is in front
    (so Chromium draws the lab at about 1 frame/s);
@@ -165,8 +166,9 @@ def main() -> None:
     print(f"  lab + browser drawing        {res['lab_browser_drawing_evaluations_per_s']:7.1f} evaluations/s"
           f"  ({res['lab_browser_drawing_vs_headless']:.1%} of headless; software WebGL at {fg_fps or 0:.1f}"
           f" frames/s on the workers' CPUs)")
-    print(f"  scene updates (server side)  median {res['scene_hz_median_no_client']:.1f} Hz without a client,"
-          f" {res['scene_hz_median_browser']:.1f} Hz with the browser (min {res['scene_hz_min_browser']:.1f} Hz)")
+    hz = lambda v: "–" if v is None else f"{v:.1f}"  # noqa: E731  (None: no tab, nothing updated)
+    print(f"  scene updates (server side)  median {hz(res['scene_hz_median_no_client'])} Hz without a client,"
+          f" {hz(res['scene_hz_median_browser'])} Hz with the browser (min {hz(res['scene_hz_min_browser'])} Hz)")
 
 
 if __name__ == "__main__":
