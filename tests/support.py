@@ -72,3 +72,9 @@ def evolab(*args, check: bool = True, timeout: float = 300):
     if check and r.returncode != 0:
         raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
     return r
+
+
+def stats_without_time(gens) -> list[dict]:
+    """Generation statistics (dicts, or records with ``to_dict``) without their wall-clock
+    ``seconds``: what must be identical between two runs of one seed."""
+    return [{k: v for k, v in (g if isinstance(g, dict) else g.to_dict()).items() if k != "seconds"} for g in gens]

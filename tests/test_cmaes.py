@@ -27,7 +27,7 @@ from evolution.individual import Evaluation, Individual
 from evolution.settings import EvolutionSettings
 from sim.parser import load_body
 from sim.settings import PhysicsSettings
-from support import evolab
+from support import evolab, stats_without_time
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
@@ -41,9 +41,6 @@ def config(seed=5, variant="cpg", generations=4) -> RunConfig:
     return replace(cfg, evolution=replace(SETTINGS, generations=generations), physics=PhysicsSettings(episode_steps=80),
                    record_every=10)
 
-
-def stats_without_time(gens):
-    return [{k: v for k, v in (g if isinstance(g, dict) else g.to_dict()).items() if k != "seconds"} for g in gens]
 
 
 def headless(tmp_path, name, backend, workers=None, listener=None, cfg=None):

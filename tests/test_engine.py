@@ -21,15 +21,12 @@ from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import evolab, newest_run_done
+from support import evolab, newest_run_done, stats_without_time
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 
-
-def stats_without_time(gens):
-    return [{k: v for k, v in g.items() if k != "seconds"} for g in gens]
 
 
 def small_config(seed=3, generations=4, variant="sin"):

@@ -22,7 +22,7 @@ from app.runs.runner import Runner
 from app.runs.store import DB_NAME, Store
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import MAX_BODY_BYTES, MAX_SEGMENTS, load_body
-from support import degenerate_body, free_port, newest_run_done
+from support import degenerate_body, free_port, newest_run_done, stats_without_time
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
@@ -119,9 +119,6 @@ def test_disk_full_during_a_commit_stops_the_run_and_keeps_the_completed_generat
 def _ignore_sigint():  # what a shell does for a command started with `&`
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-
-def stats_without_time(gens):
-    return [{k: v for k, v in g.items() if k != "seconds"} for g in gens]
 
 
 def test_sigint_stops_a_backgrounded_run_and_resume_gives_the_uninterrupted_statistics(tmp_path):
