@@ -15,12 +15,12 @@ from .errors import Conflict, InvalidRequest, LabError, NotFound, Starting
 from .events import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
 from .service import Lab, LabOptions
 from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, LiveGeneration, Progress, RunSnapshot,
-                    Replay, RunSummary, SelectionResult, Trajectory)
+                    Replay, RunRow, RunSummary, SelectionResult, Trajectory)
 
 __all__ = [
     "ACTIONS", "BACKENDS", "BODY_NAME", "MAX_BODY_BYTES", "MAX_SEGMENTS", "MODELS", "MODES", "PRESETS", "VARIANTS",
     "Action", "ActionRecord", "BodyView", "Conflict", "GenerationCompleted", "GenerationStats", "IndividualView",
     "InvalidRequest", "Lab", "LabError", "LabOptions", "LiveGeneration", "MarksChanged", "Mode", "NotFound",
-    "Progress", "ProgressMoved", "RunChanged", "RunSnapshot", "RunSummary", "SelectionResult", "Starting",
+    "Progress", "ProgressMoved", "RunChanged", "RunRow", "RunSnapshot", "RunSummary", "SelectionResult", "Starting",
     "StatusChanged", "Trajectory", "Replay",
 ]

@@ -54,8 +54,8 @@ from ..runs.version import code_version
 from .body_input import parse_body_input
 from .errors import Conflict, InvalidRequest, NotFound, Starting
 from .events import EventBus, GenerationCompleted, Listener, MarksChanged, ProgressMoved, RunChanged, StatusChanged
-from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, Progress, RunSnapshot, RunSummary,
-                    SelectionResult, Trajectory)
+from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, Progress, RunRow, RunSnapshot,
+                    RunSummary, SelectionResult, Trajectory)
 
 BUNDLED_WALKER = Path(__file__).resolve().parents[1] / "web" / "static" / "walker.genome.json"
 """The best evolved walker, committed as ``static/walker.genome.json`` (package data of
@@ -193,6 +193,40 @@ class Lab:
                 if cur is not None:
                     self._start_run(cur.run_id)
                 raise InvalidRequest(f"the new run cannot start: {type(e).__name__}: {e}") from None
+            return run_id
+
+    def resume_run(self, run_id: int) -> int:
+        """Make stored run ``run_id`` the current one (the run browser's *resume*): it goes on
+        from its last completed generation (checkpoint and RNG state, like a restart of
+        ``serve``), a finished run for another preset's worth of generations (as
+        :meth:`resume`). Checked (parsed, probed) before the current run stops, which then
+        stays in the store marked stopped; if the stored run cannot start after all, the
+        previous one comes back. The current run itself: :meth:`resume`."""
+        with self._lifecycle:
+            rec = self._store.get_run(run_id)
+            if rec is None:
+                raise NotFound(f"no run {run_id}")
+            cur = self._current
+            if cur is not None and cur.run_id == run_id:
+                self.resume()
+                return run_id
+            cfg = rec.config
+            try:
+                parse_body(cfg.body_text, cfg.body_name)
+            except Exception as e:
+                raise InvalidRequest(f"run {run_id} cannot resume: its body does not build: {e}") from None
+            checked = self._probe(cfg)  # before anything stops: a refusal leaves the current run going
+            self._stop_current()
+            try:
+                self._start_run(run_id, checked=checked)
+            except Exception as e:
+                if cur is not None:
+                    self._start_run(cur.run_id)
+                if isinstance(e, Conflict):
+                    raise
+                raise InvalidRequest(f"run {run_id} cannot resume: {type(e).__name__}: {e}") from None
+            if self._current.runner.finished:
+                self.resume()
             return run_id
 
     def _probe(self, config: RunConfig) -> ProbeResult:
@@ -457,6 +491,15 @@ class Lab:
     def runs(self) -> list[RunSummary]:
         """Every run in the store, newest first."""
         return self._store.list_runs()
+
+    def run_rows(self) -> list[RunRow]:
+        """Every run in the store, newest first, with its model and best fitness (the run browser)."""
+        rows = []
+        for s in self._store.list_runs():
+            rec = self._store.get_run(s.id)
+            best = max((g.best for g in self._store.generations(s.id) if g.best is not None), default=None)
+            rows.append(RunRow(s, rec.config.evolution.model, best))
+        return rows
 
     def run_summary(self, run_id: int) -> RunSummary:
         s = self._store.run_summary(run_id)

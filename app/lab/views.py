@@ -16,7 +16,7 @@ from sim.body import Body
 from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
 
 __all__ = ["ActionRecord", "BodyView", "GenerationStats", "IndividualView", "LiveGeneration", "Progress",
-           "Replay", "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
+           "Replay", "RunRow", "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,17 @@ class RunSnapshot:
         return RunSnapshot(self.id, self.status, self.paused, self.mode, self.generation, None, None, self.best,
                            self.null_fitness, self.body, self.variant, self.preset, self.seed,
                            self.generations_target, None, self.parent_run, self.error)
+
+
+@dataclass(frozen=True)
+class RunRow:
+    """A line of the run browser: a stored run's summary, its evolution model ("family",
+    "ga", "cmaes") and the best fitness of any of its completed generations (None before
+    the first)."""
+
+    run: RunSummary
+    model: str
+    best: float | None
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,81 @@
+"""The run browser's lab side: ``Lab.run_rows`` (every stored run with its model and best
+fitness, newest first) and ``Lab.resume_run`` (a stored run becomes the current one, from
+its last completed generation; a refusal leaves the current run going)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from app.lab import InvalidRequest, Lab, LabOptions, NotFound
+from app.runs.store import Store
+from sim.parser import load_body
+from support import wait_until
+
+REPO = Path(__file__).resolve().parent.parent
+SMALL = load_body(REPO / "bodies" / "small.body")
+
+
+@pytest.fixture
+def lab(tmp_path):
+    store = Store(tmp_path)
+    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
+                                start_paused=True))
+    yield lab
+    lab.shutdown()
+    store.close()
+
+
+def one_generation(lab: Lab) -> None:
+    run_id, done = lab.current_run_id, lab.snapshot().generation
+    lab.step()
+    wait_until(lambda: len(lab.generations(run_id)) > done and lab.snapshot().status == "paused", 60,
+               what="a generation")
+
+
+def test_run_rows_list_every_run_newest_first_with_model_and_best(lab):
+    first = lab.start()
+    one_generation(lab)
+    second = lab.restart(variant="quant-joint")
+    rows = lab.run_rows()
+    assert [r.run.id for r in rows] == [second, first]
+    assert [r.run.variant for r in rows] == ["quant-joint", "sin"]
+    assert rows[0].model == rows[1].model == "family"
+    assert rows[0].best is None  # no generation yet
+    assert rows[1].best == pytest.approx(max(g.best for g in lab.generations(first)))
+
+
+def test_resume_run_makes_a_stored_run_current_from_its_last_generation(lab):
+    first = lab.start()
+    one_generation(lab)
+    second = lab.restart(variant="quant-joint", seed=3)
+    lab.pause()
+    assert lab.resume_run(first) == first
+    snap = lab.snapshot()
+    assert (snap.id, snap.variant) == (first, "sin")
+    assert lab.run_summary(second).status == "stopped"
+    lab.pause()
+    wait_until(lambda: lab.snapshot().status in ("paused", "finished"), 60, what="the resumed run to pause")
+    gens = lab.generations(first)
+    assert [g.generation for g in gens] == list(range(len(gens))) and len(gens) >= 1  # no generation twice
+    assert lab.resume_run(second) == second and lab.snapshot().id == second
+
+
+def test_resume_run_refusals_leave_the_current_run(lab, monkeypatch):
+    first = lab.start()
+    one_generation(lab)
+    runner = lab._current.runner
+    with pytest.raises(NotFound):
+        lab.resume_run(999)
+    second = lab.restart(seed=5)
+    runner = lab._current.runner
+
+    def failing_probe(config):
+        raise InvalidRequest("body small: the probe failed")
+
+    monkeypatch.setattr(lab, "_probe", failing_probe)
+    with pytest.raises(InvalidRequest):
+        lab.resume_run(first)
+    assert lab.current_run_id == second and lab._current.runner is runner  # untouched
+    assert lab.run_summary(first).status == "stopped"
