@@ -187,10 +187,12 @@ def launch_chromium(playwright):
 
 
 def chart(page, label: str) -> dict | None:
-    """The uPlot chart (series labels and data) that has a series called ``label``."""
+    """The uPlot chart that has a series called ``label``: its series names (the legend's
+    labels without their ": VALUE"), ``labels`` as shown, and its data."""
     for c in page.evaluate(UPLOTS_JS):
-        if label in c["series"]:
-            return c
+        names = [str(s).split(": ", 1)[0] for s in c["series"]]
+        if label in names:
+            return {**c, "series": names, "labels": c["series"]}
     return None
 
 

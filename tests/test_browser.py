@@ -248,18 +248,14 @@ def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
     assert saved["size"] == (VIEWPORT["width"], VIEWPORT["height"])  # the whole page, as a PNG
     assert saved["distinct"] > 40 and saved["non_background"] > 0.01, saved  # the humanoids are in it
 
-    # the comparison (Fig. 25): by default every run of the store, then the ones asked for
+    # the comparison (Fig. 25): tick two runs in the Runs tab
     runs = sorted(r["id"] for r in lab.get("/api/runs"))
     runs_in = lambda c: sorted(int(x.split()[1]) for x in c["series"][1:]) if c else None  # noqa: E731
-    wait_until(lambda: runs_in(chart(page, f"run {run['id']} (humanoid, sin)")) == runs, 20, what="all runs compared")
-    field(page, "compare runs", "input").fill(f"{runs[0]}, {run['id']}")
-
-    def compared():  # the GUI may send the typed text just after the click: click until it shows
-        click_button(page, "compare")
-        c = wait_until(lambda: chart(page, f"run {run['id']} (humanoid, sin)"), 5, what="the comparison chart")
-        return c if runs_in(c) == [runs[0], run["id"]] else None
-
-    c = wait_until(compared, 20, 0.3, "the two runs compared")
+    open_tab(page, "Runs")
+    for rid in (runs[0], run["id"]):
+        page.get_by_label(f"compare run {rid}", exact=True).check()
+    c = wait_until(lambda: (lambda c: c if runs_in(c) == [runs[0], run["id"]] else None)(
+        chart(page, f"run {run['id']} (humanoid, sin)")), 20, 0.3, "the two ticked runs compared")
     best = [g["best"] for g in lab.generations(run["id"])]
     assert c["data"][c["series"].index(f"run {run['id']} (humanoid, sin)")][:len(best)] == pytest.approx(best)
 

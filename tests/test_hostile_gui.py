@@ -1,6 +1,6 @@
 """Issue 10 item 4 in the viewer: with a token, every shared control needs it — a shared
 input changed by a client without the token is refused and reverted, and the buttons that
-change what every browser sees (validate, preview, upload, compare, showcase) do nothing
+change what every browser sees (validate, preview, upload, open a run, showcase) do nothing
 for it. Non-ASCII tokens work. In process: viser's callbacks are called as viser calls
 them for a client's message (the value is already set, then every callback runs)."""
 
@@ -58,7 +58,7 @@ def shared_inputs(v):
     return {"seed": (g.run.seed, 99), "preset": (g.run.preset, "thesis" if g.run.preset.value != "thesis" else "smoke"),
             "variant": (g.run.variant, "quant-joint" if g.run.variant.value != "quant-joint" else "sin"),
             "body name": (g.body.name, "evil"), "body text": (g.body.text, "basesegment 0\n"),
-            "compare runs": (g.graphs.compare_runs, "1, 2"), "showcase generation": (g.showcase.generation, 3)}
+            "showcase generation": (g.showcase.generation, 3)}
 
 
 def test_shared_inputs_are_reverted_without_the_token(view):
@@ -79,11 +79,11 @@ def test_shared_inputs_change_with_the_token(view):
     assert not view.allowed(7)
 
 
-@pytest.mark.parametrize("button", ["validate", "preview", "upload", "compare", "show elite"])
+@pytest.mark.parametrize("button", ["validate", "preview", "upload", "back to the current run", "show elite"])
 def test_view_changing_buttons_need_the_token(view, button):
     g = view.gui
     handle = {"validate": g.body.validate, "preview": g.body.preview, "upload": g.body.upload,
-              "compare": g.graphs.compare, "show elite": g.showcase.show_elite}[button]
+              "back to the current run": g.runs.back, "show elite": g.showcase.show_elite}[button]
     status_before, view_before = g.body.status.content, view.view
     client = client_sets(handle, handle.value)
     view.submit(lambda: None).result(10)  # anything submitted has run

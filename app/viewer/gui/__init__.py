@@ -25,6 +25,7 @@ from .body_tab import BodyTab
 from .common import fmt
 from .graphs_tab import GraphsTab
 from .run_tab import RunTab
+from .runs_tab import RunsTab
 from .selection_tab import SelectionTab
 from .showcase_tab import ShowcaseTab
 
@@ -49,6 +50,8 @@ class LabGui:
             self.selection = SelectionTab(gui, self)
         with tabs.add_tab("Graphs", icon="chart-line"):
             self.graphs = GraphsTab(gui, self)
+        with tabs.add_tab("Runs", icon="list-details"):
+            self.runs = RunsTab(gui, self)
         with tabs.add_tab("Body", icon="pencil"):
             self.body = BodyTab(gui, self)
         with tabs.add_tab("Showcase", icon="movie"):
@@ -147,6 +150,7 @@ class LabGui:
         err = f"\n\n⚠️ {info.error}" if info.error else ""
         self.status.content = " · ".join(parts) + "  \n" + tail + err
         self.selection.show_mode(info.mode)
+        self.runs.follow()  # the run browser: on RunChanged, GenerationCompleted, StatusChanged
 
     def show_progress(self, generation: int, done: int, total: int, elapsed: float) -> None:
         frac = done / total if total else 0.0

@@ -1,125 +1,272 @@
 """The Graphs tab, after the thesis: best and mean fitness with the null-AI's as a dashed
 line (Fig. 14a, Fig. 25); dropped and rejected fractions (Fig. 14b); the fraction of
 families that learned by mimicking (Fig. 14c); seconds per generation (Fig. 14d); several
-runs' best fitness on one graph (Fig. 25); and, beyond the thesis, how long the best
-individual stayed upright and how far it went (the walking measures)."""
+runs' best fitness on one graph (Fig. 25, the runs ticked in the Runs tab); and, beyond the
+thesis, how long the best individual stayed upright and how far it went (the walking
+measures).
+
+Readable by construction (issue 11 item 6): generation ticks are whole numbers (uPlot's
+``incrs``), every axis has a title with its unit and room for its values (``size``), the
+legend shows each series' latest value in its label (uPlot's live legend shows "--"
+until the pointer is over the plot, so it is off), and the ranges are set from the data,
+a single generation included. The builders below are pure functions of the stored
+statistics (tested without a browser); :class:`GraphsTab` only hands their output to
+viser. Any graph opens large in viser's own modal (the icon at its top right on hover).
+"""
 
 from __future__ import annotations
 
-import re
+from dataclasses import dataclass
 
 import numpy as np
 
 from ...lab import NotFound
-from .common import empty, series
+from .common import series
 
 MAX_COMPARE = 8
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+GENERATION_INCRS = (1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 2500, 5000, 10000)
+"""Tick steps on a generation axis: whole numbers only (uPlot picks the smallest that
+leaves ``space`` pixels between ticks)."""
+PADDING = (14, 18, 0, 4)  # top, right, bottom, left in CSS px: the last tick's value is not cut off
+LEGEND = {"show": True, "live": False}
+ASPECT = 1.35
+FRACTION = (0.0, 1.0)
 
 
+# ---- pure builders (no viser) ----------------------------------------------------------------
+def generation_range(xs) -> tuple[float, float]:
+    """The x range of generations ``xs``: first to last; one generation sits in the middle of
+    a unit-wide range (so its only tick is its own whole number), none gives (0, 1)."""
+    xs = np.asarray(xs, float)
+    if xs.size == 0:
+        return 0.0, 1.0
+    lo, hi = float(xs.min()), float(xs.max())
+    return (lo - 0.5, hi + 0.5) if hi <= lo else (lo, hi)
+
+
+def value_range(*columns, floor: float | None = None, ceil: float | None = None) -> tuple[float, float]:
+    """A y range holding every finite value of ``columns`` with 8 % margin; a single value
+    (or equal values) gets a margin of 10 % of its size (at least 0.05); no finite value
+    gives (0, 1). ``floor``/``ceil`` clamp it (a fraction stays within 0 … 1)."""
+    vals = np.concatenate([np.asarray(c, float).ravel() for c in columns]) if columns else np.zeros(0)
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        lo, hi = 0.0, 1.0
+    else:
+        lo, hi = float(vals.min()), float(vals.max())
+        pad = 0.08 * (hi - lo) if hi > lo else max(0.1 * abs(hi), 0.05)
+        lo, hi = lo - pad, hi + pad
+    if floor is not None:
+        lo = max(lo, floor)
+    if ceil is not None:
+        hi = min(hi, ceil)
+    return lo, hi
+
+
+def last_value(values) -> float | None:
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(v[-1]) if v.size else None
+
+
+def legend_label(name: str, values, digits: int = 3, unit: str = "") -> str:
+    """``name: VALUE`` with the series' latest finite value (``name: –`` before there is one).
+    The name comes first and never contains ': ', so tests and tools can split it off."""
+    v = last_value(values)
+    return f"{name}: –" if v is None else f"{name}: {v:.{digits}f}{unit}"
+
+
+def series_name(label: str) -> str:
+    """The series' name in a :func:`legend_label`."""
+    return label.split(": ", 1)[0]
+
+
+def generation_axis() -> dict:
+    return {"label": "generation", "incrs": GENERATION_INCRS, "space": 40, "size": 34, "labelSize": 18}
+
+
+def value_axis(label: str, side: int = 3, scale: str = "y", size: int = 58) -> dict:
+    return {"label": label, "scale": scale, "side": side, "size": size, "labelSize": 18,
+            **({"grid": {"show": False}} if side == 1 else {})}
+
+
+@dataclass(frozen=True)
+class Chart:
+    """What one uPlot shows: its data columns (x first), series, scales and axes."""
+
+    data: tuple
+    series: tuple
+    scales: dict
+    axes: tuple
+
+
+def _col(gens, key: str) -> np.ndarray:
+    return np.array([np.nan if getattr(g, key) is None else float(getattr(g, key)) for g in gens], float)
+
+
+def _x_scale(x) -> dict:
+    return {"time": False, "auto": False, "range": generation_range(x)}
+
+
+def run_charts(gens, null_fitness: float | None = None) -> dict[str, Chart]:
+    """The five graphs of one run from its generation statistics (oldest first): ``fitness``,
+    ``fractions``, ``mimic``, ``seconds``, ``walking``. A generation without its own null-AI
+    fitness uses the run's (``null_fitness``); a walking measure not recorded is a gap."""
+    if gens:
+        x = np.array([g.generation for g in gens], float)
+        col = lambda key: _col(gens, key)  # noqa: E731
+    else:  # viser's uPlot never recovers its x-scale from empty columns: one gap at 0
+        x = np.zeros(1)
+        col = lambda key: np.full(1, np.nan)  # noqa: E731
+    best, mean, nulls = col("best"), col("mean"), col("null_fitness")
+    if gens and null_fitness is not None:
+        nulls = np.where(np.isnan(nulls), float(null_fitness), nulls)
+    xs = _x_scale(x if gens else ())
+    dropped, rejected, mimic = col("dropped"), col("rejected"), col("learned_by_mimicking")
+    seconds, upright, forward = col("seconds"), col("best_upright_s"), col("best_forward_m")
+    gen = {"label": "generation"}
+    return {
+        "fitness": Chart(
+            (x, best, mean, nulls),
+            (gen, series(legend_label("best", best), "#1f77b4"), series(legend_label("mean", mean), "#ff7f0e"),
+             series(legend_label("null-AI", nulls), "#7f7f7f", (6, 4))),
+            {"x": xs, "y": {"auto": False, "range": value_range(best, mean, nulls)}},
+            (generation_axis(), value_axis("fitness (§7.1.4, no unit)"))),
+        "fractions": Chart(
+            (x, dropped, rejected),
+            (gen, series(legend_label("dropped", dropped, 2), "#d62728"),
+             series(legend_label("rejected", rejected, 2), "#9467bd")),
+            {"x": xs, "y": {"auto": False, "range": FRACTION}},
+            (generation_axis(), value_axis("fraction of families (0-1)"))),
+        "mimic": Chart(
+            (x, mimic),
+            (gen, series(legend_label("learned by mimicking", mimic, 2), "#2ca02c")),
+            {"x": xs, "y": {"auto": False, "range": FRACTION}},
+            (generation_axis(), value_axis("fraction of families (0-1)"))),
+        "seconds": Chart(
+            (x, seconds),
+            (gen, series(legend_label("seconds", seconds, 1, " s"), "#8c564b")),
+            {"x": xs, "y": {"auto": False, "range": value_range(seconds, floor=0.0)}},
+            (generation_axis(), value_axis("wall time per generation (s)"))),
+        "walking": Chart(
+            (x, upright, forward),
+            (gen, series(legend_label("best upright", upright, 1, " s"), "#17becf"),
+             {**series(legend_label("best forward", forward, 2, " m"), "#e377c2"), "scale": "m"}),
+            {"x": xs, "y": {"auto": False, "range": value_range(upright, floor=0.0)},
+             "m": {"auto": False, "range": value_range(forward)}},
+            (generation_axis(), value_axis("upright (s)"), value_axis("forward (m)", side=1, scale="m", size=50))),
+    }
+
+
+def comparison_chart(runs) -> Chart:
+    """Best fitness by generation of several runs on one graph (Fig. 25): ``runs`` is a list
+    of (RunSummary, [best of generation 0, 1, …]); shorter runs end in a gap."""
+    n = max((len(b) for _, b in runs), default=0)
+    x = np.arange(max(n, 1), dtype=float)
+    data, lines, ys = [x], [{"label": "generation"}], []
+    for k, (rec, bests) in enumerate(runs):
+        y = np.full(len(x), np.nan)
+        y[:len(bests)] = bests
+        ys.append(y)
+        data.append(y)
+        lines.append(series(legend_label(f"run {rec.id} ({rec.body}, {rec.variant})", y), COLORS[k % len(COLORS)]))
+    return Chart(tuple(data), tuple(lines),
+                 {"x": _x_scale(x if n else ()), "y": {"auto": False, "range": value_range(*ys)}},
+                 (generation_axis(), value_axis("best fitness (§7.1.4, no unit)")))
+
+
+# ---- the tab ----------------------------------------------------------------------------------
 class GraphsTab:
+    """``show(run_id)``: one run's graphs (the current run, unless this viewer opened
+    another: :meth:`open`); ``compare(run_ids)``: the comparison graph (the Runs tab's ticks)."""
+
     def __init__(self, gui, panel):
         self.gui = gui
         self.panel = panel
-        x_scale = {"x": {"time": False, "auto": True}}
-        unit = {**x_scale, "y": {"auto": False, "range": (0, 1)}}
-        self.fitness = gui.add_uplot(
-            empty(4), ({"label": "generation"}, series("best", "#1f77b4"), series("mean", "#ff7f0e"),
-                       series("null-AI", "#7f7f7f", (6, 4))),
-            title="fitness (Fig. 14a)", scales=x_scale, aspect=1.6)
-        self.fractions = gui.add_uplot(
-            empty(3), ({"label": "generation"}, series("dropped", "#d62728"), series("rejected", "#9467bd")),
-            title="dropped / rejected (Fig. 14b)", scales=unit, aspect=1.6)
-        self.mimic = gui.add_uplot(
-            empty(2), ({"label": "generation"}, series("learned by mimicking", "#2ca02c")),
-            title="learned by mimicking (Fig. 14c)", scales=unit, aspect=1.6)
-        self.seconds = gui.add_uplot(
-            empty(2), ({"label": "generation"}, series("seconds", "#8c564b")),
-            title="seconds per generation (Fig. 14d)", scales=x_scale, aspect=1.6)
-        self.walking = gui.add_uplot(
-            empty(3), ({"label": "generation"}, series("best upright (s)", "#17becf"),
-                       series("best forward (m)", "#e377c2")),
-            title="best upright seconds and forward metres", scales=x_scale, aspect=1.6)
+        self.opened: int | None = None  # a run opened in the Runs tab (None: follow the current run)
+        self.shown: int | None = None  # the run whose graphs are on screen
+        self.heading = gui.add_markdown("no run yet")
+        self.hint = gui.add_markdown("To see a graph large, point at it and click the icon at its top right.")
+        empty = run_charts([])
+        self.charts = {}
+        for key, title in (("fitness", "fitness (Fig. 14a)"), ("fractions", "dropped / rejected (Fig. 14b)"),
+                           ("mimic", "learned by mimicking (Fig. 14c)"), ("seconds", "seconds per generation (Fig. 14d)"),
+                           ("walking", "best upright seconds and forward metres")):
+            c = empty[key]
+            self.charts[key] = gui.add_uplot(c.data, c.series, title=title, scales=c.scales, axes=c.axes,
+                                             legend=LEGEND, padding=PADDING, aspect=ASPECT)
         gui.add_divider()
-        self.compare_runs = panel.shared(gui.add_text("compare runs", "", hint="run ids, e.g. '1, 3, 4'; empty:"
-                                                                                f" the newest {MAX_COMPARE} runs"))
-        self.compare = gui.add_button("compare", icon="chart-dots")
-        self.compare.on_click(panel.gated(lambda e: panel.view.submit(panel.guard(self.show_comparison))))
-        self.comparison = None
-        self._compared: set[int] = set()
+        self.comparison_info = gui.add_markdown("comparison (Fig. 25): tick runs in the Runs tab")
         self.comparison_folder = gui.add_folder("comparison (Fig. 25)")
+        self.comparison = None
+        self.compared: tuple[int, ...] = ()
 
-    def show(self, run_id: int) -> None:
-        """The run's statistics, generation by generation."""
+    def show(self, run_id: int | None) -> None:
+        """Refresh the graphs for ``run_id`` (the current run on the lab's events); a run this
+        viewer opened stays on screen instead (its graphs are redrawn only if it is that run)."""
+        target = self.opened if self.opened is not None else run_id
+        if target is None or (target != run_id and target == self.shown):
+            return
+        self._draw(target)
+
+    def open(self, run_id: int | None) -> None:
+        """Show ``run_id``'s graphs until :meth:`open` (None: the current run's again)."""
+        self.opened = run_id
+        target = run_id if run_id is not None else self.panel.lab.current_run_id
+        if target is not None:
+            self._draw(target)
+
+    def _draw(self, run_id: int) -> None:
         lab = self.panel.lab
         try:
             gens = lab.generations(run_id)
+            rec = lab.run_summary(run_id)
         except NotFound:  # not (or no longer) in the store
-            gens = []
+            gens, rec = [], None
+        self.shown = run_id
         self.panel.showcase.set_generations(len(gens))
-        if not gens:
-            for chart, n in ((self.fitness, 4), (self.fractions, 3), (self.mimic, 2), (self.seconds, 2),
-                             (self.walking, 3)):
-                chart.data = empty(n)
-            return
-        null = lab.snapshot().null_fitness
-        x = np.array([g.generation for g in gens], float)
-        col = lambda k: np.array([float(getattr(g, k) or 0.0) for g in gens], float)  # noqa: E731
-        nulls = np.array([g.null_fitness if g.null_fitness is not None else (null or 0.0) for g in gens], float)
-        self.fitness.data = (x, col("best"), col("mean"), nulls)
-        self.fractions.data = (x, col("dropped"), col("rejected"))
-        self.mimic.data = (x, col("learned_by_mimicking"))
-        self.seconds.data = (x, col("seconds"))
-        nan = lambda k: np.array([np.nan if getattr(g, k) is None else float(getattr(g, k)) for g in gens])  # noqa: E731
-        self.walking.data = (x, nan("best_upright_s"), nan("best_forward_m"))
+        null = rec.null_fitness if rec is not None else None
+        for key, c in run_charts(gens, null).items():
+            h = self.charts[key]
+            h.scales, h.axes, h.series, h.data = c.scales, c.axes, c.series, c.data
+        which = "current run" if run_id == lab.current_run_id else "opened read-only; the current run goes on"
+        self.heading.content = (f"**run {run_id}** ({which}) · {len(gens)} complete generation"
+                                f"{'' if len(gens) == 1 else 's'}" + (f" · {rec.body} · {rec.variant}" if rec else ""))
 
     def follow(self, run_id: int) -> None:
-        """Keep the comparison current (by default: the newest runs, this one included)."""
-        if self.comparison is None or run_id in self._compared or not self.compare_runs.value.strip():
-            self.show_comparison(quiet=True)
+        """A generation of ``run_id`` completed: redraw the comparison if it holds that run."""
+        if run_id in self.compared:
+            self.compare(list(self.compared))
 
-    def show_comparison(self, quiet: bool = False) -> None:
-        """Best fitness of several runs on one graph (Fig. 25)."""
+    def compare(self, run_ids) -> str:
+        """Best fitness of ``run_ids`` (at most :data:`MAX_COMPARE`, unknown ones left out) on
+        the comparison graph; none: the graph goes away. Returns what it shows."""
         lab = self.panel.lab
-        say = (lambda text: None) if quiet else self.panel.say
-        text = self.compare_runs.value.strip()
-        if text:
-            try:
-                ids = [int(t) for t in re.split(r"[,\s]+", text) if t][:MAX_COMPARE]
-            except ValueError:
-                say("⚠️ compare runs: give run ids separated by commas, e.g. '1, 3'")
-                return
-        else:
-            ids = sorted(r.id for r in lab.runs()[:MAX_COMPARE])
         runs = []
-        for rid in ids:
+        for rid in list(dict.fromkeys(int(r) for r in run_ids))[:MAX_COMPARE]:
             try:
                 runs.append((lab.run_summary(rid), [g.best for g in lab.generations(rid)]))
             except NotFound:
-                say(f"⚠️ compare runs: no run {rid}")
-                return
-        runs = [(rec, b) for rec, b in runs if b]
+                continue
+        self.compared = tuple(rec.id for rec, _ in runs)
         if not runs:
-            say("⚠️ compare runs: none of them has a complete generation yet")
-            return
-        n = max(len(b) for _, b in runs)
-        data = [np.arange(n, dtype=float)]
-        lines = [{"label": "generation"}]
-        for k, (rec, b) in enumerate(runs):
-            y = np.full(n, np.nan)
-            y[:len(b)] = b
-            data.append(y)
-            lines.append(series(f"run {rec.id} ({rec.body}, {rec.variant})", COLORS[k % len(COLORS)]))
-        if self.comparison is not None and [x["label"] for x in self.comparison.series] == [
-                x["label"] for x in lines]:
-            self.comparison.data = tuple(data)  # same runs: new points only (keeps the user's zoom)
-        else:
+            if self.comparison is not None:
+                self.comparison.remove()
+                self.comparison = None
+            self.comparison_info.content = "comparison (Fig. 25): tick runs in the Runs tab"
+            return "no run ticked for the comparison"
+        c = comparison_chart(runs)
+        if self.comparison is not None and len(self.comparison.series) == len(c.series):
+            h = self.comparison
+            h.scales, h.series, h.data = c.scales, c.series, c.data
+        else:  # a new number of series: a new chart (viser sends data and series separately)
             if self.comparison is not None:
                 self.comparison.remove()
             with self.comparison_folder:
-                self.comparison = self.gui.add_uplot(
-                    tuple(data), tuple(lines), title="best fitness by run (Fig. 25)",
-                    scales={"x": {"time": False, "auto": True}}, aspect=1.4)
-        self._compared = {rec.id for rec, _ in runs}
-        if not quiet:
-            self.panel.say(f"comparing runs {', '.join(str(r.id) for r, _ in runs)}")
+                self.comparison = self.gui.add_uplot(c.data, c.series, title="best fitness by run (Fig. 25)",
+                                                     scales=c.scales, axes=c.axes, legend=LEGEND, padding=PADDING,
+                                                     aspect=ASPECT)
+        text = f"comparing runs {', '.join(str(r) for r in self.compared)}"
+        self.comparison_info.content = f"comparison (Fig. 25): {text.removeprefix('comparing ')}"
+        return text

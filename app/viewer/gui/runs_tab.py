@@ -1,0 +1,185 @@
+"""The Runs tab, the run browser (issue 11 item 1): every run in the store, newest first
+(id, body, preset, variant, model, seed, status, generations, best, parent run), and per
+run *open* (its graphs, generations and elites in this viewer, read-only, while the current
+run keeps evolving; *back to the current run* returns), *resume* (it becomes the current
+run, :meth:`~app.lab.Lab.resume_run`) and a *compare* tick that puts its best-fitness curve
+on the comparison graph (Fig. 25) — no run ids to type.
+
+viser has no table widget: the table is markdown, each run's controls one labelled row
+(``run N``: a button group *open* / *resume*, and a checkbox *compare run N*). The opened
+run is this tab's own state (one per viewer once each browser tab has its own GUI); the
+view may own it instead (``view.open_run``), and then calls :meth:`RunsTab.open`.
+"""
+
+from __future__ import annotations
+
+import inspect
+import threading
+
+from ...lab import NotFound
+from .common import fmt
+
+MAX_GENERATION_LINES = 12  # the opened run's last generations listed (the graphs hold them all)
+
+
+def run_table(rows, current: int | None, opened: int | None) -> str:
+    """The markdown table of the run browser (``rows``: :class:`~app.lab.RunRow`, newest first)."""
+    if not rows:
+        return "no run in the store yet"
+    lines = ["| run | body | preset | variant | model | seed | status | gens | best | parent |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        s = r.run
+        tags = [t for t, on in (("current", s.id == current), ("open", s.id == opened)) if on]
+        parent = "–" if s.parent_run is None else (
+            f"{s.parent_run}" + (f" (g {s.parent_generation})" if s.parent_generation is not None else ""))
+        rid = f"**{s.id}**" + (f" ({', '.join(tags)})" if tags else "")
+        lines.append(f"| {rid} | {s.body} | {s.preset} | {s.variant} | {r.model} | {s.seed} | {s.status} |"
+                     f" {s.generations_done}/{s.generations_target} | {fmt(r.best)} | {parent} |")
+    return "\n".join(lines)
+
+
+def generation_lines(gens) -> str:
+    """The opened run's last generations: best, mean and its elite (markdown)."""
+    if not gens:
+        return "no complete generation yet"
+    shown = gens[-MAX_GENERATION_LINES:]
+    head = "" if len(shown) == len(gens) else f"last {len(shown)} of {len(gens)} generations\n\n"
+    lines = ["| generation | best | mean | elite |", "|---|---|---|---|"]
+    lines += [f"| {g.generation} | {fmt(g.best)} | {fmt(g.mean)} | #{g.elite_index} |" for g in reversed(shown)]
+    return head + "\n".join(lines)
+
+
+class RunsTab:
+    def __init__(self, gui, panel):
+        self.gui = gui
+        self.panel = panel
+        self.opened: int | None = None
+        self._lock = threading.RLock()
+        self._rows: dict[int, tuple] = {}  # run id -> (button group, compare checkbox)
+        self.heading = gui.add_markdown("following the current run")
+        self.back = gui.add_button("back to the current run", icon="arrow-back-up", visible=False)
+        self.back.on_click(panel.gated(lambda e: self.open_clicked(None)))
+        self.opened_folder = gui.add_folder("opened run", visible=False)
+        with self.opened_folder:
+            self.generations = gui.add_markdown("")
+            self.elite_generation = gui.add_number("elite of generation", 0, min=0, step=1)
+            self.show_elite = gui.add_button("show this elite", icon="trophy")
+            self.show_elite.on_click(panel.gated(lambda e: panel.view.submit(panel.guard(self._show_elite))))
+        self.table = gui.add_markdown("")
+        self.rows_folder = gui.add_folder("open · resume · compare")
+        self.follow()
+
+    # ---- what the view calls ------------------------------------------------------------------
+    def follow(self) -> None:
+        """The runs changed (a new run, a generation completed, a status changed): refresh the
+        table, add rows for new runs, redraw the opened run's generations."""
+        lab = self.panel.lab
+        rows = lab.run_rows()
+        current = lab.current_run_id
+        with self._lock:
+            self.table.content = run_table(rows, current, self.opened)
+            ids = [r.run.id for r in rows]
+            if ids != list(self._rows):
+                self._rebuild(ids)
+        if self.opened is not None:
+            self._show_opened()
+
+    def open(self, run_id: int | None) -> None:
+        """Show run ``run_id`` in this viewer (graphs, generations, elites), read-only; None:
+        back to the current run."""
+        with self._lock:
+            self.opened = run_id
+        self.panel.graphs.open(run_id)
+        self.back.visible = run_id is not None
+        self.opened_folder.visible = run_id is not None
+        if run_id is None:
+            self.heading.content = "following the current run"
+        else:
+            self._show_opened()
+        self.follow()
+
+    @property
+    def ticked(self) -> list[int]:
+        """The runs ticked for the comparison graph."""
+        with self._lock:
+            return sorted(rid for rid, (_, box) in self._rows.items() if box.value)
+
+    # ---- rows ------------------------------------------------------------------------------------
+    def _rebuild(self, ids: list[int]) -> None:
+        """One row per run, newest first (the ticks survive)."""
+        ticked = {rid for rid, (_, box) in self._rows.items() if box.value}
+        for group, box in self._rows.values():
+            group.remove()
+            box.remove()
+        self._rows = {}
+        with self.rows_folder:
+            for rid in ids:
+                group = self.gui.add_button_group(f"run {rid}", ("open", "resume"))
+                group.on_click(self._row_click(rid))
+                box = self.panel.shared(self.gui.add_checkbox(f"compare run {rid}", rid in ticked))
+                box.on_update(lambda e: self._compare())
+                self._rows[rid] = (group, box)
+
+    def _row_click(self, run_id: int):
+        open_it = self.panel.gated(lambda e: self.open_clicked(run_id))
+        resume_it = self.panel.control(lambda e: self._resume(run_id), slow=True)
+
+        def clicked(event):
+            (open_it if event.target.value == "open" else resume_it)(event)
+
+        return clicked
+
+    def open_clicked(self, run_id: int | None) -> None:
+        """*open* / *back*: the view's ``open_run`` if it has one (it calls :meth:`open`), else here."""
+        try:
+            fn = getattr(self.panel.view, "open_run", None)
+            if fn is not None:
+                fn(run_id)
+            if self.opened != run_id or fn is None:
+                self.open(run_id)
+            self.panel.say("" if run_id is None else f"run {run_id} opened read-only; the current run goes on")
+        except NotFound as e:
+            self.panel.say(f"{e}")
+
+    def _resume(self, run_id: int) -> str:
+        lab = self.panel.lab
+        lab.resume_run(run_id)
+        if self.opened is not None:
+            self.open(None)
+        done = len(lab.generations(run_id))
+        return f"run {run_id} is the current run, going on from generation {done}"
+
+    def _compare(self) -> None:
+        self.panel.say(self.panel.graphs.compare(self.ticked))
+
+    # ---- the opened run ------------------------------------------------------------------------
+    def _show_opened(self) -> None:
+        rid = self.opened
+        lab = self.panel.lab
+        try:
+            rec = lab.run_summary(rid)
+            gens = lab.generations(rid)
+        except NotFound:
+            self.heading.content = f"run {rid} is no longer in the store"
+            return
+        self.heading.content = (f"**run {rid} opened** (read-only) · {rec.body} · {rec.preset} · {rec.variant} ·"
+                                f" seed {rec.seed} · {rec.status}; the current run ({lab.current_run_id}) goes on")
+        self.generations.content = generation_lines(gens)
+        self.elite_generation.max = max(0, len(gens) - 1)
+
+    def _show_elite(self) -> None:
+        """The opened run's elite of the chosen generation in the showcase (the view's
+        ``showcase(generation, run_id)``; a view whose showcase knows only the current run
+        can show the opened run's elites when that run is the current one)."""
+        view, rid, g = self.panel.view, self.opened, int(self.elite_generation.value)
+        if rid is None:
+            return
+        if "run_id" in inspect.signature(view.showcase).parameters:
+            text = view.showcase(g, run_id=rid)
+        elif rid == self.panel.lab.current_run_id:
+            text = view.showcase(g)
+        else:
+            text = (f"this viewer replays only the current run's elites; resume run {rid} to replay its elites"
+                    " (its generations are listed above)")
+        self.panel.say(text)
