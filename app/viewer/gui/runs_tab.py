@@ -23,19 +23,20 @@ MAX_GENERATION_LINES = 12  # the opened run's last generations listed (the graph
 
 
 def run_table(rows, current: int | None, opened: int | None) -> str:
-    """The markdown table of the run browser (``rows``: :class:`~app.lab.RunRow`, newest first)."""
+    """The markdown table of the run browser (``rows``: :class:`~app.lab.RunRow`, newest
+    first). Six columns fit the panel: *setup* is body · preset · variant · model · seed."""
     if not rows:
         return "no run in the store yet"
-    lines = ["| run | body | preset | variant | model | seed | status | gens | best | parent |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| run | setup | status | gens | best | parent |", "|---|---|---|---|---|---|"]
     for r in rows:
         s = r.run
         tags = [t for t, on in (("current", s.id == current), ("open", s.id == opened)) if on]
         parent = "–" if s.parent_run is None else (
             f"{s.parent_run}" + (f" (g {s.parent_generation})" if s.parent_generation is not None else ""))
         rid = f"**{s.id}**" + (f" ({', '.join(tags)})" if tags else "")
-        lines.append(f"| {rid} | {s.body} | {s.preset} | {s.variant} | {r.model} | {s.seed} | {s.status} |"
-                     f" {s.generations_done}/{s.generations_target} | {fmt(r.best)} | {parent} |")
+        setup = f"{s.body} · {s.preset} · {s.variant} · {r.model} · seed {s.seed}"
+        lines.append(f"| {rid} | {setup} | {s.status} | {s.generations_done}/{s.generations_target} |"
+                     f" {fmt(r.best)} | {parent} |")
     return "\n".join(lines)
 
 
@@ -151,7 +152,8 @@ class RunsTab:
         return f"run {run_id} is the current run, going on from generation {done}"
 
     def _compare(self) -> None:
-        self.panel.say(self.panel.graphs.compare(self.ticked))
+        text = self.panel.graphs.compare(self.ticked)
+        self.panel.say(text + (" (the Graphs tab)" if self.ticked else ""))
 
     # ---- the opened run ------------------------------------------------------------------------
     def _show_opened(self) -> None:
