@@ -169,7 +169,7 @@ def test_a_graph_opens_large(lab, page):
     modal = page.locator(".mantine-Modal-content .uplot")
     modal.first.wait_for(timeout=10_000)
     small = plot.locator(".uplot").first.bounding_box()
-    large = modal.first.bounding_box()
-    assert large["width"] > 1.5 * small["width"], (small, large)
+    wait_until(lambda: modal.first.bounding_box()["width"] > 1.5 * small["width"], 10, 0.2,
+               f"the large graph to be wider than 1.5 x {small['width']:.0f} px")
     page.keyboard.press("Escape")
     assert not page.errors, page.errors

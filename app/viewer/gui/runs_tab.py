@@ -7,8 +7,8 @@ on the comparison graph (Fig. 25) — no run ids to type.
 
 viser has no table widget: the table is markdown, each run's controls one labelled row
 (``run N``: a button group *open* / *resume*, and a checkbox *compare run N*). The opened
-run is this tab's own state (one per viewer once each browser tab has its own GUI); the
-view may own it instead (``view.open_run``), and then calls :meth:`RunsTab.open`.
+run is this tab's own state (one per viewer once each browser tab has its own GUI); a view
+that keeps it too (``view.open_run``) is told first.
 """
 
 from __future__ import annotations
@@ -118,8 +118,8 @@ class RunsTab:
             for rid in ids:
                 group = self.gui.add_button_group(f"run {rid}", ("open", "resume"))
                 group.on_click(self._row_click(rid))
-                box = self.panel.shared(self.gui.add_checkbox(f"compare run {rid}", rid in ticked))
-                box.on_update(lambda e: self._compare())
+                box = self.gui.add_checkbox(f"compare run {rid}", rid in ticked)
+                box.on_update(self.panel.gated(lambda e: self._compare()))  # what this viewer sees
                 self._rows[rid] = (group, box)
 
     def _row_click(self, run_id: int):
@@ -132,22 +132,26 @@ class RunsTab:
         return clicked
 
     def open_clicked(self, run_id: int | None) -> None:
-        """*open* / *back*: the view's ``open_run`` if it has one (it calls :meth:`open`), else here."""
+        """*open* / *back to the current run*."""
         try:
-            fn = getattr(self.panel.view, "open_run", None)
-            if fn is not None:
-                fn(run_id)
-            if self.opened != run_id or fn is None:
-                self.open(run_id)
+            self._open_here(run_id)
             self.panel.say("" if run_id is None else f"run {run_id} opened read-only; the current run goes on")
         except NotFound as e:
             self.panel.say(f"{e}")
+
+    def _open_here(self, run_id: int | None) -> None:
+        """The view's ``open_run`` first where the view keeps the opened run (a per-tab
+        view), then this tab, its graphs and the showcase's range (:meth:`open`)."""
+        fn = getattr(self.panel.view, "open_run", None)
+        if fn is not None:
+            fn(run_id)
+        self.open(run_id)
 
     def _resume(self, run_id: int) -> str:
         lab = self.panel.lab
         lab.resume_run(run_id)
         if self.opened is not None:
-            self.open(None)
+            self._open_here(None)  # the resumed run is the current one: follow it
         done = len(lab.generations(run_id))
         return f"run {run_id} is the current run, going on from generation {done}"
 
