@@ -79,3 +79,16 @@ def test_resume_run_refusals_leave_the_current_run(lab, monkeypatch):
         lab.resume_run(first)
     assert lab.current_run_id == second and lab._current.runner is runner  # untouched
     assert lab.run_summary(first).status == "stopped"
+
+
+def test_resume_run_of_a_finished_run_goes_on(lab):
+    first = lab.start()
+    target = lab.run_summary(first).generations_target
+    lab.resume()  # to its end (the smoke preset: a few small generations)
+    wait_until(lambda: lab.snapshot().status == "finished", 120, what="the run to finish")
+    second = lab.restart(seed=9)
+    lab.pause()
+    lab.resume_run(first)
+    wait_until(lambda: len(lab.generations(first)) > target, 120, what="a generation past the old target")
+    lab.pause()
+    assert lab.current_run_id == first and lab.run_summary(second).status == "stopped"

@@ -146,3 +146,39 @@ def test_runs_tab_lists_opens_compares_and_resumes(lab_view):
     assert g.runs._resume(a).startswith(f"run {a} is the current run")
     assert lab.current_run_id == a
     lab.pause()
+
+
+def test_resume_needs_the_token(tmp_path):
+    from types import SimpleNamespace
+
+    from app.lab.access import AccessPolicy
+
+    text = (REPO / "bodies" / "small.body").read_text()
+    store = Store(tmp_path)
+    lab = Lab(store, LabOptions(body_name="small", body_text=text, preset="smoke", backend="serial", start_paused=True))
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    view = LabView(server, lab, policy=AccessPolicy.for_bind("127.0.0.1", (), "s3cret"))
+    try:
+        a = lab.start()
+        b = lab.restart(seed=2)
+        lab.flush_events()
+        wait_until(lambda: a in view.gui.runs._rows, 10, what="a row for run a")
+        group = view.gui.runs._rows[a][0]
+        notes = []
+        client = SimpleNamespace(add_notification=lambda title, body, **kw: notes.append(title))
+        group._impl.value = "resume"
+        for cb in list(group._impl.update_cb):  # what viser does for a click
+            cb(SimpleNamespace(client=client, client_id=7, target=group))
+        view.submit(lambda: None).result(30)
+        assert notes == ["token required"] and lab.current_run_id == b
+        view._tokens[7] = SimpleNamespace(value="s3cret")
+        for cb in list(group._impl.update_cb):
+            cb(SimpleNamespace(client=client, client_id=7, target=group))
+        view.submit(lambda: None).result(60)
+        assert lab.current_run_id == a
+        assert view.gui.message.content.startswith(f"run {a} is the current run")
+    finally:
+        lab.shutdown()
+        view.close()
+        server.stop()
+        store.close()
