@@ -82,16 +82,37 @@ def test_the_comparison_holds_one_curve_per_run_with_gaps_after_the_shorter():
 
 
 # ---- the Runs tab in process ---------------------------------------------------------------------
+def viewer(server, lab, **kw):
+    """(hub, the panels' view): the one shared view, or a browser tab's own view where the
+    hub makes one per client (``connect``; tests/support.py's FakeClient stands for the tab)."""
+    hub = LabView(server, lab, **kw)
+    if not hasattr(hub, "connect"):
+        return hub, hub
+    from support import FakeClient
+
+    return hub, hub.connect(FakeClient(server))
+
+
+def give_token(view, token: str) -> None:
+    """The client (id 7) typed ``token`` into its token field."""
+    from types import SimpleNamespace
+
+    if hasattr(view, "_tokens"):  # one shared view: a token field per client
+        view._tokens[7] = SimpleNamespace(value=token)
+    else:  # a tab's own view: its own field
+        view._token_field = SimpleNamespace(value=token)
+
+
 @pytest.fixture
 def lab_view(tmp_path):
     text = (REPO / "bodies" / "small.body").read_text()
     store = Store(tmp_path)
     lab = Lab(store, LabOptions(body_name="small", body_text=text, preset="smoke", backend="serial", start_paused=True))
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    view = LabView(server, lab)
+    hub, view = viewer(server, lab)
     yield lab, view
     lab.shutdown()
-    view.close()
+    hub.close()
     server.stop()
     store.close()
 
@@ -157,7 +178,7 @@ def test_resume_needs_the_token(tmp_path):
     store = Store(tmp_path)
     lab = Lab(store, LabOptions(body_name="small", body_text=text, preset="smoke", backend="serial", start_paused=True))
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    view = LabView(server, lab, policy=AccessPolicy.for_bind("127.0.0.1", (), "s3cret"))
+    hub, view = viewer(server, lab, policy=AccessPolicy.for_bind("127.0.0.1", (), "s3cret"))
     try:
         a = lab.start()
         b = lab.restart(seed=2)
@@ -167,18 +188,21 @@ def test_resume_needs_the_token(tmp_path):
         notes = []
         client = SimpleNamespace(add_notification=lambda title, body, **kw: notes.append(title))
         group._impl.value = "resume"
-        for cb in list(group._impl.update_cb):  # what viser does for a click
-            cb(SimpleNamespace(client=client, client_id=7, target=group))
+
+        def click():  # what viser does for a click
+            for cb in list(group._impl.update_cb):
+                cb(SimpleNamespace(client=client, client_id=7, target=group))
+
+        click()
         view.submit(lambda: None).result(30)
         assert notes == ["token required"] and lab.current_run_id == b
-        view._tokens[7] = SimpleNamespace(value="s3cret")
-        for cb in list(group._impl.update_cb):
-            cb(SimpleNamespace(client=client, client_id=7, target=group))
+        give_token(view, "s3cret")
+        click()
         view.submit(lambda: None).result(60)
         assert lab.current_run_id == a
         assert view.gui.message.content.startswith(f"run {a} is the current run")
     finally:
         lab.shutdown()
-        view.close()
+        hub.close()
         server.stop()
         store.close()

@@ -218,15 +218,13 @@ class Lab:
             checked = self._probe(cfg)  # before anything stops: a refusal leaves the current run going
             self._stop_current()
             try:
-                self._start_run(run_id, checked=checked)
+                self._start_run(run_id, checked=checked, extend=True)
             except Exception as e:
                 if cur is not None:
                     self._start_run(cur.run_id)
                 if isinstance(e, Conflict):
                     raise
                 raise InvalidRequest(f"run {run_id} cannot resume: {type(e).__name__}: {e}") from None
-            if self._current.runner.finished:
-                self.resume()
             return run_id
 
     def _probe(self, config: RunConfig) -> ProbeResult:
@@ -247,9 +245,11 @@ class Lab:
         except ValueError as e:  # an unknown preset or variant, a negative seed
             raise InvalidRequest(str(e)) from None
 
-    def _start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None) -> None:
+    def _start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None,
+                   extend: bool = False) -> None:
         """Build and start the run's loop (the caller holds the lifecycle lock); a stored run
-        without ``checked`` is probed first (its null-AI then never runs on a lab thread)."""
+        without ``checked`` is probed first (its null-AI then never runs on a lab thread);
+        ``extend``: a finished run goes on for another preset's worth of generations."""
         rec = self._store.get_run(run_id)
         cfg = rec.config
         body = parse_body(cfg.body_text, cfg.body_name)
@@ -270,7 +270,8 @@ class Lab:
         live = None
         if runner.heads is not None:
             live = self._live_of(runner, runner.next_generation - 1, runner.last_stats, runner.heads, body)
-        cur = _Current(run_id, runner, evaluator, body, rec.parent_run, self._thread(runner, None))
+        more = runner.settings.generations if extend and runner.finished else None
+        cur = _Current(run_id, runner, evaluator, body, rec.parent_run, self._thread(runner, more))
         with self._lock:
             self._current, self._live, self._error = cur, live, None
         self._events.publish(RunChanged(run_id))
