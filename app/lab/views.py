@@ -16,7 +16,7 @@ from sim.body import Body
 from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
 
 __all__ = ["ActionRecord", "BodyView", "GenerationStats", "IndividualView", "LiveGeneration", "Progress",
-           "Replay", "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
+           "Replay", "RunRow", "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,17 @@ class RunSnapshot:
         """What a status display shows (progress and the in-flight counter left out):
         the lab pushes a status event only when this changes."""
         return replace(self, in_flight=None, progress=None, settings=None)
+
+
+@dataclass(frozen=True)
+class RunRow:
+    """A line of the run browser: a stored run's summary, its evolution model ("family",
+    "ga", "cmaes") and the best fitness of any of its completed generations (None before
+    the first)."""
+
+    run: RunSummary
+    model: str
+    best: float | None
 
 
 @dataclass(frozen=True)
