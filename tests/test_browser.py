@@ -16,10 +16,17 @@ from pathlib import Path
 
 import pytest
 
+from app.viewer.style import MARK_COLORS, lighten
 from browser_support import (INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
                              dismiss_notifications, field, launch_chromium, open_tab, region_stats, wait_until)
 
 browser = pytest.mark.browser
+
+COLOR_JS = """([name, index]) => {
+  const node = window.__viserSceneTree.getState()[name];
+  const C = node && node.message && node.message.props.batched_colors;
+  return C ? Array.from(C.slice(3 * index, 3 * index + 3)) : null;
+}"""
 
 SMALL_SEGMENTS = 4
 HUMANOID_SEGMENTS = 18
@@ -77,7 +84,7 @@ def test_population_renders(lab, page):
     n = run["settings"]["evolution"]["families"]
     wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS, 30, what="the batched mesh")
     labels = wait_until(lambda: [t for t in page.evaluate(LABELS_JS) if t.startswith("#")], 20, what="labels")
-    assert len(labels) == n and any("★ elite" in t for t in labels)
+    assert len(labels) == n and sum(t.endswith(" ★") for t in labels) == 1  # short: "#3 4.81", the elite ★
     dismiss_notifications(page)
     stats = wait_until(lambda: _rendered(page), 30, 0.5, "a non-blank canvas")
     assert stats["distinct"] > 40, stats
@@ -132,8 +139,9 @@ def test_click_an_individual_and_favour_it(lab, page):
         return ind if ind["mark"] == "favour" and "favour" in ind["actions"] else None
 
     wait_until(stored, 15, what="the favour mark in the API")
-    wait_until(lambda: any(t.startswith(f"▶ #{k} ") and "favoured" in t for t in page.evaluate(LABELS_JS)), 10,
-               what="the favoured label in the scene")
+    favoured = list(lighten(MARK_COLORS["favour"]))  # selected and favoured (labels stay short)
+    wait_until(lambda: page.evaluate(COLOR_JS, ["/lab/box", k * SMALL_SEGMENTS]) == favoured, 10,
+               what="the favoured colour in the scene")
     page.get_by_text(f"generation {g}, #{k}: favour").first.wait_for(timeout=10_000)  # the history
 
 
@@ -328,9 +336,10 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         assert view.stage.instances == 3 * len(ev.body.segments)
         assert view.stage.loop_seconds == pytest.approx(max(len(e.frames) for e in evals) * evals[0].frame_dt)
         texts = [t for t, _ in tab.labels]
-        assert "★ elite" in texts[2] and "favoured" in texts[1]
+        assert texts[2].endswith(" ★") and tuple(tab.colors[1]) == MARK_COLORS["favour"]
+        before = tuple(tab.colors[0])
         view._on_pick(0)
-        assert view.selected == 0 and texts[0] != view.stage.tableau.labels[0][0]
+        assert view.selected == 0 and tuple(view.stage.tableau.colors[0]) == lighten(before)
     finally:
         lab.shutdown()
         view.close()

@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from .meshes import ShapeGroup, shape_groups, signature
+from .framing import LABEL_SCALE
 from .tableaux import Tableau, stack_tracks
 
 
@@ -126,7 +127,7 @@ class Stage:
                 self._labels[i].position = p
             else:
                 self._labels.append(self.scene.add_label(f"/lab/labels/{i}", text, position=p,
-                                                                anchor="bottom-center", font_screen_scale=0.8))
+                                                                anchor="bottom-center", font_screen_scale=LABEL_SCALE))
 
     def set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
         with self._lock:

@@ -5,15 +5,19 @@ colours and labels. The builders here are pure: they take what the lab returned 
 a tableau, so the viewer builds them off every thread that matters (the event thread or
 the view's worker) and the stage only swaps arrays.
 
-* population (thesis §8, Fig. 14's runs): the current generation's heads side by side in
-  rows of up to ten along y, spaced from the body's size, replaying their episodes in one
-  loop as long as the longest; an episode that stopped early (dropped, rejected,
-  stopped-late, failed) holds its last pose until the loop restarts;
+* population (thesis §8, Fig. 14's runs): the current generation's heads in a grid that
+  fills the canvas (:mod:`app.viewer.framing` picks the columns for the count and a 16:10
+  canvas), spaced from the body's size, replaying their episodes in one loop as long as
+  the longest; an episode that stopped early (dropped, rejected, stopped-late, failed)
+  holds its last pose until the loop restarts. Labels are short (``#3 4.81``, the elite
+  ``★``); the details are in the selection panel;
 * waiting: the new run's body at rest until its first generation completes;
-* showcase (Fig. 12/13): a generation's elite alone next to the null-AI (all motors off),
-  with filmstrips of both at 0.8 s intervals behind them. The null-AI's fitness evaluation
-  stops when it drops below 75 % (§7.1.4); the showcase re-runs the same deterministic
-  passive simulation to the end of the episode so the whole fall is shown;
+* showcase (Fig. 12/13): a generation's elite alone at full size next to the null-AI (all
+  motors off), with filmstrips of both at 0.8 s intervals behind them. A fitness
+  evaluation stops when the body drops below 75 % (§7.1.4); the showcase re-runs the same
+  deterministic simulations to the end of the episode (``Lab.elite_full``,
+  ``Lab.null_fall``) so both filmstrips cover the whole episode, and the elite's marks
+  where its evaluation stopped (a label, paler poses after it);
 * preview: an edited body at rest as DART builds it.
 """
 
@@ -26,9 +30,9 @@ import numpy as np
 from sim.episode import Episode
 from sim.world import segment_geometry
 
-from .style import ELITE_COLOR, MARK_WORDS, NEUTRAL_COLOR, NULL_COLOR, individual_color, lighten
+from . import framing
+from .style import ELITE_COLOR, NEUTRAL_COLOR, NULL_COLOR, individual_color, lighten
 
-PER_ROW = 10
 FILMSTRIP_DT = 0.8  # s between filmstrip poses, as in the thesis' figures
 
 
@@ -50,6 +54,7 @@ class Tableau:
     run_id: int | None = None
     generation: int | None = None
     info: dict = field(default_factory=dict)
+    boxes: np.ndarray | None = None  # (B, 2, 3) the rest box (lo, hi) of each body shown, where it stands: the camera frames them
 
 
 def rest_box(frame: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarray]:
@@ -57,17 +62,6 @@ def rest_box(frame: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarray]
     sizes = np.array([np.asarray(s, float) for _, s in geometry]).reshape(-1, 3)
     p = frame[:, :3].astype(float)
     return (p - sizes / 2.0).min(axis=0), (p + sizes / 2.0).max(axis=0)
-
-
-def grid_offsets(n: int, dx: float, dy: float) -> np.ndarray:
-    """Rows of up to ``PER_ROW`` along y (index 0 leftmost seen from the front, +x), further
-    rows behind (−x); centred on y = 0."""
-    cols = min(n, PER_ROW)
-    out = np.zeros((n, 3))
-    for i in range(n):
-        r, c = divmod(i, PER_ROW)
-        out[i] = (-r * dx, (c - (cols - 1) / 2.0) * dy, 0.0)
-    return out
 
 
 def stack_tracks(frames: list[np.ndarray], offsets: np.ndarray) -> np.ndarray:
@@ -90,8 +84,23 @@ def rest_pose(body, physics) -> np.ndarray:
 
 
 # ---- population ---------------------------------------------------------------------------
+LABEL_LIFT = 0.06  # of the body's height: a label's anchor above the head
+
+
+def label_text(index: int, fitness: float | None, elite: bool) -> str:
+    """A population label: index and fitness (None: the index alone, for crowded grids), ★
+    for the elite; the details are in the selection panel."""
+    return f"#{index}" + ("" if fitness is None else f" {fitness:.2f}") + (" ★" if elite else "")
+
+
+def spacing(lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
+    """(least dx, dy): rows and columns of a population grid, from the body's rest box."""
+    size, height = hi - lo, float(hi[2])
+    return 2.0 * size[0], size[1] + max(0.12 * height, 0.08)
+
+
 def population(live, physics, selected: int | None = None) -> Tableau:
-    """The heads of ``live`` (a LiveGeneration) side by side, coloured and labelled."""
+    """The heads of ``live`` (a LiveGeneration) in a grid, coloured and labelled."""
     geometry = segment_geometry(live.body, physics)
     recorded = [h.evaluation.frames if h.evaluation is not None else None for h in live.heads]
     recorded = [f if f is not None and len(f) else None for f in recorded]
@@ -99,40 +108,39 @@ def population(live, physics, selected: int | None = None) -> Tableau:
     rest = first[:1] if first is not None else rest_pose(live.body, physics)[None]
     frames = [f if f is not None else rest for f in recorded]  # unrecorded: at rest
     lo, hi = rest_box(rest[0], geometry)
-    size = hi - lo
-    height = float(hi[2])
-    dy = max(size[1], 0.5 * height, 0.4) * 1.25 + 0.25
-    dx = max(size[0], 0.5 * height) + 1.2 * height + 0.5
-    offsets = grid_offsets(len(frames), dx, dy)
+    n = len(frames)
+    min_dx, dy = spacing(lo, hi)
+    widest = label_text(max(n - 1, 0), 88.88, True)  # the layout does not change with the fitness values
+    lift = LABEL_LIFT * float(hi[2])
+    (cols, dx, elevation, stagger), clashes = framing.choose_grid(n, lo, hi, dy, [widest] * n, lift, min_dx)
+    short = clashes > 0  # too many for index and fitness: the index alone (the fitness is in the panel)
+    if short:
+        (cols, dx, elevation, stagger), _ = framing.choose_grid(n, lo, hi, dy, [label_text(n - 1, None, True)] * n, lift, min_dx)
+    offsets = framing.grid_offsets(n, cols, dx, dy, stagger)
     dt = next((h.evaluation.frame_dt for h in live.heads if h.evaluation is not None and h.evaluation.frame_dt),
               0.02)
-    tab = Tableau("population", geometry, frames, offsets, np.zeros((len(frames), 3), np.uint8), [], dt,
+    tab = Tableau("population", geometry, frames, offsets, np.zeros((n, 3), np.uint8), [], dt,
                   (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), live.run_id, live.generation,
-                  {"top": height, "center": (lo + hi) / 2.0})
+                  {"top": float(hi[2]), "center": (lo + hi) / 2.0, "columns": cols, "elevation": elevation,
+                   "short_labels": short},
+                  np.stack([offsets + lo, offsets + hi], axis=1))
     tab.colors, tab.labels = population_looks(live, tab, selected)
     return tab
 
 
 def population_looks(live, tab: Tableau, selected: int | None) -> tuple[np.ndarray, list]:
-    """Colours and labels of a population: outcome, elite ★, human mark, selection ▶."""
+    """Colours (outcome, elite, human mark, lighter when selected) and short labels."""
     elite = live.elite_index
     colors, labels = [], []
     c = tab.info["center"]
+    lift = tab.info["top"] * (1.0 + LABEL_LIFT)
     for i, h in enumerate(live.heads):
         ev = h.evaluation
         mark = live.marks[i] if i < len(live.marks) else None
         outcome = ev.outcome.value if ev is not None else "failed"
         colors.append(individual_color(outcome, i == elite, mark, i == selected))
-        text = f"#{i} {h.fitness:.3f}"
-        if ev is not None and ev.outcome.value != "failed":  # how long it stayed up, how far it went
-            text += f" · {ev.upright_s:.1f} s · {ev.forward_m:.1f} m"
-        if i == elite:
-            text += " ★ elite"
-        if mark:
-            text += f" · {MARK_WORDS.get(mark, mark)}"
-        if i == selected:
-            text = "▶ " + text
-        labels.append((text, tab.offsets[i] + np.array([c[0], c[1], tab.info["top"] + 0.08])))
+        fitness = None if tab.info.get("short_labels") else h.fitness
+        labels.append((label_text(i, fitness, i == elite), tab.offsets[i] + np.array([c[0], c[1], lift])))
     return np.array(colors, np.uint8), labels
 
 
@@ -151,71 +159,119 @@ def waiting(run_id: int, body, physics, null_evaluation) -> Tableau | None:
                    ev.frame_dt or 0.02, (lo, hi), run_id)
 
 
-def preview(body, physics) -> tuple[Tableau, str]:
-    """The edited body at rest as DART builds it (real ``Episode(body).pose()``), and its caption."""
+def preview(body, physics, current=None) -> tuple[Tableau, str]:
+    """The edited body at rest as DART builds it (real ``Episode(body).pose()``), and its
+    caption; with ``current`` (the run's body) the two stand side by side, the edited one
+    on the right. (A tableau's tracks share one geometry, so the pair is one track whose
+    segments are both bodies'.)"""
     rest = rest_pose(body, physics)
     geometry = segment_geometry(body, physics)
     lo, hi = rest_box(rest, geometry)
     text = (f"preview: {body.name} — {len(body.segments)} segments, {len(body.joints)} joints,"
             f" {body.dof} DOF, {hi[2]:.2f} m tall")
-    tab = Tableau("preview", geometry, [rest[None]], np.zeros((1, 3)), np.array([NEUTRAL_COLOR], np.uint8),
-                  [(text, np.array([0.0, 0.0, hi[2] + 0.1]))], 0.02, (lo, hi))
-    return tab, text
+    if current is None:
+        tab = Tableau("preview", geometry, [rest[None]], np.zeros((1, 3)), np.array([NEUTRAL_COLOR], np.uint8),
+                      [(text, np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] * (1 + LABEL_LIFT)]))],
+                      0.02, (lo, hi))
+        return tab, text
+    c_rest = rest_pose(current, physics)
+    c_geometry = segment_geometry(current, physics)
+    c_lo, c_hi = rest_box(c_rest, c_geometry)
+    gap = 0.3 * max(hi[2], c_hi[2]) + 0.2
+    shift = np.array([0.0, c_hi[1] - lo[1] + gap, 0.0])  # the edited body right of the current one
+    moved = rest.copy()
+    moved[:, :3] += shift.astype(np.float32)
+    frame = np.concatenate([c_rest, moved])[None]
+    all_lo, all_hi = np.minimum(c_lo, lo + shift), np.maximum(c_hi, hi + shift)
+    labels = [(f"current: {current.name}, {len(current.segments)} segments, {c_hi[2]:.2f} m",
+               np.array([(c_lo[0] + c_hi[0]) / 2, (c_lo[1] + c_hi[1]) / 2, c_hi[2] * (1 + LABEL_LIFT)])),
+              (f"edited: {body.name}, {len(body.segments)} segments, {hi[2]:.2f} m",
+               np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] * (1 + LABEL_LIFT)]) + shift)]
+    tab = Tableau("preview", c_geometry + geometry, [frame], np.zeros((1, 3)), np.array([NEUTRAL_COLOR], np.uint8),
+                  labels, 0.02, (all_lo, all_hi), info={"segments": (len(c_geometry), len(geometry))},
+                  boxes=np.array([(c_lo, c_hi), (lo + shift, hi + shift)]))
+    return tab, text + f", next to the current body ({current.name})"
 
 
 # ---- showcase ----------------------------------------------------------------------------------
+SHOWCASE_ELEVATION = 0.62  # rad (~35°): the filmstrips behind show above the two replays in front
+STRIP_BEHIND = 3.0  # the filmstrips stand this many body heights behind the replays
+ROW_BEHIND = 1.5  # and this many apart
+STRIP_LINE = 7  # filmstrip poses in a line at most (a 10 s episode's 13 poses make two lines)
+
+
 def showcase(run_id: int | None, generation: int | None, elite, stats, body, physics, null_frames,
-             title: str | None = None) -> Tableau:
-    """The elite of ``generation`` (``elite``: its Trajectory) replaying alone next to the
-    null-AI's fall, with filmstrips of both at 0.8 s intervals (Fig. 12/13). ``title``
-    replaces the elite's label (e.g. the bundled walker, ``stats`` then unused)."""
+             title: str | None = None, stopped_at: float | None = None) -> Tableau:
+    """The elite of ``generation`` (``elite``: its Trajectory, re-simulated over the whole
+    episode when possible) replaying alone at full size next to the null-AI's fall, with
+    filmstrips of both at 0.8 s intervals behind them (Fig. 12/13). ``stopped_at`` (s) is
+    where the elite's fitness evaluation stopped (§7.1.4): its filmstrip's poses after it
+    are paler and the first of them says so. ``title`` replaces the elite's label (e.g. the
+    bundled walker; ``stats`` then unused)."""
     idx, dt, frames = elite.index, elite.frame_dt, elite.frames
     geometry = segment_geometry(body, physics)
     lo, hi = rest_box(frames[0], geometry)
     size = hi - lo
     height = float(hi[2])
-    w = max(size[1], 0.5 * height, 0.4) * 1.3 + 0.3
-    tracks, offsets, colors, labels = [], [], [], []
-    top = height + 0.1
+    tracks, offsets, colors, labels, boxes = [], [], [], [], []
+    lift = np.array([(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, height * (1.0 + LABEL_LIFT)])
 
     def add(fr, off, color, label=None):
+        off = np.asarray(off, float)
         tracks.append(fr)
-        offsets.append(np.asarray(off, float))
+        offsets.append(off)
         colors.append(color)
+        boxes.append((off + lo, off + hi))
         if label:
-            labels.append((label, np.asarray(off, float) + np.array([0.0, 0.0, top])))
+            labels.append((label, off + lift))
 
-    add(frames, (0.0, -w * 0.6, 0.0), ELITE_COLOR,
-        title or f"elite #{idx} of generation {generation}: fitness {stats.best:.3f}")
+    pair = size[1] / 2.0 + max(0.3 * height, 0.2)
+    if title is None:
+        title = f"elite #{idx}, generation {generation}: {stats.best:.3f}"
+    if stopped_at is not None and stopped_at < (len(frames) - 1) * dt - 1e-9:
+        title += f" · evaluation stopped at {stopped_at:.1f} s"
+    add(frames, (0.0, -pair if null_frames is not None else 0.0, 0.0), ELITE_COLOR, title)
     if null_frames is not None:
-        add(null_frames, (0.0, w * 0.6, 0.0), NULL_COLOR, "null-AI (motors off)")
+        add(null_frames, (0.0, pair, 0.0), NULL_COLOR, "null-AI (motors off)")
     step = max(1, int(round(FILMSTRIP_DT / dt)))
-    rows = [("elite", frames, ELITE_COLOR)] + ([("null-AI", null_frames, NULL_COLOR)] if null_frames is not None
-                                               else [])
-    row_dx = max(size[0], 0.5 * height) + 1.3 * height + 0.8
-    strip = max(0.8 * size[1], 0.45 * height, 0.4) + 0.15  # filmstrip poses may overlap a little
-    for r, (name, fr, color) in enumerate(rows):
+    rows = [("elite", frames, ELITE_COLOR, stopped_at)]
+    if null_frames is not None:
+        rows.append(("null-AI", null_frames, NULL_COLOR, None))
+    behind = STRIP_BEHIND * height + size[0]
+    row_dx = max(2.0 * size[0], ROW_BEHIND * height)
+    strip = max(0.8 * size[1], 0.5 * height, 0.4) + 0.15  # filmstrip poses may overlap a little
+    line = 0
+    for r, (name, fr, color, stop) in enumerate(rows):
         picks = list(range(0, len(fr), step))
+        per = -(-len(picks) // -(-len(picks) // STRIP_LINE))  # lines of at most STRIP_LINE poses, evenly filled
+        marked = False
         for j, k in enumerate(picks):
-            y = (j - (len(picks) - 1) / 2.0) * strip
-            add(fr[k:k + 1], (-(r + 1) * row_dx, y, 0.0), lighten(color, 0.15),
-                f"{name} t = {k * dt:.1f} s" if j == 0 else f"{k * dt:.1f} s")
+            if j and j % per == 0:
+                line += 1
+            y = (j % per - (per - 1) / 2.0) * strip
+            after = stop is not None and k * dt > stop + 1e-9
+            text = f"{name} t = {k * dt:.1f} s" if j == 0 else f"{k * dt:.1f} s" if r == 0 else None
+            if after and not marked:  # (the times are the elite row's; the null-AI's row has the same)
+                text, marked = f"{k * dt:.1f} s: after the stop", True
+            add(fr[k:k + 1], (-behind - line * row_dx, y, 0.0), lighten(color, 0.6 if after else 0.15), text)
+        line += 1
     offsets = np.array(offsets)
     return Tableau("showcase", geometry, tracks, offsets, np.array(colors, np.uint8), labels, dt,
-                   (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), run_id, generation)
+                   (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), run_id, generation,
+                   {"elevation": SHOWCASE_ELEVATION, "stopped_at": stopped_at}, np.array(boxes))
 
 
-def camera_for(tab: Tableau) -> tuple[tuple, tuple]:
-    """(position, look_at) that frames a tableau."""
-    lo, hi = tab.bounds
-    c = (lo + hi) / 2.0
-    width = max(hi[1] - lo[1], 1.0)
-    depth = max(hi[0] - lo[0], 0.5)
-    height = max(hi[2], 0.5)
-    # the showcase's rows stand behind each other: look at them more from above
-    up, reach = (1.05, 0.55) if tab.kind == "showcase" else (0.45, 0.9)
-    d = max(width * 0.75, min(depth * reach, width * 0.9), height * 2.2) + 1.0
-    # look a little right of the centre: the GUI panel covers the right of the canvas
-    look = (float(c[0]), float(c[1] + 0.22 * d), float(height * 0.4))
-    pos = (float(c[0] + depth / 2 + d * 0.9), float(c[1] - d * 0.2), float(height * 0.5 + d * up))
-    return pos, look
+def camera_for(tab: Tableau, aspect: float = framing.DEFAULT_ASPECT, fov: float = framing.DEFAULT_FOV,
+               panel: float = framing.PANEL_FRACTION) -> tuple[tuple, tuple]:
+    """(position, look_at) of the closest camera that shows the whole tableau (every body's
+    box and room for its label) left of the GUI panel of a canvas ``aspect`` wide with a
+    vertical field of view ``fov`` (rad; viser's default 75°), looking from the front and
+    above (:func:`app.viewer.framing.fit`)."""
+    if tab.boxes is not None and len(tab.boxes):
+        points = framing.layout_points(tab.boxes)
+    else:
+        points = framing.box_corners(*tab.bounds)
+    if tab.labels:
+        points = np.concatenate([points, np.array([p for _, p in tab.labels], float)])
+    return framing.fit(points, aspect, fov, panel, tab.info.get("elevation", framing.ELEVATION),
+                       top_px=1.6 * framing.LABEL_EM)
