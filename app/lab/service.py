@@ -454,6 +454,24 @@ class Lab:
                       frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
                       summary["seconds"])
 
+    def elite_full(self, run_id: int, generation: int, seconds: float | None = None,
+                   frame_dt: float = 0.02) -> Replay:
+        """The elite of a stored generation re-simulated over its whole episode (``seconds``
+        long if given) — past the point where its fitness evaluation stopped (§7.1.4: a drop
+        below 75 % ends it) — next to the null-AI's fall, in a child process with a time
+        limit (the showcase's filmstrip). ``stopped_at`` is where the evaluation stopped;
+        the same genome, config and DART give the same poses up to there."""
+        gf = self.export(run_id, generation)  # NotFound: no such run or generation
+        cfg = gf.config
+        try:
+            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT)
+        except ProbeFailed as e:
+            raise InvalidRequest(str(e)) from None
+        stopped = None if gf.steps is None else gf.steps * cfg.physics.control_dt
+        return Replay(f"elite #{gf.index} of generation {generation}", parse_body(cfg.body_text, cfg.body_name),
+                      cfg.physics, frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
+                      summary["seconds"], stopped)
+
     def runs(self) -> list[RunSummary]:
         """Every run in the store, newest first."""
         return self._store.list_runs()

@@ -142,3 +142,4 @@ class Replay:
     upright_s: float | None
     forward_m: float | None
     seconds: float
+    stopped_at: float | None = None  # s: where the stored fitness evaluation stopped (§7.1.4), if it did

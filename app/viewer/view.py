@@ -22,7 +22,6 @@ next generation arrives. Clicking a body selects it.
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 import traceback
@@ -31,9 +30,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..lab import GenerationCompleted, LabError, MarksChanged, ProgressMoved, RunChanged, StatusChanged
+from ..lab import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
 from ..lab.access import AccessPolicy
 from . import tableaux
+from .showcase import elite_showcase, walker_showcase
 from .stage import Stage
 from .style import MARK_WORDS
 
@@ -238,54 +238,26 @@ class LabView:
         self.gui.say("")
 
     def showcase(self, generation: int) -> str:
-        """The elite of ``generation`` (current run) replaying alone next to the null-AI's
-        fall, with filmstrips of both (Fig. 12/13). Slow: call it off the GUI thread."""
-        lab = self.lab
-        run_id = lab.current_run_id
-        if run_id is None:
-            return "the lab is starting"
-        gens = lab.generations(run_id)
-        if not gens:
-            return "no generation is complete yet"
-        if not 0 <= generation < len(gens):
-            return f"run {run_id} has generations 0..{len(gens) - 1}"
-        elite = lab.elite_trajectory(run_id, generation)
-        if elite is None:
-            return f"generation {generation} has no recorded elite trajectory"
-        body, physics = lab.current_body(), lab.physics()
-        try:  # simulated in a child process with a time limit, never on a thread of this server
-            fall = lab.null_fall(elite.frame_dt)
-        except LabError as e:  # the evaluation's own frames (to the drop) rather than nothing
-            print(f"evolab: showcase: {e}", file=sys.stderr)
-            null = lab.null_evaluation()
-            fall = None if null is None else null.frames
-        st = gens[generation]
-        tab = tableaux.showcase(run_id, generation, elite, st, body, physics, fall)
-        with self._lock:
-            self.view = "showcase"
-            self._show(tab, move_camera=True)
-        return (f"elite #{elite.index} of generation {generation} (fitness {st.best:.3f}) next to the null-AI;"
-                f" filmstrips every {tableaux.FILMSTRIP_DT} s behind them")
+        """The elite of ``generation`` (current run) alone next to the null-AI's fall, both
+        over the whole episode (:mod:`app.viewer.showcase`). Slow: call it off the GUI thread."""
+        tab, message = elite_showcase(self.lab, None, generation)
+        if tab is not None:
+            with self._lock:
+                self.view = "showcase"
+                self._show(tab, move_camera=True)
+        return message
 
     def showcase_walker(self) -> str:
-        """The bundled walker (static/walker.genome.json) replaying its whole episode alone
-        next to the null-AI's fall, with filmstrips of both. Slow: call it off the GUI thread."""
-        from ..lab import Trajectory
-
-        r = self.lab.bundled_walker()
-        label = (f"{r.title}: {r.upright_s:.1f} s upright · {r.forward_m:.1f} m" if r.upright_s is not None
-                 else r.title)
-        tab = tableaux.showcase(None, None, Trajectory(0, r.frame_dt, r.frames), None, r.body, r.physics,
-                                r.null_frames, title=label)
+        """The bundled walker next to the null-AI's fall. Slow: call it off the GUI thread."""
+        tab, message = walker_showcase(self.lab)
         with self._lock:
             self.view = "showcase"
             self._show(tab, move_camera=True)
-        return (f"{r.title}: fitness {r.fitness:.3f}, {r.upright_s:.1f} s upright, {r.forward_m:.2f} m forward"
-                f" in {r.seconds:.0f} s, next to the null-AI; filmstrips every {tableaux.FILMSTRIP_DT} s")
+        return message
 
     def preview(self, body) -> str:
-        """The edited body at rest as DART builds it."""
-        tab, text = tableaux.preview(body, self.lab.physics())
+        """The edited body at rest as DART builds it, next to the current run's body."""
+        tab, text = tableaux.preview(body, self.lab.physics(), current=self.lab.current_body())
         with self._lock:
             self.view = "preview"
             self._show(tab, move_camera=True)
