@@ -1,0 +1,181 @@
+"""Framing in a real browser (issue 11 item 3): a real ``evolab serve`` with twelve humanoids
+(the ``interactive`` preset: 12 families), Debian's headless Chromium at 1280×800. The
+page's own camera (three.js: position, view direction, fov, aspect; in viser's z-up world)
+and the bodies' boxes as drawn (every instance's position, orientation and size) are read
+from the page and projected here with a pinhole: every body is at least 1/6 of the canvas
+tall when it stands (its largest height over one replay loop), inside the canvas left of
+the GUI panel, and no two labels overlap."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from browser_support import REPO, VIEWPORT, LabServer, dismiss_notifications, launch_chromium, wait_until
+
+pytestmark = pytest.mark.browser
+
+N = 12
+SEGMENTS = 18
+PANEL_LEFT = 870  # viser's floating GUI panel covers the canvas right of this
+
+CAMERA_JS = """() => {
+  // the page's camera in viser's world (the scene root maps z-up into three's y-up)
+  const m = window.__viserMutable, cam = m.camera;
+  if (!cam) return null;
+  const tree = window.__viserSceneTree.getState();
+  const w = tree[''].wxyz;
+  const Q = cam.quaternion.constructor, V = cam.position.constructor;
+  const inv = new Q(w[1], w[2], w[3], w[0]).invert();
+  cam.updateMatrixWorld();
+  const dir = new V(); cam.getWorldDirection(dir);
+  const up = new V(0, 1, 0).applyQuaternion(cam.quaternion);
+  const r = m.canvas.getBoundingClientRect();
+  return {position: cam.position.clone().applyQuaternion(inv).toArray(),
+          direction: dir.applyQuaternion(inv).toArray(), up: up.applyQuaternion(inv).toArray(),
+          fov: cam.fov, aspect: cam.aspect, canvas: [r.left, r.top, r.width, r.height]};
+}"""
+
+PROBE_JS = """(p) => {
+  // three.js' own projection of one viser-world point, to check the pinhole below
+  const m = window.__viserMutable, cam = m.camera;
+  const w = window.__viserSceneTree.getState()[''].wxyz;
+  const v = new cam.position.constructor(p[0], p[1], p[2]);
+  v.applyQuaternion(new cam.quaternion.constructor(w[1], w[2], w[3], w[0]));
+  cam.updateMatrixWorld();
+  v.project(cam);
+  const r = m.canvas.getBoundingClientRect();
+  return [(v.x + 1) / 2 * r.width, (1 - v.y) / 2 * r.height];
+}"""
+
+BOXES_JS = """() => {
+  const node = window.__viserSceneTree.getState()['/lab/box'];
+  if (!node || !node.message) return null;
+  const f32 = (P) => Array.from(P instanceof Float32Array ? P : new Float32Array(P.buffer, P.byteOffset, P.byteLength / 4));
+  const pr = node.message.props;
+  return {positions: f32(pr.batched_positions), wxyzs: f32(pr.batched_wxyzs),
+          scales: pr.batched_scales ? f32(pr.batched_scales) : null};
+}"""
+
+LABELS_JS = """() => {
+  const tree = window.__viserSceneTree.getState();
+  return Object.keys(tree).filter(k => k.startsWith('/lab/labels/') && tree[k].message).map(k => ({
+    text: tree[k].message.props.text,
+    position: (window.__viserMutable.nodePoseData[k] || {}).position || null}));
+}"""
+
+
+def pinhole(points, cam):
+    """(N, 2) CSS px on the canvas of world points, from the camera's position, view
+    direction, vertical fov (degrees, three.js) and aspect."""
+    p = np.asarray(cam["position"], float)
+    f = np.asarray(cam["direction"], float)
+    f /= np.linalg.norm(f)
+    r = np.cross(f, np.asarray(cam["up"], float))
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    q = np.asarray(points, float).reshape(-1, 3) - p
+    z = q @ f
+    assert (z > 0).all()
+    width, height = cam["canvas"][2], cam["canvas"][3]
+    focal = height / 2 / math.tan(math.radians(cam["fov"]) / 2)
+    return np.stack([width / 2 + focal * (q @ r) / z, height / 2 - focal * (q @ u) / z], axis=1)
+
+
+def box_corners(data, sizes):
+    """(instances, 8, 3) corners of every drawn box: centre, orientation (wxyz), per-axis size."""
+    pos = np.array(data["positions"]).reshape(-1, 3)
+    quat = np.array(data["wxyzs"]).reshape(-1, 4)
+    half = np.tile(sizes / 2.0, (len(pos) // len(sizes), 1))
+    signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
+    v = signs[None, :, :] * half[:, None, :]  # (I, 8, 3) in each box's frame
+    w, q = quat[:, None, :1], np.broadcast_to(quat[:, None, 1:], v.shape)
+    t = 2 * np.cross(q, v)
+    return pos[:, None, :] + v + w * t + np.cross(q, t)
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    srv = LabServer(tmp_path_factory.mktemp("frame"), body="humanoid", preset="interactive",
+                    extra=("--workers", "2"))
+    try:
+        srv.wait_healthy()
+        run = wait_until(lambda: (lambda r: r if r["generation"] >= 1 else None)(srv.run()), 240, 0.5,
+                         "generation 0 of twelve humanoids")
+        srv.post("/api/run/pause")
+        yield srv
+    finally:
+        srv.stop()
+        print(srv.log()[-2000:])
+
+
+@pytest.fixture(scope="module")
+def page(lab):
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as pw:
+        browser = launch_chromium(pw)
+        pg = browser.new_page(viewport=VIEWPORT)
+        pg.goto(lab.viser_url)
+        pg.wait_for_selector("canvas", timeout=30_000)
+        pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+        yield pg
+        browser.close()
+
+
+def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page):
+    from app.viewer import tableaux
+    from sim.parser import parse_body
+    from sim.settings import PhysicsSettings
+    from sim.world import segment_geometry
+
+    run = lab.run()
+    assert run["settings"]["evolution"]["families"] == N
+    wait_until(lambda: (lambda d: d and len(d["positions"]) == 3 * N * SEGMENTS)(page.evaluate(BOXES_JS)), 60, 0.2,
+               "twelve humanoids on the stage")
+    dismiss_notifications(page)
+    body = parse_body((REPO / "bodies" / "humanoid.body").read_text(), "humanoid")
+    geometry = segment_geometry(body, PhysicsSettings())
+    assert all(kind.name == "CUBOID" for kind, _ in geometry) and len(geometry) == SEGMENTS
+    sizes = np.array([np.asarray(s, float) for _, s in geometry])
+
+    cam = wait_until(lambda: page.evaluate(CAMERA_JS), 10, what="the page's camera")
+    assert cam["canvas"][2:] == [VIEWPORT["width"], VIEWPORT["height"]]
+    assert cam["aspect"] == pytest.approx(1.6) and cam["fov"] == pytest.approx(75.0)
+    probe = np.array([0.3, -0.7, 1.1])  # this file's pinhole is three.js' projection
+    assert pinhole(probe, cam)[0] == pytest.approx(page.evaluate(PROBE_JS, probe.tolist()), abs=0.5)
+
+    # the largest projected height of each body over one replay loop (the bodies start standing)
+    tallest = np.zeros(N)
+    deadline = time.monotonic() + 8.0
+    samples = 0
+    while time.monotonic() < deadline:
+        data = page.evaluate(BOXES_JS)
+        px = pinhole(box_corners(data, sizes).reshape(-1, 3), cam)
+        y = px[:, 1].reshape(N, SEGMENTS * 8)
+        tallest = np.maximum(tallest, y.max(axis=1) - y.min(axis=1))
+        samples += 1
+        if samples == 1:  # standing at the loop's start or not: every body is inside the free canvas
+            assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (px[:, 0].min(), px[:, 0].max())
+            assert px[:, 1].min() >= 0 and px[:, 1].max() <= VIEWPORT["height"]
+        time.sleep(0.05)
+    assert samples > 20
+    print(f"projected heights (px, canvas {VIEWPORT['height']} px tall): {np.round(tallest).astype(int).tolist()}")
+    assert tallest.min() >= VIEWPORT["height"] / 6, tallest
+
+    labels = page.evaluate(LABELS_JS)
+    assert len(labels) == N and all(lb["position"] is not None for lb in labels)
+    assert len({tuple(np.round(lb["position"], 3)) for lb in labels}) == N  # placed, not at the origin
+    texts = [lb["text"] for lb in labels]
+    assert all(t.startswith("#") and len(t) <= 10 for t in texts) and sum(t.endswith(" ★") for t in texts) == 1
+    anchors = pinhole(np.array([lb["position"] for lb in labels], float), cam)
+    em = 12 * tableaux.framing.LABEL_SCALE  # viser's screen-space em, CSS px
+    rects = [(x - (0.66 * len(t) + 0.5) * em / 2, y - 1.6 * em, x + (0.66 * len(t) + 0.5) * em / 2, y)
+             for t, (x, y) in zip(texts, anchors)]
+    clash = [(a, b) for i, a in enumerate(rects) for b in rects[i + 1:]
+             if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]]
+    assert clash == []
+    assert all(0 <= r[0] and r[2] <= PANEL_LEFT and 0 <= r[1] for r in rects)
+    page.screenshot(path=str(lab.data / "frame.png"))
