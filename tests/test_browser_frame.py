@@ -179,3 +179,29 @@ def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page)
     assert clash == []
     assert all(0 <= r[0] and r[2] <= PANEL_LEFT and 0 <= r[1] for r in rects)
     page.screenshot(path=str(lab.data / "frame.png"))
+
+
+def test_docs_show_the_endpoint_list_with_no_internet(lab, page):
+    """Swagger UI's assets come from this server (fastapi-offline): with every request
+    that leaves 127.0.0.1 aborted, /docs still lists the endpoints."""
+    ctx = page.context.browser.new_context(viewport=VIEWPORT)
+    try:
+        left: list[str] = []
+
+        def only_local(route):
+            if route.request.url.startswith(lab.api) or route.request.url.startswith("data:"):
+                route.continue_()
+            else:
+                left.append(route.request.url)
+                route.abort()
+
+        docs = ctx.new_page()
+        docs.route("**/*", only_local)
+        docs.goto(lab.api + "/docs")
+        docs.locator(".opblock-summary-path", has_text="/api/run").first.wait_for(timeout=30_000)
+        paths = set(docs.locator(".opblock-summary-path").all_inner_texts())
+        api = lab.get("/openapi.json")["paths"]
+        assert {p.replace("\u200b", "") for p in paths} == set(api), (paths, set(api))
+        assert left == [], left  # nothing was fetched from elsewhere
+    finally:
+        ctx.close()

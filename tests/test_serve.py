@@ -112,3 +112,64 @@ def test_serve_reports_a_broken_body_with_line_and_column(tmp_path):
                         "--port", str(free_port()), "--viser-port", str(free_port())],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and r.stderr.startswith(f"{bad}:5:13:") and "Traceback" not in r.stderr
+
+
+def _lines(proc):
+    """A thread reading ``proc``'s stdout into a list (the test polls it)."""
+    import threading
+
+    out: list[str] = []
+
+    def read():
+        for line in proc.stdout:
+            out.append(line.rstrip("\n"))
+
+    threading.Thread(target=read, daemon=True).start()
+    return out
+
+
+def _stop(proc) -> None:
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(60)
+    except subprocess.TimeoutExpired:
+        kill_group(proc)
+        raise
+
+
+def test_the_terminal_says_what_runs_where_and_one_line_per_generation(tmp_path):
+    import re
+
+    proc, base, vport = start_serve(tmp_path, "--paused")  # a new run, paused before generation 0
+    out = _lines(proc)
+    try:
+        wait_until(lambda: any("Ctrl-C to stop" in x for x in out), 30, 0.05, what="the opening lines")
+        run_id = get(base + "/api/run")["id"]
+    finally:
+        _stop(proc)
+    opening = [x for x in out if x.startswith("evolab: ")]
+    assert opening[0] == f"evolab: new run {run_id}: body small, preset smoke, variant sin, seed 0, 2 workers"
+    assert f"evolab: open the lab: http://127.0.0.1:{vport}" in opening
+    assert any(x.startswith("evolab: Ctrl-C to stop") for x in opening)
+    assert not any("viser" in x.lower() and "http" in x.lower() for x in out)  # one URL to open, ours
+    assert not any(re.search(r"generation \d+: best", x) for x in out)  # paused: no generation ran
+
+    proc, base, vport = start_serve(tmp_path)  # the same run, resumed: it runs its 3 generations
+    out = _lines(proc)
+    try:
+        wait_until(lambda: any(f"run {run_id} finished" in x for x in out), 180, 0.1, what="the run to finish")
+        run = get(base + "/api/run")
+        gens = get(base + f"/api/runs/{run_id}/generations")
+    finally:
+        _stop(proc)
+    assert out[0] == (f"evolab: resumed run {run_id}, 0 of 3 generations complete: body small, preset smoke,"
+                      " variant sin, seed 0, 2 workers")
+    pattern = re.compile(rf"evolab: run {run_id} generation (\d+): best (\S+)  mean (\S+)  null-AI (\S+)  (\S+) s$")
+    rows = [pattern.match(x) for x in out if pattern.match(x)]
+    assert [int(m[1]) for m in rows] == [g["generation"] for g in gens] == [0, 1, 2]
+    for m, g in zip(rows, gens):
+        assert float(m[2]) == pytest.approx(g["best"], abs=5e-4) and float(m[3]) == pytest.approx(g["mean"], abs=5e-4)
+        assert float(m[4]) == pytest.approx(run["null_fitness"], abs=5e-4)
+        assert float(m[5]) == pytest.approx(g["seconds"], abs=0.05)
+    first_gen = next(i for i, x in enumerate(out) if pattern.match(x))
+    assert first_gen > next(i for i, x in enumerate(out) if "Ctrl-C to stop" in x)  # after the opening lines

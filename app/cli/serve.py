@@ -4,18 +4,89 @@ store. Resumes the newest unfinished run in the data directory (the one the user
 on: a run replaced by a restart is marked stopped and is older) or starts one on the
 defaults (humanoid, ``interactive``, ``sin``). Ctrl-C stops cleanly: everything completed
 is committed; the generation in flight is recomputed, identically, on resume.
+
+The terminal says what it started (a new or resumed run, body, preset, variant, workers),
+the lab's URL to open and how to stop, then one line per completed generation
+(:class:`Terminal`, a listener of the lab's events); warnings go to stderr.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import socket
 import sys
+import threading
 
 from evolution.evaluation.factory import BACKENDS
 from evolution.settings import PRESETS, VARIANTS, preset
 
 from ..lab.access import AccessPolicy, is_loopback
 from ..runs.errors import UserError
+
+
+def _num(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+class Terminal:
+    """The lab's events as lines on ``stream``: a run (re)started, each completed
+    generation (best, mean, null-AI, seconds), a run finished. Runs on the lab's event
+    thread, never on the evolution thread."""
+
+    def __init__(self, lab, stream=None):
+        self.lab = lab
+        self.stream = stream if stream is not None else sys.stdout
+        self._finished: set[int] = set()
+        self._run: int | None = None
+        self._lock = threading.Lock()
+        self._held: list[str] | None = []  # event lines wait until the opening lines are out
+
+    def say(self, text: str) -> None:
+        print(f"evolab: {text}", file=self.stream, flush=True)
+
+    def _event_line(self, text: str) -> None:
+        with self._lock:
+            if self._held is not None:
+                self._held.append(text)
+                return
+        self.say(text)
+
+    def ready(self) -> None:
+        """The opening lines are out: print what the events said meanwhile, then as they come."""
+        with self._lock:
+            held, self._held = self._held or [], None
+        for line in held:
+            self.say(line)
+
+    def started(self, run_id: int, resumed: bool) -> None:
+        """The opening line: which run, new or resumed, and what it evolves."""
+        self._run = run_id
+        s = self.lab.snapshot()
+        done = f", {s.generation} of {s.generations_target} generations complete" if resumed else ""
+        self.say(f"{'resumed' if resumed else 'new'} run {run_id}{done}: body {s.body}, preset {s.preset},"
+                 f" variant {s.variant}, seed {s.seed}, {self.lab.workers()} workers")
+
+    def __call__(self, event) -> None:
+        from ..lab import GenerationCompleted, RunChanged, StatusChanged
+
+        if isinstance(event, GenerationCompleted):
+            live, st = event.live, event.live.stats
+            if st is None:
+                return
+            null = self.lab.snapshot().null_fitness
+            self._event_line(f"run {live.run_id} generation {live.generation}: best {st.best:.3f}  mean {st.mean:.3f}"
+                             f"  null-AI {_num(null)}  {st.seconds:.1f} s")
+        elif isinstance(event, RunChanged) and self._run is not None and event.run_id != self._run:
+            self._run = event.run_id  # a restart from the lab or the API: a new run
+            s = self.lab.snapshot()
+            parent = "" if s.parent_run is None else f" (from run {s.parent_run})"
+            self._event_line(f"new run {event.run_id}{parent}: body {s.body}, preset {s.preset}, variant {s.variant},"
+                             f" seed {s.seed}, {self.lab.workers()} workers")
+        elif isinstance(event, StatusChanged) and event.run.status == "finished" and event.run.id not in self._finished:
+            self._finished.add(event.run.id)
+            self._event_line(f"run {event.run.id} finished: {event.run.generation} generations,"
+                             f" best {_num(event.run.best)}")
 
 
 def _port_free(host: str, port: int) -> bool:
@@ -65,9 +136,12 @@ def _serve(args, body) -> int:
                                 variant=args.variant or preset(args.preset).variant or "sin", seed=args.seed,
                                 workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                                 new_run=args.new, start_paused=args.paused, probe_timeout=args.probe_timeout))
-    viser_server = guarded_viser_server(policy, host=args.host, port=args.viser_port, verbose=False)
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's own banner: the terminal says the lab's URL below
+        viser_server = guarded_viser_server(policy, host=args.host, port=args.viser_port, verbose=False)
     viser_server.gui.configure_theme(dark_mode=False, control_width="large")
     view = LabView(viser_server, lab, policy=policy)
+    terminal = Terminal(lab)
+    lab.subscribe(terminal)
     try:
         run_id = lab.start()
     except LabError as e:  # e.g. another live process runs the newest unfinished run
@@ -85,9 +159,12 @@ def _serve(args, body) -> int:
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", access_log=False,
                             lifespan="off")  # no startup hooks; and Ctrl-C then ends without a traceback
     server = uvicorn.Server(config)
-    print(f"evolab: run {run_id} ({lab.snapshot().status}) in {store.path}", flush=True)
-    print(f"evolab: lab (Viser)  {viser_url}", flush=True)
-    print(f"evolab: API          {api_url}  (docs {api_url}/docs)", flush=True)
+    terminal.started(run_id, lab.resumed)
+    terminal.say(f"store {store.path}")
+    terminal.say(f"open the lab: {viser_url}")
+    terminal.say(f"API {api_url}  (docs {api_url}/docs)")
+    terminal.say("Ctrl-C to stop (completed generations are kept; the next serve resumes)")
+    terminal.ready()
     try:
         server.run()
     except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it handled: stopping is the normal way out

@@ -126,6 +126,7 @@ class Lab:
         self._events = EventBus()
         self.version = code_version()
         self.skipped: list[str] = []  # one line per stored run start() could not resume
+        self.resumed = False  # whether start() resumed a stored run (else it created one)
 
     # ---- listeners ------------------------------------------------------------------
     def subscribe(self, fn: Listener) -> None:
@@ -148,6 +149,7 @@ class Lab:
                     break
                 try:
                     self._start_run(rec.id, paused=self.options.start_paused)
+                    self.resumed = True
                     return rec.id
                 except Conflict:  # another live process runs it
                     raise
@@ -416,6 +418,11 @@ class Lab:
     def physics(self) -> PhysicsSettings:
         cur = self._current
         return cur.runner.config.physics if cur else PhysicsSettings()
+
+    def workers(self) -> int | None:
+        """How many workers evaluate the current run (None before the first run)."""
+        cur = self._current
+        return cur.evaluator.workers if cur else None
 
     def null_evaluation(self) -> Evaluation | None:
         """The null-AI's evaluation of the current run (motors off, §8 Fig. 12), with poses."""
