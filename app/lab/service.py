@@ -126,6 +126,7 @@ class Lab:
         self._events = EventBus()
         self.version = code_version()
         self.skipped: list[str] = []  # one line per stored run start() could not resume
+        self.resumed = False  # whether start() resumed a stored run (else it created one)
 
     # ---- listeners ------------------------------------------------------------------
     def subscribe(self, fn: Listener) -> None:
@@ -148,6 +149,7 @@ class Lab:
                     break
                 try:
                     self._start_run(rec.id, paused=self.options.start_paused)
+                    self.resumed = True
                     return rec.id
                 except Conflict:  # another live process runs it
                     raise
@@ -459,6 +461,11 @@ class Lab:
         cur = self._current
         return cur.runner.config.physics if cur else PhysicsSettings()
 
+    def workers(self) -> int | None:
+        """How many workers evaluate the current run (None before the first run)."""
+        cur = self._current
+        return cur.evaluator.workers if cur else None
+
     def null_evaluation(self) -> Evaluation | None:
         """The null-AI's evaluation of the current run (motors off, §8 Fig. 12), with poses."""
         cur = self._current
@@ -495,6 +502,24 @@ class Lab:
                       f" generation {gf.generation})", parse_body(cfg.body_text, cfg.body_name), cfg.physics,
                       frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
                       summary["seconds"])
+
+    def elite_full(self, run_id: int, generation: int, seconds: float | None = None,
+                   frame_dt: float = 0.02) -> Replay:
+        """The elite of a stored generation re-simulated over its whole episode (``seconds``
+        long if given) — past the point where its fitness evaluation stopped (§7.1.4: a drop
+        below 75 % ends it) — next to the null-AI's fall, in a child process with a time
+        limit (the showcase's filmstrip). ``stopped_at`` is where the evaluation stopped;
+        the same genome, config and DART give the same poses up to there."""
+        gf = self.export(run_id, generation)  # NotFound: no such run or generation
+        cfg = gf.config
+        try:
+            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT)
+        except ProbeFailed as e:
+            raise InvalidRequest(str(e)) from None
+        stopped = None if gf.steps is None else gf.steps * cfg.physics.control_dt
+        return Replay(f"elite #{gf.index} of generation {generation}", parse_body(cfg.body_text, cfg.body_name),
+                      cfg.physics, frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
+                      summary["seconds"], stopped)
 
     def runs(self) -> list[RunSummary]:
         """Every run in the store, newest first."""

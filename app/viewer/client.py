@@ -18,14 +18,13 @@ had :data:`CAMERA_SETTLE` s to apply it (its reports of our own move come back f
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 
 import numpy as np
 
-from ..lab import LabError
 from . import tableaux
+from .showcase import elite_showcase, walker_showcase
 from .stage import Stage
 from .style import MARK_WORDS
 
@@ -245,68 +244,32 @@ class ClientView:
             self.gui.graphs.show(shown)
         return "following the current run" if run_id is None else f"opened run {run_id} (read-only)"
 
-    def _run_world(self, run_id: int, generation: int):
-        """(body, physics) a run's poses are drawn with."""
-        if run_id == self.lab.current_run_id:
-            return self.lab.current_body(), self.lab.physics()
-        from sim.parser import parse_body
-
-        cfg = self.lab.export(run_id, generation).config
-        return parse_body(cfg.body_text, cfg.body_name), cfg.physics
-
     def showcase(self, generation: int, run_id: int | None = None) -> str:
         """The elite of ``generation`` (of ``run_id``, default the opened or current run)
-        replaying alone next to the null-AI's fall, with filmstrips of both (Fig. 12/13).
-        Slow: call it off the GUI thread."""
+        alone next to the null-AI's fall, both over the whole episode, with filmstrips
+        (Fig. 12/13; :mod:`app.viewer.showcase`). Slow: call it off the GUI thread."""
         lab = self.lab
         run_id = run_id if run_id is not None else (self.opened if self.opened is not None else lab.current_run_id)
-        if run_id is None:
-            return "the lab is starting"
-        gens = lab.generations(run_id)
-        if not gens:
-            return f"run {run_id} has no complete generation yet"
-        if not 0 <= generation < len(gens):
-            return f"run {run_id} has generations 0..{len(gens) - 1}"
-        elite = lab.elite_trajectory(run_id, generation)
-        if elite is None:
-            return f"generation {generation} has no recorded elite trajectory"
-        body, physics = self._run_world(run_id, generation)
-        fall = None
-        if run_id == lab.current_run_id:
-            try:  # simulated in a child process with a time limit, never on a thread of this server
-                fall = lab.null_fall(elite.frame_dt)
-            except LabError as e:  # the evaluation's own frames (to the drop) rather than nothing
-                print(f"evolab: showcase: {e}", file=sys.stderr)
-                null = lab.null_evaluation()
-                fall = None if null is None else null.frames
-        st = gens[generation]
-        tab = tableaux.showcase(run_id, generation, elite, st, body, physics, fall)
-        with self._lock:
-            self.view = "showcase"
-            self._show(tab, frame=True)
-        return (f"elite #{elite.index} of run {run_id}, generation {generation} (fitness {st.best:.3f})"
-                + (" next to the null-AI" if fall is not None else "")
-                + f"; filmstrips every {tableaux.FILMSTRIP_DT} s behind")
+        tab, message = elite_showcase(lab, run_id, generation)
+        if tab is not None:
+            with self._lock:
+                self.view = "showcase"
+                self._show(tab, frame=True)
+        return message
 
     def showcase_walker(self) -> str:
-        """The bundled walker (static/walker.genome.json) replaying its whole episode alone
-        next to the null-AI's fall, with filmstrips of both. Slow: call it off the GUI thread."""
-        from ..lab import Trajectory
-
-        r = self.lab.bundled_walker()
-        label = (f"{r.title}: {r.upright_s:.1f} s upright · {r.forward_m:.1f} m" if r.upright_s is not None
-                 else r.title)
-        tab = tableaux.showcase(None, None, Trajectory(0, r.frame_dt, r.frames), None, r.body, r.physics,
-                                r.null_frames, title=label)
+        """The bundled walker (static/walker.genome.json) over its whole episode next to the
+        null-AI's fall, with filmstrips of both. Slow: call it off the GUI thread."""
+        tab, message = walker_showcase(self.lab)
         with self._lock:
             self.view = "showcase"
             self._show(tab, frame=True)
-        return (f"{r.title}: fitness {r.fitness:.3f}, {r.upright_s:.1f} s upright, {r.forward_m:.2f} m forward"
-                f" in {r.seconds:.0f} s, next to the null-AI; filmstrips every {tableaux.FILMSTRIP_DT} s")
+        return message
 
     def preview(self, body) -> str:
-        """The edited body at rest as DART builds it (this viewer only)."""
-        tab, text = tableaux.preview(body, self.lab.physics())
+        """The edited body at rest as DART builds it, next to the current run's body (this
+        viewer only)."""
+        tab, text = tableaux.preview(body, self.lab.physics(), current=self.lab.current_body())
         with self._lock:
             self.view = "preview"
             self._show(tab, frame=True)
