@@ -17,7 +17,7 @@ result). Statistics are therefore a function of the seed, whatever the backend a
 number of workers.
 
 State (the checkpoint): the Generator's state (JSON) and the ``CMAEvolutionStrategy``
-object as a base64 zlib pickle, with its mean and σ alongside in plain numbers for
+object, without what ask/tell only write (:data:`_WRITE_ONLY`), as a base64 zlib pickle, with its mean and σ alongside in plain numbers for
 people reading the store. The pickle is written and read only by this program, from
 its own store; it carries no sampler state (that is the JSON RNG), so a resumed run
 continues bit for bit.
@@ -50,6 +50,16 @@ from .family import Generation
 from .individual import Individual
 from .settings import EvolutionSettings
 from .genome import GenomeSpace, new_rng, rng_from
+
+
+_WRITE_ONLY = ("ary", "_tell2_args", "pop_sorted")
+"""Attributes of ``cma.CMAEvolutionStrategy`` (cma 4) that ask/tell write and neither reads
+back (the last samples, a copy of tell's arguments, the sorted population): not stored.
+With them and the archive of sent solutions (rebuilt from the heads before the tell) the
+separable CMA-ES of a humanoid network pickled to ~50 MB per generation; without, the state
+is the distribution itself (mean, paths, step sizes, diagonal). Every generation's state
+round-trips through the stored form, so an uninterrupted run and a resumed one (or a fork)
+see exactly the same optimiser."""
 
 
 class Normal:
@@ -100,6 +110,10 @@ class CmaesStrategy:
         return self._state(es, rng)
 
     def _state(self, es, rng) -> dict:
+        for name in _WRITE_ONLY:
+            setattr(es, name, None)
+        if es.gp.isidentity:  # the asked population's genotypes are its phenotypes: the heads
+            es.sent_solutions = type(es.sent_solutions)()
         blob = zlib.compress(pickle.dumps(es, protocol=pickle.HIGHEST_PROTOCOL), 6)
         return {
             "rng": rng.bit_generator.state,
@@ -125,6 +139,9 @@ class CmaesStrategy:
         es, rng = self._restore(state)
         elites: list[Individual] = []
         if heads is not None:
+            if es.gp.isidentity:  # what ask archived and _state dropped: the population it sent
+                for h in heads:
+                    es.sent_solutions.insert(h.genome, geno=h.genome, iteration=es.countiter)
             solutions, ranks = self._ranking(heads, marks, mode)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

@@ -20,6 +20,7 @@ from sim.parser import parse_body
 from sim.measure import Tracker
 from sim.rollout import run
 from sim.settings import PhysicsSettings
+from sim.trajectory import trajectory_hash
 
 from .controllers import make_controller
 from .fitness import FitnessRule, Outcome, make_monitor
@@ -81,9 +82,13 @@ class EpisodeEvaluator:
 
     def attach_frames(self, ev: Evaluation) -> Evaluation:
         """Turn an evaluation's recorded coordinates into drawable poses (DART forward
-        kinematics on this evaluator's world; call between episodes)."""
-        if ev.frames is None and ev.positions is not None:
-            ev.frames = self.episode.poses_from_positions(ev.positions)
+        kinematics on this evaluator's world; call between episodes) and keep the coordinates'
+        hash (drift checks, :func:`sim.trajectory.trajectory_hash`) for when they are dropped."""
+        if ev.positions is not None:
+            if ev.frames is None:
+                ev.frames = self.episode.poses_from_positions(ev.positions)
+            if ev.trajectory_hash is None:
+                ev.trajectory_hash = trajectory_hash(ev.positions)
         return ev
 
     def null_fitness(self, steps: int | None = None) -> Evaluation:

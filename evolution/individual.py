@@ -27,6 +27,7 @@ class Evaluation:
     upright_s: float = 0.0  # s before the head first dropped below 75 % (sim.measure)
     forward_m: float = 0.0  # m the centre of mass moved forward while upright
     gait: Gait | None = None  # touchdowns, cadence, stride, airborne fraction; None without feet
+    trajectory_hash: str | None = None  # of ``positions`` (sim.trajectory), kept when they are dropped
 
     def to_dict(self) -> dict:
         return {

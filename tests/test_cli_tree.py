@@ -54,6 +54,13 @@ def test_fork_with_nothing_changed_reproduces_the_parent(parent, tmp_path):
     assert "1@1" in evolab("runs", "--data", data).stdout
 
 
+def test_fork_of_an_earlier_generation_without_a_seed_reproduces_the_parent(parent, tmp_path):
+    data = copy_of(parent[0], tmp_path)
+    fork = json.loads(evolab("fork", 1, "--generation", 0, *SERIAL, "--data", data, "--json").stdout)
+    assert fork["continues_checkpoint"] is True and len(fork["generations"]) == 2  # the parent had 1 left
+    assert comparable(fork["generations"]) == comparable(parent[1]["generations"])
+
+
 def test_fork_with_a_seed_diverges_and_with_an_edited_body_remaps(parent, tmp_path):
     data = copy_of(parent[0], tmp_path)
     seeded = json.loads(evolab("fork", 1, "--generation", 0, "--seed", 9, "--generations", 1, *SERIAL,
@@ -75,8 +82,9 @@ def test_fork_with_a_seed_diverges_and_with_an_edited_body_remaps(parent, tmp_pa
 
 def test_fork_errors_are_one_line(parent, tmp_path):
     data = copy_of(parent[0], tmp_path)
-    r = evolab("fork", 1, "--generation", 0, "--data", data, check=False)
-    assert r.returncode == 1 and "with --seed" in r.stderr and "Traceback" not in r.stderr
+    r = evolab("fork", 1, "--generation", 0, "--model", "cmaes", "--data", data, check=False)
+    assert r.returncode == 1 and "needs at least mu" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
     r = evolab("fork", 7, "--generation", 0, "--data", data, check=False)
     assert r.returncode == 1 and "no run 7" in r.stderr
     r = evolab("fork", 1, "--generation", 5, "--seed", 1, "--data", data, check=False)

@@ -72,9 +72,33 @@ def test_a_fork_with_a_seed_diverges(parent):
     assert not all(np.array_equal(a, b) for a, b in zip(pg, kg))
 
 
-def test_an_earlier_generation_needs_a_seed(parent):
+@pytest.mark.parametrize("model", ["family", "cmaes"])
+def test_a_fork_from_any_generation_without_a_seed_reproduces_the_parent(tmp_path, model):
+    """Every generation's checkpoint is stored (migration 6), so a fork of generation G with
+    nothing changed is the parent's generations G+1.. bit for bit, for every G."""
+    store = Store(tmp_path)
+    cfg = RunConfig.from_preset("small", SMALL, "smoke", "quant-joint", seed=3, generations=4, model=model)
+    pid = store.create_run(cfg)
+    drive(store, pid)
+    p = store.generations(pid)
+    assert len(store.checkpoint_sizes(pid)) == 4 and store.checkpoint(pid)[0] == 3
+    for g in (0, 1, 2):
+        f = fork_run(store, pid, g)
+        assert f.continues_checkpoint and store.get_run(f.run_id).generations_target == 4 - g
+        drive(store, f.run_id)
+        k = store.generations(f.run_id)
+        assert [comparable(s) for s in k] == [comparable(s) for s in p[g:]], g
+        for j in range(1, len(k)):
+            assert all(np.array_equal(a.genome, b.genome)
+                       for a, b in zip(store.heads(pid, g + j), store.heads(f.run_id, j)))
+    store.close()
+
+
+def test_a_store_without_that_generations_checkpoint_needs_a_seed(parent):
     store, pid = parent
-    with pytest.raises(ValueError, match="fork generation 0 with --seed"):
+    with store.transaction() as db:  # as a store from before migration 6 (the latest kept only)
+        db.execute("DELETE FROM strategy_states WHERE run_id=? AND generation=0", (pid,))
+    with pytest.raises(ValueError, match="fork it with --seed"):
         fork_run(store, pid, 0)
     f = fork_run(store, pid, 0, seed=5)
     assert store.heads(f.run_id, 0)[0].fitness == store.heads(pid, 0)[0].fitness
@@ -82,6 +106,63 @@ def test_an_earlier_generation_needs_a_seed(parent):
         fork_run(store, pid, 2)
     with pytest.raises(LookupError, match="no run"):
         fork_run(store, 99, 0)
+
+
+def test_the_checkpoints_are_small(parent):
+    store, pid = parent
+    assert all(0 < n < 400 for n in store.checkpoint_sizes(pid))  # the family model's: the generator alone
+
+
+def test_a_fork_with_another_model_keeps_the_evaluations_and_evolves(parent):
+    store, pid = parent
+    f = fork_run(store, pid, 1, model="ga", generations=1)
+    rec = store.get_run(f.run_id)
+    assert rec.config.evolution.model == "ga" and not f.continues_checkpoint and f.reused_evaluations == 4
+    assert [h.fitness for h in store.heads(f.run_id, 0)] == [h.fitness for h in store.heads(pid, 1)]
+    drive(store, f.run_id)
+    assert store.get_run(f.run_id).generations_done == 2
+
+
+def test_a_fork_into_cmaes_needs_enough_individuals(parent):
+    store, pid = parent
+    runs = len(store.list_runs())
+    with pytest.raises(ValueError, match="needs at least mu = lambda/2 = 10 of its individuals.*has 4"):
+        fork_run(store, pid, 1, model="cmaes")
+    with pytest.raises(ValueError, match="needs at least mu"):
+        fork_run(store, pid, 1, preset="walk")  # a preset brings its own model (CMA-ES)
+    assert len(store.list_runs()) == runs  # nothing stored
+
+
+def test_a_cmaes_run_forks_with_a_seed_and_into_the_ga(tmp_path):
+    store = Store(tmp_path)
+    pid = store.create_run(RunConfig.from_preset("small", SMALL, "smoke", "quant-joint", seed=1, generations=2,
+                                                 model="cmaes"))
+    drive(store, pid)
+    seeded = fork_run(store, pid, 1, seed=7, generations=1)
+    ga = fork_run(store, pid, 0, model="ga", generations=1)
+    for f in (seeded, ga):
+        assert not f.continues_checkpoint and f.reused_evaluations == 20
+        drive(store, f.run_id)
+        assert store.get_run(f.run_id).generations_done == 2
+    assert store.get_run(ga.run_id).config.evolution.model == "ga"
+    assert not all(np.array_equal(a.genome, b.genome) for a, b in zip(store.heads(seeded.run_id, 1),
+                                                                     store.heads(pid, 1)))
+    store.close()
+
+
+def test_a_fork_with_another_preset_re_simulates_with_its_episodes(parent):
+    store, pid = parent
+    f = fork_run(store, pid, 1, preset="interactive", generations=1)
+    rec = store.get_run(f.run_id)
+    assert rec.config.preset == "interactive" and rec.config.evolution.families == 12
+    assert rec.config.physics != store.get_run(pid).config.physics
+    assert f.reused_evaluations == 0 and not f.continues_checkpoint and f.remap is None
+    fork_heads, parent_heads = store.heads(f.run_id, 0), store.heads(pid, 1)
+    assert [h.genome_key for h in fork_heads] == [h.genome_key for h in parent_heads]  # the same genomes
+    # simulated again (under the preset's episodes), not carried: new wall times, no early-out reference
+    assert all(h.wall_seconds != p.wall_seconds and h.prev_best is None for h, p in zip(fork_heads, parent_heads))
+    drive(store, f.run_id)
+    assert len(store.heads(f.run_id, 1)) == 12  # the preset's number of families from the parent's 4
 
 
 def test_a_fork_with_an_edited_body_keeps_the_weights_and_evolves(parent):

@@ -4,9 +4,9 @@ touched.
 
 * Nothing changed and no new seed: the heads keep their genomes and evaluations and the
   fork continues from the parent's checkpoint (the strategy state, RNG included), so its
-  generation k is the parent's generation G + k, bit for bit. The store keeps the
-  checkpoint of a run's latest generation only, so this works from the parent's latest
-  generation; forking an earlier one needs a seed.
+  generation k is the parent's generation G + k, bit for bit, for any G (the store keeps
+  every generation's checkpoint). Human marks the parent applied after G are not carried
+  (they are the parent's), so a parent bred with marks is reproduced only up to them.
 * A new seed (or another preset / model with the same episodes): the same population and
   evaluations, a fresh strategy state from the seed: the fork diverges.
 * Another body or variant, or other episode settings: every genome is remapped
@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from evolution.breeding import Marks
 from evolution.evaluate import EpisodeEvaluator
 from evolution.family import Generation
 from evolution.fork import fork_population
@@ -63,11 +64,12 @@ def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | No
                 body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
                 model: str | None = None) -> RunConfig:
     """The fork's configuration: the parent's, with what is given replaced (a preset or a
-    model takes that preset's evolution, physics and fitness, as ``evolab run`` would)."""
+    model takes that preset's evolution, physics and fitness, as ``evolab run`` would: a
+    preset alone brings its own model; a model alone applies to the parent's preset)."""
     cfg = parent
     if preset is not None or model is not None:
         fresh = RunConfig.from_preset(parent.body_name, parent.body_text, preset or parent.preset,
-                                      variant or parent.variant, parent.seed, None, model or parent.evolution.model)
+                                      variant or parent.variant, parent.seed, None, model)
         cfg = replace(cfg, preset=fresh.preset, evolution=fresh.evolution, physics=fresh.physics,
                       fitness=fresh.fitness)
     if body_text is not None:
@@ -116,17 +118,22 @@ def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None 
                      and cfg.controller == parent.controller and cfg.record_every == parent.record_every)
     reuse = start.remap is None and episodes_same
     continues = reuse and seed is None and cfg.evolution == replace(parent.evolution, generations=cfg.evolution.generations)
+    if cfg.evolution.model == "cmaes" and not continues and len(heads) < cfg.evolution.families // 2:
+        raise ValueError(f"CMA-ES learns from the fork's first population and needs at least mu = lambda/2 ="
+                         f" {cfg.evolution.families // 2} of its individuals; generation {generation} of run"
+                         f" {parent_id} has {len(heads)}: fork it with its own model, or fork a run with more")
     ev = EpisodeEvaluator(cfg.eval_context())
     strategy = make_strategy(cfg.evolution, GenomeSpace.of(ev.controller, cfg.evolution))
     if continues:
-        cp = store.checkpoint(parent_id)
-        if cp is None or cp[0] != generation:
-            raise ValueError(f"run {parent_id} keeps the strategy state of its latest generation "
-                             f"({cp[0] if cp else '-'}) only: fork generation {generation} with --seed "
-                             f"(it then diverges from the parent)")
+        cp = store.checkpoint(parent_id, generation)
+        if cp is None:  # a store from before per-generation checkpoints (migration 6) kept the latest only
+            latest = store.checkpoint(parent_id)
+            raise ValueError(f"run {parent_id} has no stored strategy state of generation {generation} (it was"
+                             f" stored before every generation's was kept; latest: {latest[0] if latest else '-'}):"
+                             f" fork it with --seed (it then diverges from the parent)")
         checkpoint = cp[1]
-    else:
-        checkpoint = strategy.init(cfg.seed)
+    else:  # the state of a fresh run after its generation 0 was asked (CMA-ES: tell follows ask)
+        checkpoint = strategy.generation(strategy.init(cfg.seed), None, Marks(), "fitness")[1]
 
     if reuse:
         fork_heads = start.heads
@@ -157,7 +164,7 @@ def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None 
                                                   "head_changes": 0})
         checkpoint = {**checkpoint, "prev_best": record.best, "mode": "fitness"}
 
-    forked = Forked(0, parent_id, generation, continues, start.reused_evaluations,
+    forked = Forked(0, parent_id, generation, continues, start.reused_evaluations if reuse else 0,
                     start.remap.summary() if start.remap is not None else None, tuple(start.origins))
     run_id = store.create_run(cfg, parent_run=parent_id, parent_generation=generation, fork=forked.summary())
     if episodes_same and cfg.body_text == parent.body_text and cfg.variant == parent.variant and rec.null_fitness is not None:

@@ -19,6 +19,7 @@ written by code that does not know its tables.
 from __future__ import annotations
 
 import sqlite3
+import zlib
 from typing import Callable
 
 
@@ -144,12 +145,46 @@ def _5_heads_lineage(db: sqlite3.Connection) -> None:
         db.execute("ALTER TABLE heads ADD COLUMN lineage TEXT")
 
 
+def compress_state(text: str) -> bytes:
+    """A strategy state (JSON text) as stored: zlib, level 9 (:func:`_6_strategy_states`)."""
+    return zlib.compress(text.encode(), 9)
+
+
+def _6_strategy_states(db: sqlite3.Connection) -> None:
+    """A checkpoint per completed generation (issue 12: fork from any generation and
+    reproduce the parent's later ones): ``strategy_states`` keeps the strategy state (RNG
+    included, JSON, zlib-compressed) of every generation; it replaces ``checkpoints``, which
+    kept the latest one only (copied over)."""
+    db.execute("CREATE TABLE IF NOT EXISTS strategy_states (run_id INTEGER NOT NULL, generation INTEGER NOT NULL,"
+               " state BLOB NOT NULL, PRIMARY KEY (run_id, generation))")
+    tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    if "checkpoints" in tables:
+        for run_id, generation, state in db.execute("SELECT run_id, generation, state FROM checkpoints").fetchall():
+            db.execute("INSERT OR REPLACE INTO strategy_states (run_id, generation, state) VALUES (?,?,?)",
+                       (run_id, generation, compress_state(state)))
+        db.execute("DROP TABLE checkpoints")
+
+
+def _7_trajectories_hash(db: sqlite3.Connection) -> None:
+    """Drift checks (issue 12 item 5): every stored trajectory keeps the hash of the
+    generalised coordinates it was drawn from (:func:`sim.trajectory.trajectory_hash`) and
+    the platform of the process that stored it (JSON,
+    :func:`app.runs.version.platform_fingerprint`: DART version, numpy, OS, CPU); NULL before."""
+    have = columns(db, "trajectories")
+    if "hash" not in have:
+        db.execute("ALTER TABLE trajectories ADD COLUMN hash TEXT")
+    if "platform" not in have:
+        db.execute("ALTER TABLE trajectories ADD COLUMN platform TEXT")
+
+
 MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _1_initial,
     _2_drop_runs_note,
     _3_heads_metrics,
     _4_runs_fork,
     _5_heads_lineage,
+    _6_strategy_states,
+    _7_trajectories_hash,
 )
 VERSION = len(MIGRATIONS)
 

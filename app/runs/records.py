@@ -127,8 +127,12 @@ class ActionRecord:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A recorded replay: poses (F, S, 7) every ``frame_dt`` seconds of individual ``index``."""
+    """A recorded replay: poses (F, S, 7) every ``frame_dt`` seconds of individual ``index``;
+    ``hash``: of the generalised coordinates they were drawn from (drift checks), with the
+    ``platform`` that stored them (None: stored before either was kept)."""
 
     index: int
     frame_dt: float
     frames: np.ndarray
+    hash: str | None = None
+    platform: dict | None = None

@@ -2,9 +2,10 @@
 
 Per run: its :class:`~app.runs.config.RunConfig` (body text, settings, seed), the code
 version, its status; per completed generation, in ONE transaction: the statistics, every
-head's genome and evaluation, the elite's recorded trajectory (kept), the heads'
-trajectories (latest generation only), the checkpoint (RNG state) and the human actions it
-applied. After a kill at any moment the store holds whole generations only.
+head's genome and evaluation, the elite's recorded trajectory (kept, with its hash and the
+platform that stored it), the heads' trajectories (latest generation only), the checkpoint
+(the strategy state, RNG included: kept for every generation, zlib-compressed, so a fork
+from any generation continues exactly) and the human actions it applied. After a kill at any moment the store holds whole generations only.
 
 Two connections: writes go through one read-write connection (one lock); reads through
 their own read-only connection, so a query never waits behind a generation's commit (WAL
@@ -20,6 +21,7 @@ import os
 import sqlite3
 import threading
 import time
+import zlib
 from contextlib import contextmanager
 from pathlib import Path
 from urllib.parse import quote
@@ -32,7 +34,7 @@ from sim.measure import Gait
 
 from .config import IDENTITY_KEYS, RunConfig
 from .datadir import check_database, prepare
-from .migrations import migrate
+from .migrations import compress_state, migrate
 from .records import ActionRecord, GenerationStats, HeadRecord, RunRecord, RunSummary, Trajectory
 from .version import code_version, platform_fingerprint
 
@@ -195,6 +197,7 @@ class Store:
                      None if lineage is None else json.dumps(lineage[i])),
                 )
             db.execute("DELETE FROM trajectories WHERE run_id=? AND kind='head'", (run_id,))
+            platform = json.dumps(platform_fingerprint())
             for i, h in enumerate(heads):
                 ev = h.evaluation
                 if ev.frames is None:
@@ -202,12 +205,12 @@ class Store:
                 shape, blob = encode_frames(ev.frames)
                 for kind in ["head"] + (["elite"] if i == elite_index else []):
                     db.execute(
-                        "INSERT INTO trajectories (run_id, generation, idx, kind, frame_dt, shape, frames)"
-                        " VALUES (?,?,?,?,?,?,?)",
-                        (run_id, generation, i, kind, ev.frame_dt, shape, blob),
+                        "INSERT INTO trajectories (run_id, generation, idx, kind, frame_dt, shape, frames, hash,"
+                        " platform) VALUES (?,?,?,?,?,?,?,?,?)",
+                        (run_id, generation, i, kind, ev.frame_dt, shape, blob, ev.trajectory_hash, platform),
                     )
-            db.execute("INSERT OR REPLACE INTO checkpoints (run_id, generation, state) VALUES (?,?,?)",
-                       (run_id, generation, json.dumps(checkpoint)))
+            db.execute("INSERT OR REPLACE INTO strategy_states (run_id, generation, state) VALUES (?,?,?)",
+                       (run_id, generation, compress_state(json.dumps(checkpoint))))
             for aid in applied_actions:
                 db.execute("UPDATE actions SET applied_generation=? WHERE id=?", (generation, aid))
             db.execute("UPDATE runs SET generations_done=?, updated=? WHERE id=?",
@@ -217,9 +220,21 @@ class Store:
         rows = self._q("SELECT generation, stats FROM generations WHERE run_id=? ORDER BY generation", (run_id,))
         return [GenerationStats.from_dict({"generation": r["generation"], **json.loads(r["stats"])}) for r in rows]
 
-    def checkpoint(self, run_id: int) -> tuple[int, dict] | None:
-        rows = self._q("SELECT generation, state FROM checkpoints WHERE run_id=?", (run_id,))
-        return (rows[0]["generation"], json.loads(rows[0]["state"])) if rows else None
+    def checkpoint(self, run_id: int, generation: int | None = None) -> tuple[int, dict] | None:
+        """(generation, strategy state) after the run's latest completed generation (resume),
+        or after ``generation`` (a fork from it); None if not stored."""
+        if generation is None:
+            rows = self._q("SELECT generation, state FROM strategy_states WHERE run_id=?"
+                           " ORDER BY generation DESC LIMIT 1", (run_id,))
+        else:
+            rows = self._q("SELECT generation, state FROM strategy_states WHERE run_id=? AND generation=?",
+                           (run_id, generation))
+        return (rows[0]["generation"], json.loads(zlib.decompress(rows[0]["state"]))) if rows else None
+
+    def checkpoint_sizes(self, run_id: int) -> list[int]:
+        """Stored (compressed) bytes of each generation's checkpoint, in generation order."""
+        return [r[0] for r in self._q("SELECT length(state) FROM strategy_states WHERE run_id=? ORDER BY generation",
+                                      (run_id,))]
 
     _HEAD_SQL = ("SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best,"
                  " h.metrics, h.lineage{} FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
@@ -248,30 +263,31 @@ class Store:
         """The heads of a stored generation as Individuals (frames attached where stored)."""
         with self._reading() as db:
             frames = {
-                r["idx"]: (r["frame_dt"], decode_frames(r["shape"], r["frames"]))
-                for r in db.execute("SELECT idx, frame_dt, shape, frames FROM trajectories"
+                r["idx"]: (r["frame_dt"], decode_frames(r["shape"], r["frames"]), r["hash"])
+                for r in db.execute("SELECT idx, frame_dt, shape, frames, hash FROM trajectories"
                                     " WHERE run_id=? AND generation=? AND kind='head'", (run_id, generation))
             }
             sql = self._HEAD_SQL.format(", g.data", " JOIN genomes g ON g.key = h.genome_key")
             heads = [self._head(r, True) for r in db.execute(sql, (run_id, generation))]
         out = []
         for h in heads:
-            dt, fr = frames.get(h.index, (0.0, None))
+            dt, fr, digest = frames.get(h.index, (0.0, None, None))
             m = h.metrics or {}
             ev = Evaluation(h.fitness, Outcome(h.outcome), h.steps, h.wall_seconds, h.prev_best, fr, dt,
                             upright_s=m.get("upright_s", 0.0), forward_m=m.get("forward_m", 0.0),
-                            gait=Gait.from_dict(m.get("gait")))
+                            gait=Gait.from_dict(m.get("gait")), trajectory_hash=digest)
             out.append(Individual(h.genome, ev, h.origin))
         return out
 
     def elite_trajectory(self, run_id: int, generation: int) -> Trajectory | None:
         """A generation's stored elite trajectory (kept for every generation), or None."""
-        rows = self._q("SELECT idx, frame_dt, shape, frames FROM trajectories"
+        rows = self._q("SELECT idx, frame_dt, shape, frames, hash, platform FROM trajectories"
                        " WHERE run_id=? AND generation=? AND kind='elite'", (run_id, generation))
         if not rows:
             return None
         r = rows[0]
-        return Trajectory(r["idx"], r["frame_dt"], decode_frames(r["shape"], r["frames"]))
+        return Trajectory(r["idx"], r["frame_dt"], decode_frames(r["shape"], r["frames"]), r["hash"],
+                          json.loads(r["platform"]) if r["platform"] else None)
 
     # ---- human actions ------------------------------------------------------------------
     def add_action(self, run_id: int, generation: int, idx: int, action: str) -> int:
