@@ -103,6 +103,8 @@ def test_verify_reports_identical_replays_and_finds_a_changed_one(parent, tmp_pa
     assert [g["generation"] for g in out["generations"]] == [0, 1]
     assert all(g["identical"] and g["first_differing_step"] is None and g["fitness_now"] == g["fitness_recorded"]
                for g in out["generations"])
+    assert all(g["hash_identical"] is True and g["hash_recorded"] == g["hash_now"] and len(g["hash_now"]) == 32
+               and g["recorded_platform"] == out["platform"] for g in out["generations"])
     assert "all 2 elites replay identically" in ok.stderr
     # one stored frame of generation 1's elite changed: verify finds it at its step
     db = sqlite3.connect(data / "evolab.sqlite")
@@ -118,6 +120,17 @@ def test_verify_reports_identical_replays_and_finds_a_changed_one(parent, tmp_pa
     assert bad.returncode == 1
     assert "generation    1: DIFFERS from step 20" in bad.stdout and "generation    0: identical" in bad.stdout
     assert "1 of 2 elites replay differently (first: generation 1, step 20)" in bad.stdout
+    # a stored hash that is not today's (e.g. recorded on another DART): found without the frames
+    db = sqlite3.connect(data / "evolab.sqlite")
+    db.execute("UPDATE trajectories SET frames=?, hash='feed' WHERE run_id=1 AND generation=1 AND kind='elite'",
+               (blob,))
+    db.commit()
+    db.close()
+    out = json.loads(evolab("verify", 1, "--data", data, "--json", check=False).stdout)
+    g1 = out["generations"][1]
+    assert out["identical"] is False and g1["identical"] is False and g1["hash_identical"] is False
+    assert g1["first_differing_step"] is None and g1["hash_recorded"] == "feed"
+    assert g1["fitness_now"] == g1["fitness_recorded"]
     r = evolab("verify", 3, "--data", data, check=False)
     assert r.returncode == 1 and "no run 3" in r.stderr
 

@@ -197,11 +197,21 @@ def test_verify_run_checks_every_stored_elite(parent):
 
     store, pid = parent
     reports = verify_run(store, pid)
-    assert [g for g, _ in reports] == [0, 1]
-    assert all(r.identical and r.localised and r.frames_compared > 1 for _, r in reports)
+    assert [g for g, _, _ in reports] == [0, 1]
+    assert all(r.identical and r.localised and r.frames_compared > 1 for _, r, _ in reports)
+    for g, r, traj in reports:  # the hash stored with the elite (migration 7) is today's
+        assert traj.hash is not None and r.hash_recorded == traj.hash == r.hash_now
+        assert traj.platform["dartpy"] == r.platform["dartpy"] and "machine" in traj.platform
     f = fork_run(store, pid, 1, generations=0)
-    ((g, r),) = verify_run(store, f.run_id)
-    assert g == 0 and r.identical
+    ((g, r, traj),) = verify_run(store, f.run_id)
+    assert g == 0 and r.identical and traj.hash == reports[1][2].hash  # the carried elite keeps its hash
+    f = fork_run(store, pid, 0, generations=0)  # not the latest: its elite's hash comes from its elite row
+    ((g, r, traj),) = verify_run(store, f.run_id)
+    assert r.identical and traj.hash == reports[0][2].hash
+    with store.transaction() as db:  # a hash recorded elsewhere: the frames match, the hash does not
+        db.execute("UPDATE trajectories SET hash='0' WHERE run_id=? AND generation=0", (pid,))
+    ((g, r, _),) = verify_run(store, pid, generations=[0])
+    assert not r.identical and r.first_differing_step is None and r.fitness_now == r.fitness_recorded
     with pytest.raises(LookupError):
         verify_run(store, 999)
 

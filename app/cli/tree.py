@@ -62,12 +62,16 @@ def cmd_verify(args) -> int:
     changed = sorted(k for k, v in (rec.platform or {}).items() if now.get(k) != v)
     rows = [{"generation": g, "identical": r.identical, "first_differing_step": r.first_differing_step,
              "fitness_recorded": r.fitness_recorded, "fitness_now": r.fitness_now, "outcome_now": r.outcome_now,
-             "frames_compared": r.frames_compared} for g, r in reports]
+             "frames_compared": r.frames_compared, "hash_recorded": r.hash_recorded, "hash_now": r.hash_now,
+             "hash_identical": None if r.hash_recorded is None else r.hash_recorded == r.hash_now,
+             "recorded_platform": None if t is None else t.platform} for g, r, t in reports]
     drifted = [row for row in rows if not row["identical"]]
     if drifted:
         d = drifted[0]
+        where = (f"step {d['first_differing_step']}" if d["first_differing_step"] is not None
+                 else "its trajectory hash")
         line = (f"run {args.run_id}: {len(drifted)} of {len(rows)} elites replay differently (first: generation"
-                f" {d['generation']}, step {d['first_differing_step']})")
+                f" {d['generation']}, {where})")
     else:
         line = f"run {args.run_id}: all {len(rows)} elites replay identically"
     if rec.platform is None:
@@ -81,7 +85,9 @@ def cmd_verify(args) -> int:
                           "generations": rows}, indent=1))
     else:
         for row in rows:
-            state = "identical" if row["identical"] else f"DIFFERS from step {row['first_differing_step']}"
+            step = row["first_differing_step"]
+            state = ("identical" if row["identical"] else f"DIFFERS from step {step}" if step is not None
+                     else "DIFFERS (its trajectory hash; the stored frames match)")
             print(f"generation {row['generation']:>4}: {state}; fitness {row['fitness_recorded']:.6f}"
                   f" recorded, {row['fitness_now']:.6f} now")
     print(line, file=sys.stderr if args.json else sys.stdout)

@@ -140,7 +140,7 @@ def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None 
         traj = store.elite_trajectory(parent_id, generation)
         if traj is not None:  # the elite's replay comes along (the other heads' are kept for the latest only)
             e = fork_heads[traj.index].evaluation
-            e.frames, e.frame_dt = traj.frames, traj.frame_dt
+            e.frames, e.frame_dt, e.trajectory_hash = traj.frames, traj.frame_dt, traj.hash
         record = replace(stats, generation=0)
         elite = stats.elite_index
         if not continues:

@@ -169,10 +169,12 @@ def verify_elite(ctx: EvalContext, genome: np.ndarray, prev_best: float | None =
     return Verifier(ctx).check(genome, prev_best, **recorded)
 
 
-def verify_run(store, run_id: int, generations=None) -> list[tuple[int, DriftReport]]:
+def verify_run(store, run_id: int, generations=None) -> list[tuple[int, DriftReport, object]]:
     """Drift-check every stored generation's elite of a run (``evolab verify``): re-simulate
-    it and compare with its stored pose frames and fitness. ``generations`` limits the check
-    to those generation numbers. Raises LookupError for an unknown run."""
+    it and compare with its stored trajectory hash (migration 7; None before), pose frames
+    (which locate the first differing step) and fitness. ``generations`` limits the check to
+    those generation numbers. Returns (generation, report, the stored Trajectory or None).
+    Raises LookupError for an unknown run."""
     rec = store.get_run(run_id)
     if rec is None:
         raise LookupError(f"no run {run_id}")
@@ -186,5 +188,6 @@ def verify_run(store, run_id: int, generations=None) -> list[tuple[int, DriftRep
         heads = store.heads(run_id, g)
         head = heads[traj.index if traj is not None else gen.elite_index]
         out.append((g, verifier.check(head.genome, head.prev_best, recorded_fitness=head.fitness,
-                                      recorded_frames=None if traj is None else traj.frames)))
+                                      recorded_hash=None if traj is None else traj.hash,
+                                      recorded_frames=None if traj is None else traj.frames), traj))
     return out
