@@ -146,4 +146,4 @@ def test_export_replay_writes_a_playable_directory(parent, tmp_path):
     info = json.loads((tmp_path / "elite" / "replay.json").read_text())
     assert info["meta"]["kind"] == "showcase" and info["meta"]["generation"] == 0
     r = evolab("export-replay", 1, "--generation", 0, "--out", tmp_path / "no", "--data", data, check=False)
-    assert r.returncode == 1 and "use --elite for generation 0" in r.stderr and not (tmp_path / "no").exists()
+    assert r.returncode == 1 and "(--elite) for generation 0" in r.stderr and not (tmp_path / "no").exists()

@@ -8,17 +8,15 @@ import json
 import sys
 
 from evolution.settings import MODELS, PRESETS, VARIANTS
-from sim.parser import parse_body
 
-from ..lab.views import LiveGeneration
+from ..lab import LabError
+from ..lab.service import REPLAY_TIMEOUT, replay_source
 from ..runs.bodies import load_body
 from ..runs.errors import RunBusy, UserError
 from ..runs.fork import fork_run
-from ..runs.probe import ProbeFailed, null_fall
 from ..runs.store import Store
 from ..runs.verify import platform_fingerprint, verify_run
-from ..viewer.replay_export import export_tableau
-from ..viewer.tableaux import population, showcase
+from ..viewer.replay_export import export_source
 from .runs import _drive, evaluator_args
 
 
@@ -40,11 +38,7 @@ def cmd_fork(args) -> int:
     except (LookupError, ValueError) as e:
         raise UserError(str(e).strip("'\"")) from None
     if not args.json:
-        how = ("continues the parent's checkpoint" if f.continues_checkpoint else
-               f"remapped: {f.remap['carried']} weights carried, {f.remap['new']} new" if f.remap else
-               f"{f.reused_evaluations} evaluations kept, a fresh generator")
-        print(f"run {f.run_id}: fork of run {f.parent_run} at generation {f.parent_generation} ({how})",
-              file=sys.stderr)
+        print(f.describe(), file=sys.stderr)
     extra = {"parent": {"run": f.parent_run, "generation": f.parent_generation},
              "continues_checkpoint": f.continues_checkpoint, "reused_evaluations": f.reused_evaluations,
              "remap": f.remap}
@@ -96,32 +90,12 @@ def cmd_verify(args) -> int:
 
 def cmd_export_replay(args) -> int:
     store = Store(args.data)
-    rec = _run_or_fail(store, args.run_id)
-    if rec.generations_done == 0:
-        raise UserError(f"run {args.run_id} has no complete generation yet")
-    g = rec.generations_done - 1 if args.generation is None else args.generation
-    if not 0 <= g < rec.generations_done:
-        raise UserError(f"run {args.run_id} has complete generations 0..{rec.generations_done - 1}, not {g}")
-    cfg = rec.config
-    body = parse_body(cfg.body_text, cfg.body_name)
-    stats = store.generations(args.run_id)[g]
-    if args.elite:
-        elite = store.elite_trajectory(args.run_id, g)
-        if elite is None:
-            raise UserError(f"run {args.run_id} generation {g} has no stored elite replay")
-        try:
-            fall = null_fall(cfg.body_text, cfg.body_name, cfg.physics, elite.frame_dt)
-        except ProbeFailed as e:
-            raise UserError(f"the null-AI's fall: {e}") from None
-        tab = showcase(args.run_id, g, elite, stats, body, cfg.physics, fall)
-    else:
-        heads = store.head_individuals(args.run_id, g)
-        if not any(h.evaluation.frames is not None for h in heads):
-            raise UserError(f"run {args.run_id} keeps the replays of every head for its latest generation"
-                            f" ({rec.generations_done - 1}) only: use --elite for generation {g}")
-        tab = population(LiveGeneration(args.run_id, g, tuple(heads), stats, body), cfg.physics)
-    out = export_tableau(args.out, tab, title=f"evolab run {args.run_id} generation {g}"
-                         + (" elite" if args.elite else ""))
+    _run_or_fail(store, args.run_id)
+    try:
+        src = replay_source(store, args.run_id, args.generation, args.elite, REPLAY_TIMEOUT)
+    except LabError as e:
+        raise UserError(str(e)) from None
+    out = export_source(args.out, src)
     print(f"wrote {out.directory}: {out.frames} frames, {out.seconds:.2f} s, recording {out.recording_bytes} bytes;"
           f" serve it with `python -m http.server -d {out.directory}` and open /")
     return 0

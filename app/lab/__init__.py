@@ -16,11 +16,12 @@ from .events import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged
 from .service import Lab, LabOptions
 from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, LiveGeneration, Progress, RunSnapshot,
                     Replay, RunSummary, SelectionResult, Trajectory)
+from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
 __all__ = [
     "ACTIONS", "BACKENDS", "BODY_NAME", "MAX_BODY_BYTES", "MAX_SEGMENTS", "MODELS", "MODES", "PRESETS", "VARIANTS",
     "Action", "ActionRecord", "BodyView", "Conflict", "GenerationCompleted", "GenerationStats", "IndividualView",
     "InvalidRequest", "Lab", "LabError", "LabOptions", "LiveGeneration", "MarksChanged", "Mode", "NotFound",
     "Progress", "ProgressMoved", "RunChanged", "RunSnapshot", "RunSummary", "SelectionResult", "Starting",
-    "StatusChanged", "Trajectory", "Replay",
+    "StatusChanged", "Trajectory", "Replay", "AncestorReplay", "Ancestors", "ForkView", "ReplaySource",
 ]

@@ -37,6 +37,7 @@ from evolution.evaluation.protocol import Evaluator
 from evolution.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 from evolution.lineage import Origin, ancestor_tree
+from evolution.settings import preset as evolution_preset
 from sim.body import Body
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings
@@ -44,6 +45,7 @@ from sim.settings import PhysicsSettings
 from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
+from ..runs.fork import describe_fork, fork_config, fork_run
 from ..runs.genome_file import GenomeFile, read_genome_file
 from ..runs import probe as probes
 from ..runs.probe import DEFAULT_TIMEOUT, ProbeFailed, ProbeResult, probe
@@ -56,6 +58,7 @@ from .errors import Conflict, InvalidRequest, NotFound, Starting
 from .events import EventBus, GenerationCompleted, Listener, MarksChanged, ProgressMoved, RunChanged, StatusChanged
 from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, Progress, RunSnapshot, RunSummary,
                     SelectionResult, Trajectory)
+from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
 BUNDLED_WALKER = Path(__file__).resolve().parents[1] / "web" / "static" / "walker.genome.json"
 """The best evolved walker, committed as ``static/walker.genome.json`` (package data of
@@ -171,9 +174,25 @@ class Lab:
         self._events.close()
 
     def restart(self, body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
-                variant: str | None = None, seed: int | None = None) -> int:
+                variant: str | None = None, seed: int | None = None, keep_population: bool = False) -> int:
         """A new run (the old one stays in the store, reachable, marked stopped); checked
-        before anything stops, so a bad request leaves the current run running."""
+        before anything stops, so a bad request leaves the current run running.
+        ``keep_population``: the new run starts from the current run's latest generation,
+        its genomes mapped onto the new body / variant (:meth:`fork`; :meth:`fork_message`
+        says how many weights were carried), for a preset's worth of generations."""
+        if keep_population:
+            with self._lifecycle:
+                cur = self._require()
+                g = cur.runner.next_generation - 1
+                if g < 0:
+                    raise InvalidRequest(f"run {cur.run_id} has no complete generation to keep yet: start fresh")
+                old = cur.runner.config
+                try:
+                    more = evolution_preset(preset or old.preset).evolution.generations
+                except ValueError as e:
+                    raise InvalidRequest(str(e)) from None
+                return self.fork(cur.run_id, g, seed=seed, variant=variant, body_text=body_text,
+                                 body_name=body_name, preset=preset, generations=more).run_id
         with self._lifecycle:
             cur = self._current
             old = cur.runner.config if cur is not None else None
@@ -525,3 +544,151 @@ class Lab:
         except LookupError as e:  # KeyError too: no such run
             raise NotFound(str(e).strip("'\"")) from None
 
+
+    # ---- runs as a tree (issue 12) -------------------------------------------------------
+    def fork(self, run_id: int, generation: int, seed: int | None = None, variant: str | None = None,
+             body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
+             model: str | None = None, generations: int | None = None) -> ForkView:
+        """*Fork from here*: a new run whose generation 0 is ``generation`` of ``run_id``
+        (:func:`app.runs.fork.fork_run`: with nothing changed and no seed it reproduces the
+        parent's later generations; another body or variant remaps every genome), which
+        becomes the current run. Checked (parsed, probed) before the current run stops; a
+        refusal is one line and changes nothing."""
+        with self._lifecycle:
+            rec = self._store.get_run(run_id)
+            if rec is None:
+                raise NotFound(f"no run {run_id}")
+            body = parse_body_input(body_text, body_name or rec.config.body_name) if body_text is not None else None
+            try:
+                cfg = fork_config(rec.config, seed=seed, variant=variant,
+                                  body_text=None if body is None else body.source,
+                                  body_name=None if body is None else body.name, preset=preset, model=model)
+            except ValueError as e:
+                raise InvalidRequest(str(e)) from None
+            if not 0 <= generation < rec.generations_done:
+                raise NotFound(f"run {run_id} has no complete generation {generation}"
+                               + (f" (complete: 0..{rec.generations_done - 1})" if rec.generations_done else ""))
+            checked = self._probe(cfg)  # before anything is stored or stops
+            try:
+                f = fork_run(self._store, run_id, generation, seed=seed, variant=variant,
+                             body_text=None if body is None else body.source,
+                             body_name=None if body is None else body.name, preset=preset, model=model,
+                             generations=generations)
+            except LookupError as e:
+                raise NotFound(str(e).strip("'\"")) from None
+            except ValueError as e:  # cannot remap cpg/hybrid, CMA-ES with too few individuals ...
+                raise InvalidRequest(str(e)) from None
+            cur = self._current
+            self._stop_current()
+            try:
+                self._start_run(f.run_id, checked=checked)
+            except Exception as e:  # it probed fine but cannot start: give the user the old run back
+                self._store.set_status(f.run_id, "failed", None)
+                if cur is not None:
+                    self._start_run(cur.run_id)
+                raise InvalidRequest(f"the fork cannot start: {type(e).__name__}: {e}") from None
+            return ForkView(f.run_id, f.parent_run, f.parent_generation, f.continues_checkpoint,
+                            f.reused_evaluations, f.remap, f.describe())
+
+    def fork_message(self, run_id: int) -> str | None:
+        """What a stored fork kept, in one line (None for a run that is not a fork)."""
+        rec = self._store.get_run(run_id)
+        if rec is None:
+            raise NotFound(f"no run {run_id}")
+        if rec.fork is None or rec.parent_run is None:
+            return None
+        return describe_fork(run_id, rec.parent_run, rec.parent_generation, rec.fork)
+
+    def replay_source(self, run_id: int, generation: int | None = None, elite: bool = False) -> ReplaySource:
+        """What *download replay* exports: generation ``generation``'s heads with their
+        replays (kept for a run's latest generation only) or, with ``elite``, its elite's
+        trajectory (kept for every generation) next to the null-AI's fall (simulated in a
+        child process with a time limit)."""
+        return replay_source(self._store, run_id, generation, elite, self.options.probe_timeout)
+
+    def ancestors(self, run_id: int, generation: int, index: int, depth: int = 2) -> Ancestors:
+        """The ancestors view's material: head ``generation-index`` and its recorded parents
+        and grandparents (:meth:`lineage`), each with its replay — the stored one where kept,
+        else its evaluation simulated again (in one child process, with a time limit). An
+        ancestor in another run on another body has no replay here (``why`` says so)."""
+        tree = self.lineage(run_id, generation, index, depth)
+        rec = self._store.get_run(run_id)
+        cfg = rec.config
+        nodes: list[tuple[str, dict, int]] = []
+
+        def walk(node: dict, level: int, run: int) -> None:
+            r = node.get("run", run)
+            if not node.get("seen"):
+                nodes.append((("selected", "parent", "grandparent")[level] if level < 3 else
+                              f"ancestor (-{level})", node, r))
+            for p in node.get("parents", ()):
+                walk(p, level + 1, r)
+
+        walk(tree, 0, run_id)
+        members: list[AncestorReplay | None] = [None] * len(nodes)
+        todo: list[tuple[int, object, float | None]] = []
+        cache: dict[tuple[int, int], list] = {}
+        for k, (relation, node, r) in enumerate(nodes):
+            g, i = node["generation"], node["index"]
+            text = node.get("text") or ("not recorded" if node.get("missing") else f"run {r}")
+            other = self._store.get_run(r)
+            heads = cache.setdefault((r, g), self._store.heads(r, g) if other is not None else [])
+            if not 0 <= i < len(heads):
+                members[k] = AncestorReplay(relation, r, g, i, None, text, None, 0.0, why="not stored")
+                continue
+            h = heads[i]
+            if other.config.body_text != cfg.body_text or other.config.variant != cfg.variant:
+                members[k] = AncestorReplay(relation, r, g, i, h.fitness, text, None, 0.0,
+                                            why=f"run {r} has another body or variant")
+                continue
+            traj = self._store.elite_trajectory(r, g)
+            if traj is not None and traj.index == i:
+                members[k] = AncestorReplay(relation, r, g, i, h.fitness, text, traj.frames, traj.frame_dt)
+            else:
+                todo.append((k, h, other.config))
+        if todo:
+            ctx = cfg.eval_context()
+            try:
+                frames = probes.replay_evaluations(ctx, [h.genome for _, h, _ in todo],
+                                                   [h.prev_best for _, h, _ in todo], REPLAY_TIMEOUT)
+            except ProbeFailed as e:
+                raise InvalidRequest(str(e)) from None
+            dt = cfg.record_every * cfg.physics.control_dt
+            for (k, h, _), fr in zip(todo, frames):
+                relation, node, r = nodes[k]
+                members[k] = AncestorReplay(relation, r, node["generation"], node["index"], h.fitness,
+                                            node.get("text", ""), fr, dt if fr is not None else 0.0, True,
+                                            None if fr is not None else "its episode recorded nothing")
+        return Ancestors(run_id, generation, index, parse_body(cfg.body_text, cfg.body_name), cfg.physics,
+                         tuple(members))
+
+
+def replay_source(store: Store, run_id: int, generation: int | None, elite: bool,
+                  timeout: float = DEFAULT_TIMEOUT) -> ReplaySource:
+    """:meth:`Lab.replay_source` on a store (``evolab export-replay`` uses it too)."""
+    rec = store.get_run(run_id)
+    if rec is None:
+        raise NotFound(f"no run {run_id}")
+    if rec.generations_done == 0:
+        raise NotFound(f"run {run_id} has no complete generation yet")
+    g = rec.generations_done - 1 if generation is None else generation
+    if not 0 <= g < rec.generations_done:
+        raise NotFound(f"run {run_id} has complete generations 0..{rec.generations_done - 1}, not {g}")
+    cfg = rec.config
+    body = parse_body(cfg.body_text, cfg.body_name)
+    stats = store.generations(run_id)[g]
+    if elite:
+        traj = store.elite_trajectory(run_id, g)
+        if traj is None:
+            raise NotFound(f"run {run_id} generation {g} has no stored elite replay")
+        try:
+            fall = probes.null_fall(cfg.body_text, cfg.body_name, cfg.physics, traj.frame_dt, timeout)
+        except ProbeFailed as e:
+            raise InvalidRequest(f"the null-AI's fall: {e}") from None
+        return ReplaySource("showcase", run_id, g, body, cfg.physics, stats, elite=traj, null_frames=fall)
+    heads = store.head_individuals(run_id, g)
+    if not any(h.evaluation.frames is not None for h in heads):
+        raise InvalidRequest(f"run {run_id} keeps the replays of every head for its latest generation"
+                             f" ({rec.generations_done - 1}) only: take its elite's replay (--elite) for generation {g}")
+    return ReplaySource("population", run_id, g, body, cfg.physics, stats,
+                        live=LiveGeneration(run_id, g, tuple(heads), stats, body))

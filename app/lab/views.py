@@ -15,8 +15,9 @@ from sim.body import Body
 
 from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
 
-__all__ = ["ActionRecord", "BodyView", "GenerationStats", "IndividualView", "LiveGeneration", "Progress",
-           "Replay", "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
+__all__ = ["ActionRecord", "AncestorReplay", "Ancestors", "BodyView", "ForkView", "GenerationStats", "IndividualView",
+           "LiveGeneration", "Progress", "Replay", "ReplaySource", "RunSnapshot", "RunSummary", "SelectionResult",
+           "Trajectory"]
 
 
 @dataclass(frozen=True)
@@ -142,3 +143,66 @@ class Replay:
     upright_s: float | None
     forward_m: float | None
     seconds: float
+
+
+# ---- runs as a tree (issue 12) ------------------------------------------------------------
+@dataclass(frozen=True)
+class ForkView:
+    """A fork made in the lab (:meth:`app.lab.Lab.fork`): the new run (now the current one),
+    where it came from, what it kept, and one sentence saying so."""
+
+    run_id: int
+    parent_run: int
+    parent_generation: int
+    continues_checkpoint: bool  # reproduces the parent's later generations
+    reused_evaluations: int
+    remap: dict | None  # carried, new, dropped weights ... (evolution.remap.GenomeMap.summary)
+    message: str
+
+
+@dataclass(frozen=True)
+class ReplaySource:
+    """What a *download replay* exports (:meth:`app.lab.Lab.replay_source`): a generation's
+    heads with their replays (``kind`` "population") or its elite's trajectory next to the
+    null-AI's fall ("showcase")."""
+
+    kind: str
+    run_id: int
+    generation: int
+    body: Body
+    physics: object  # sim.settings.PhysicsSettings
+    stats: GenerationStats
+    live: LiveGeneration | None = None  # population: the heads, their frames attached
+    elite: Trajectory | None = None  # showcase
+    null_frames: object = None  # showcase: (F, S, 7) float32
+
+
+@dataclass(frozen=True)
+class AncestorReplay:
+    """One individual of an ancestors view: who it is to the selected one (``relation``:
+    "selected", "parent", "grandparent"), its id, fitness and how it came to be, and its
+    replay (poses every ``frame_dt`` s: stored, or re-simulated; None if neither could be had,
+    ``why`` says why)."""
+
+    relation: str
+    run_id: int
+    generation: int
+    index: int
+    fitness: float | None
+    text: str
+    frames: object  # (F, S, 7) float32 or None
+    frame_dt: float
+    resimulated: bool = False
+    why: str | None = None
+
+
+@dataclass(frozen=True)
+class Ancestors:
+    """The selected individual and its recorded parents and grandparents, with replays."""
+
+    run_id: int
+    generation: int
+    index: int
+    body: Body
+    physics: object  # sim.settings.PhysicsSettings
+    members: tuple[AncestorReplay, ...]

@@ -37,7 +37,7 @@ from .config import RunConfig
 from .records import GenerationStats
 from .store import Store
 
-__all__ = ["Forked", "fork_run"]
+__all__ = ["Forked", "describe_fork", "fork_config", "fork_run"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,19 @@ class Forked:
     def to_dict(self) -> dict:
         return {"run_id": self.run_id, "parent_run": self.parent_run, "parent_generation": self.parent_generation,
                 **self.summary()}
+
+    def describe(self) -> str:
+        return describe_fork(self.run_id, self.parent_run, self.parent_generation, self.summary())
+
+
+def describe_fork(run_id: int, parent_run: int, parent_generation: int, summary: dict) -> str:
+    """One line: what a fork kept (``summary``: :meth:`Forked.summary`, as stored)."""
+    remap = summary.get("remap")
+    how = ("continues the parent's checkpoint: it reproduces the parent's later generations"
+           if summary.get("continues_checkpoint") else
+           f"remapped: {remap['carried']} weights carried, {remap['new']} new, {remap.get('dropped', 0)} dropped"
+           if remap else f"{summary.get('reused_evaluations', 0)} evaluations kept, a fresh generator")
+    return f"run {run_id}: fork of run {parent_run} at generation {parent_generation} ({how})"
 
 
 def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | None = None,

@@ -156,3 +156,30 @@ def probe(ctx: EvalContext, timeout: float = DEFAULT_TIMEOUT) -> ProbeResult:
     t0 = time.perf_counter()
     length, null = _in_child(_probe_main, (ctx,), timeout, "the body's null-AI episode")
     return ProbeResult(int(length), null, time.perf_counter() - t0)
+
+
+def _evaluations_main(conn, ctx: EvalContext, genomes, prev_bests) -> None:  # pragma: no cover - in the child
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        ev = EpisodeEvaluator(ctx)
+        out = []
+        for g, pb in zip(genomes, prev_bests):
+            e = ev.attach_frames(ev.evaluate(np.asarray(g, dtype=np.float64), pb, record=True))
+            out.append(e.frames)
+        conn.send(("ok", out, None))
+    except Exception as e:
+        conn.send(("error", f"{type(e).__name__}: {e}", None))
+    finally:
+        conn.close()
+
+
+def replay_evaluations(ctx: EvalContext, genomes: list[np.ndarray], prev_bests: list[float | None],
+                       timeout: float = DEFAULT_TIMEOUT) -> list[np.ndarray]:
+    """Stored individuals' evaluations again, exactly as the run simulated them (the same
+    early-out reference ``prev_best``), recorded as drawable poses: one child process for
+    all of them, with a time limit (the ancestors view, for heads whose replay is not kept)."""
+    frames, _ = _in_child(_evaluations_main, (ctx, list(genomes), list(prev_bests)), timeout,
+                          f"the replay of {len(genomes)} stored individuals")
+    return frames

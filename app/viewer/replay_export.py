@@ -293,3 +293,31 @@ def zip_directory(directory) -> bytes:
             if p.is_file():
                 z.write(p, p.relative_to(d).as_posix())
     return buf.getvalue()
+
+
+def source_tableau(src):
+    """The tableau a lab view would show for a :class:`app.lab.ReplaySource`: the
+    generation's replay loop, or the elite's showcase next to the null-AI's fall."""
+    from . import tableaux
+
+    if src.kind == "showcase":
+        return tableaux.showcase(src.run_id, src.generation, src.elite, src.stats, src.body, src.physics,
+                                 src.null_frames)
+    return tableaux.population(src.live, src.physics)
+
+
+def export_source(out_dir, src) -> ExportedReplay:
+    """Export a :class:`app.lab.ReplaySource` (``evolab export-replay``, *download replay*)."""
+    return export_tableau(out_dir, source_tableau(src), title=f"evolab run {src.run_id} generation {src.generation}"
+                          + (" elite" if src.kind == "showcase" else ""))
+
+
+def replay_zip(src) -> tuple[str, bytes]:
+    """(file name, zip bytes) of an exported :class:`app.lab.ReplaySource`, for a download."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="evolab-replay-") as tmp:
+        out = export_source(Path(tmp) / "replay", src)
+        data = zip_directory(out.directory)
+    name = f"evolab-run{src.run_id}-gen{src.generation}" + ("-elite" if src.kind == "showcase" else "") + ".zip"
+    return name, data
