@@ -12,14 +12,16 @@ from typing import Annotated, Literal
 from fastapi import Path
 from pydantic import BaseModel, Field, StrictInt
 
-from ..lab import (ACTIONS, PRESETS, VARIANTS, Action, ActionRecord, BodyView, GenerationStats, IndividualView,
-                   Mode, RunSnapshot, RunSummary, SelectionResult)
+from ..lab import (ACTIONS, MODELS, PRESETS, VARIANTS, Action, ActionRecord, BodyView, ForkView, GenerationStats,
+                   IndividualView, Mode, RunSnapshot, RunSummary, SelectionResult)
 
 Preset = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 Variant = Literal[VARIANTS]  # type: ignore[valid-type]
+Model = Literal[MODELS]  # type: ignore[valid-type]
 
-__all__ = ["ACTIONS", "Ack", "ActionRecord", "BodyText", "BodyView", "GenerationStats", "Health", "IndividualView",
-           "ModeRequest", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest", "SelectionResult"]
+__all__ = ["ACTIONS", "Ack", "ActionRecord", "BodyText", "BodyView", "ForkRequest", "ForkView", "GenerationStats",
+           "Health", "IndividualView", "ModeRequest", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest",
+           "SelectionResult"]
 
 
 # ---- numbers a client sends: strict, and within SQLite's 64-bit range (else 422, never 500) -----
@@ -68,12 +70,27 @@ class SelectionRequest(BaseModel):
 class BodyText(BaseModel):
     name: str | None = Field(None, description="letters, digits, '_', '.', '-' (at most 64)")
     text: str
+    keep_population: bool = Field(False, description="apply & restart: keep the population, remapped")
 
 
 class RestartRequest(BaseModel):
     preset: Preset | None = None
     variant: Variant | None = None
     seed: Count | None = None
+    keep_population: bool = Field(False, description="start from the current generation, remapped")
+
+
+class ForkRequest(BaseModel):
+    """*Fork from here* (issue 12): what to change; nothing = reproduce the parent."""
+
+    generation: Count
+    seed: Count | None = None
+    variant: Variant | None = None
+    preset: Preset | None = None
+    model: Model | None = None
+    body_name: str | None = Field(None, description="with body_text: an edited body (genomes remapped)")
+    body_text: str | None = None
+    generations: Count | None = Field(None, description="after the fork's first (default: the parent's rest)")
 
 
 class ModeRequest(BaseModel):

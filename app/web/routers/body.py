@@ -25,5 +25,5 @@ def put_body(req: BodyText, lab: Lab = Depends(get_lab)):
     """Apply & restart: a new run with this body (the old run stays in the store).
     422 with line and column on error; the current run keeps running."""
     name = req.name or lab.body().name
-    run_id = lab.restart(body_text=req.text, body_name=name)
-    return Ack(run_id=run_id, message=f"restarted with body {name}")
+    run_id = lab.restart(body_text=req.text, body_name=name, keep_population=req.keep_population)
+    return Ack(run_id=run_id, message=lab.fork_message(run_id) if req.keep_population else f"restarted with body {name}")

@@ -45,5 +45,5 @@ def mode(req: ModeRequest, lab: Lab = Depends(get_lab)):
 def restart(req: RestartRequest | None = None, lab: Lab = Depends(get_lab)):
     """A new run on the current body (the old one stays in the store)."""
     req = req or RestartRequest()
-    run_id = lab.restart(preset=req.preset, variant=req.variant, seed=req.seed)
-    return Ack(run_id=run_id, message="restarted")
+    run_id = lab.restart(preset=req.preset, variant=req.variant, seed=req.seed, keep_population=req.keep_population)
+    return Ack(run_id=run_id, message=lab.fork_message(run_id) if req.keep_population else "restarted")

@@ -1,11 +1,12 @@
-"""The stored runs: the list, each run's generations, individuals, actions and export."""
+"""The stored runs: the list, each run's generations, individuals, lineage, actions, export, fork."""
 
 from fastapi import APIRouter, Depends, Path, Query
 from fastapi.responses import Response
 
 from ...lab import Lab
-from ..deps import get_lab
-from ..schemas import SQLITE_MAX, ActionRecord, GenerationNo, GenerationStats, IndividualView, RunId, RunSummary
+from ..deps import CHANGES, get_lab
+from ..schemas import (SQLITE_MAX, ActionRecord, ForkRequest, ForkView, GenerationNo, GenerationStats, IndividualView,
+                       RunId, RunSummary)
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
@@ -51,3 +52,14 @@ def export(run_id: RunId, generation: int | None = Query(None, ge=0, le=SQLITE_M
     name = f"run{run_id}-gen{gf.generation}-elite.genome.json"
     return Response(gf.to_json(), media_type="application/json",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+@router.post("/{run_id}/fork", response_model=ForkView, dependencies=CHANGES)
+def fork(run_id: RunId, req: ForkRequest, lab: Lab = Depends(get_lab)):
+    """*Fork from here*: a new run whose generation 0 is generation ``generation`` of this
+    run; it becomes the current run. Nothing changed and no seed: it reproduces the
+    parent's later generations; ``body_text`` / ``variant``: every genome is remapped
+    (``remap`` says how many weights were carried). 404 for an unknown run or generation,
+    422 for a change that cannot be made (e.g. remapping cpg/hybrid genomes)."""
+    return lab.fork(run_id, req.generation, seed=req.seed, variant=req.variant, body_text=req.body_text,
+                    body_name=req.body_name, preset=req.preset, model=req.model, generations=req.generations)
