@@ -27,6 +27,7 @@ from .graphs_tab import GraphsTab
 from .run_tab import RunTab
 from .selection_tab import SelectionTab
 from .showcase_tab import ShowcaseTab
+from .tree_tab import TreeTab
 
 
 class LabGui:
@@ -53,6 +54,8 @@ class LabGui:
             self.body = BodyTab(gui, self)
         with tabs.add_tab("Showcase", icon="movie"):
             self.showcase = ShowcaseTab(gui, self)
+        with tabs.add_tab("Tree", icon="git-fork"):
+            self.tree = TreeTab(gui, self)
 
     @property
     def lab(self):

@@ -23,6 +23,7 @@ class BodyTab:
         self.validate.on_click(panel.gated(lambda e: self._validate()))
         self.preview = gui.add_button("preview", icon="eye")
         self.preview.on_click(panel.gated(lambda e: view.submit(panel.guard(self._preview))))
+        self.keep = panel.shared(gui.add_checkbox("keep the population (remapped)", False))
         self.apply = gui.add_button("apply & restart", icon="refresh")
         self.apply.on_click(panel.control(self._apply, slow=True))
         self.upload = gui.add_upload_button("upload .body", icon="upload")
@@ -60,8 +61,11 @@ class BodyTab:
         name, text = self._input()
         lab = self.panel.lab
         old = lab.current_run_id
-        run_id = lab.restart(body_text=text, body_name=name)
+        run_id = lab.restart(body_text=text, body_name=name, keep_population=self.keep.value)
         self._loaded = text
+        if self.keep.value:  # how many weights were carried (issue 12)
+            self._say(f"applied: {lab.fork_message(run_id)}")
+            return lab.fork_message(run_id)
         self._say(f"✅ applied: run {run_id} with body {name}")
         return f"restarted: run {run_id} with the edited body {name}" + (f" (run {old} stays in the store)"
                                                                           if old is not None else "")
