@@ -7,8 +7,11 @@ and a fork with an edited body (a shorter neck), with their best-fitness curves.
 The parent (quant-joint, seed 1) runs ``--before`` generations; both forks start from its
 last one (generation before − 1): one with ``--variant quant-vector``, one on the humanoid
 with the neck 0.2 instead of 0.3 half-units tall (every weight carried). Then the parent
-and both forks evolve ``--after`` more generations. Prints each run's parent and its best
-fitness per generation (a fork's generation k is the parent's generation G + k).
+and both forks evolve ``--after`` more generations. A fourth run forks the parent at
+generation 1 with nothing changed and no seed, after the parent finished: it must
+reproduce the parent's later generations exactly (every generation's checkpoint is kept).
+Prints each run's parent and its best fitness per generation (a fork's generation k is
+the parent's generation G + k), and the stored checkpoint bytes per generation.
 """
 
 from __future__ import annotations
@@ -72,18 +75,26 @@ def main() -> int:
     drive(store, parent, args, args.after)
     drive(store, variant.run_id, args)
     drive(store, body.run_id, args)
+    same = fork_run(store, parent, 1)  # nothing changed, no seed, from an earlier generation
+    drive(store, same.run_id, args)
     out = []
     for run_id, what, f in ((parent, "parent", None), (variant.run_id, "fork: variant quant-vector", variant),
-                            (body.run_id, "fork: shorter neck", body)):
+                            (body.run_id, "fork: shorter neck", body),
+                            (same.run_id, "fork: nothing changed, no seed", same)):
         rec = store.get_run(run_id)
         out.append({"run": run_id, "what": what, "parent_run": rec.parent_run,
                     "parent_generation": rec.parent_generation, "variant": rec.config.variant,
                     "body": rec.config.body_name, "remap": f.remap if f else None,
                     "best": [round(s.best, 4) for s in store.generations(run_id)],
-                    "seconds": [round(s.seconds, 1) for s in store.generations(run_id)]})
+                    "seconds": [round(s.seconds, 1) for s in store.generations(run_id)],
+                    "checkpoint_bytes": store.checkpoint_sizes(run_id)})
+    p_stats = [s.to_dict() for s in store.generations(parent)][1:]
+    s_stats = [s.to_dict() for s in store.generations(same.run_id)]
+    keep = lambda d: {k: v for k, v in d.items() if k not in ("seconds", "generation")}  # noqa: E731
+    reproduced = [keep(a) for a in p_stats] == [keep(b) for b in s_stats]
     store.close()
     if args.json:
-        print(json.dumps({"data": data, "runs": out}, indent=1))
+        print(json.dumps({"data": data, "runs": out, "reproduced": reproduced}, indent=1))
         return 0
     print(f"data: {data}")
     for r in out:
@@ -92,6 +103,8 @@ def main() -> int:
             if r["remap"] else ""
         print(f"run {r['run']}: {r['what']}{fork}, {r['body']}, {r['variant']}{carried}")
         print("   best per generation: " + " ".join(f"{b:.3f}" for b in r["best"]))
+        print(f"   checkpoint bytes per generation: {r['checkpoint_bytes']}")
+    print(f"the fork of generation 1 without a seed reproduces the parent's generations 1..: {reproduced}")
     return 0
 
 
