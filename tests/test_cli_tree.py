@@ -54,6 +54,13 @@ def test_fork_with_nothing_changed_reproduces_the_parent(parent, tmp_path):
     assert "1@1" in evolab("runs", "--data", data).stdout
 
 
+def test_fork_of_an_earlier_generation_without_a_seed_reproduces_the_parent(parent, tmp_path):
+    data = copy_of(parent[0], tmp_path)
+    fork = json.loads(evolab("fork", 1, "--generation", 0, *SERIAL, "--data", data, "--json").stdout)
+    assert fork["continues_checkpoint"] is True and len(fork["generations"]) == 2  # the parent had 1 left
+    assert comparable(fork["generations"]) == comparable(parent[1]["generations"])
+
+
 def test_fork_with_a_seed_diverges_and_with_an_edited_body_remaps(parent, tmp_path):
     data = copy_of(parent[0], tmp_path)
     seeded = json.loads(evolab("fork", 1, "--generation", 0, "--seed", 9, "--generations", 1, *SERIAL,
@@ -75,8 +82,9 @@ def test_fork_with_a_seed_diverges_and_with_an_edited_body_remaps(parent, tmp_pa
 
 def test_fork_errors_are_one_line(parent, tmp_path):
     data = copy_of(parent[0], tmp_path)
-    r = evolab("fork", 1, "--generation", 0, "--data", data, check=False)
-    assert r.returncode == 1 and "with --seed" in r.stderr and "Traceback" not in r.stderr
+    r = evolab("fork", 1, "--generation", 0, "--model", "cmaes", "--data", data, check=False)
+    assert r.returncode == 1 and "needs at least mu" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
     r = evolab("fork", 7, "--generation", 0, "--data", data, check=False)
     assert r.returncode == 1 and "no run 7" in r.stderr
     r = evolab("fork", 1, "--generation", 5, "--seed", 1, "--data", data, check=False)
@@ -95,6 +103,8 @@ def test_verify_reports_identical_replays_and_finds_a_changed_one(parent, tmp_pa
     assert [g["generation"] for g in out["generations"]] == [0, 1]
     assert all(g["identical"] and g["first_differing_step"] is None and g["fitness_now"] == g["fitness_recorded"]
                for g in out["generations"])
+    assert all(g["hash_identical"] is True and g["hash_recorded"] == g["hash_now"] and len(g["hash_now"]) == 32
+               and g["recorded_platform"] == out["platform"] for g in out["generations"])
     assert "all 2 elites replay identically" in ok.stderr
     # one stored frame of generation 1's elite changed: verify finds it at its step
     db = sqlite3.connect(data / "evolab.sqlite")
@@ -110,6 +120,17 @@ def test_verify_reports_identical_replays_and_finds_a_changed_one(parent, tmp_pa
     assert bad.returncode == 1
     assert "generation    1: DIFFERS from step 20" in bad.stdout and "generation    0: identical" in bad.stdout
     assert "1 of 2 elites replay differently (first: generation 1, step 20)" in bad.stdout
+    # a stored hash that is not today's (e.g. recorded on another DART): found without the frames
+    db = sqlite3.connect(data / "evolab.sqlite")
+    db.execute("UPDATE trajectories SET frames=?, hash='feed' WHERE run_id=1 AND generation=1 AND kind='elite'",
+               (blob,))
+    db.commit()
+    db.close()
+    out = json.loads(evolab("verify", 1, "--data", data, "--json", check=False).stdout)
+    g1 = out["generations"][1]
+    assert out["identical"] is False and g1["identical"] is False and g1["hash_identical"] is False
+    assert g1["first_differing_step"] is None and g1["hash_recorded"] == "feed"
+    assert g1["fitness_now"] == g1["fitness_recorded"]
     r = evolab("verify", 3, "--data", data, check=False)
     assert r.returncode == 1 and "no run 3" in r.stderr
 
@@ -125,4 +146,4 @@ def test_export_replay_writes_a_playable_directory(parent, tmp_path):
     info = json.loads((tmp_path / "elite" / "replay.json").read_text())
     assert info["meta"]["kind"] == "showcase" and info["meta"]["generation"] == 0
     r = evolab("export-replay", 1, "--generation", 0, "--out", tmp_path / "no", "--data", data, check=False)
-    assert r.returncode == 1 and "use --elite for generation 0" in r.stderr and not (tmp_path / "no").exists()
+    assert r.returncode == 1 and "(--elite) for generation 0" in r.stderr and not (tmp_path / "no").exists()

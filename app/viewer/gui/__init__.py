@@ -30,6 +30,7 @@ from .run_tab import RunTab
 from .runs_tab import RunsTab
 from .selection_tab import SelectionTab
 from .showcase_tab import ShowcaseTab
+from .tree_tab import TreeTab
 
 MESSAGE_SECONDS = 20.0  # a message in the header stays this long
 
@@ -63,6 +64,8 @@ class LabGui:
             self.body = BodyTab(gui, self)
         with tabs.add_tab("Showcase", icon="movie"):
             self.showcase = ShowcaseTab(gui, self)
+        with tabs.add_tab("Tree", icon="git-fork"):
+            self.tree = TreeTab(gui, self)
 
     @property
     def lab(self):
