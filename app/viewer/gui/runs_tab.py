@@ -7,13 +7,11 @@ on the comparison graph (Fig. 25) — no run ids to type.
 
 viser has no table widget: the table is markdown, each run's controls one labelled row
 (``run N``: a button group *open* / *resume*, and a checkbox *compare run N*). The opened
-run is this tab's own state (one per viewer once each browser tab has its own GUI); a view
-that keeps it too (``view.open_run``) is told first.
+run belongs to this viewer (each browser tab has its own GUI and ``ClientView.open_run``).
 """
 
 from __future__ import annotations
 
-import inspect
 import threading
 
 from ...lab import NotFound
@@ -140,11 +138,9 @@ class RunsTab:
             self.panel.say(f"{e}")
 
     def _open_here(self, run_id: int | None) -> None:
-        """The view's ``open_run`` first where the view keeps the opened run (a per-tab
-        view), then this tab, its graphs and the showcase's range (:meth:`open`)."""
-        fn = getattr(self.panel.view, "open_run", None)
-        if fn is not None:
-            fn(run_id)
+        """This viewer's ``open_run`` (it keeps the opened run), then this tab, its graphs and
+        the showcase's range (:meth:`open`)."""
+        self.panel.view.open_run(run_id)
         self.open(run_id)
 
     def _resume(self, run_id: int) -> str:
@@ -175,17 +171,9 @@ class RunsTab:
         self.elite_generation.max = max(0, len(gens) - 1)
 
     def _show_elite(self) -> None:
-        """The opened run's elite of the chosen generation in the showcase (the view's
-        ``showcase(generation, run_id)``; a view whose showcase knows only the current run
-        can show the opened run's elites when that run is the current one)."""
+        """The opened run's elite of the chosen generation in this viewer's showcase."""
         view, rid, g = self.panel.view, self.opened, int(self.elite_generation.value)
         if rid is None:
             return
-        if "run_id" in inspect.signature(view.showcase).parameters:
-            text = view.showcase(g, run_id=rid)
-        elif rid == self.panel.lab.current_run_id:
-            text = view.showcase(g)
-        else:
-            text = (f"this viewer replays only the current run's elites; resume run {rid} to replay its elites"
-                    " (its generations are listed above)")
+        text = view.showcase(g, run_id=rid)
         self.panel.say(text)

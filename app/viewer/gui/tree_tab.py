@@ -64,9 +64,7 @@ class TreeTab:
 
     def _ancestors(self) -> None:
         view = self.panel.view
-        live = getattr(view, "live", None)
-        index = getattr(view, "selected", None)
-        generation = getattr(view, "selected_generation", None)
+        live, index, generation = view.live, view.selected, view.selected_generation
         if index is None or generation is None or live is None:
             self._say("select an individual first (click it in the scene or pick it in Selection)")
             return
@@ -76,11 +74,5 @@ class TreeTab:
         except Exception as e:
             self._say(f"no ancestors view: {e}")
             return
-        show = getattr(view, "show_tableau", None)
-        if show is not None:
-            show(tab)
-        else:  # the shared view of main before per-client views
-            with view._lock:
-                view.view = "ancestors"
-                view._show(tab, move_camera=True)
+        view.show_tableau(tab)
         self._say(line)
