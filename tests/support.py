@@ -74,6 +74,12 @@ def evolab(*args, check: bool = True, timeout: float = 300):
     return r
 
 
+def stats_without_time(gens) -> list[dict]:
+    """Generation statistics (dicts, or records with ``to_dict``) without their wall-clock
+    ``seconds``: what must be identical between two runs of one seed."""
+    return [{k: v for k, v in (g if isinstance(g, dict) else g.to_dict()).items() if k != "seconds"} for g in gens]
+
+
 class FakeCamera:
     """A client's camera as a ClientView uses it: position, look_at, on_update."""
 
