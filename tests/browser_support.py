@@ -161,6 +161,13 @@ PROJECT_JS = """([name, index]) => {
           canvas: [r.left, r.top, r.width, r.height]};
 }"""
 
+COLOR_JS = """([name, index]) => {
+  // The colour (r, g, b) of instance `index` of the batched mesh `name`.
+  const node = window.__viserSceneTree.getState()[name];
+  const C = node && node.message && node.message.props.batched_colors;
+  return C ? Array.from(C.slice(3 * index, 3 * index + 3)) : null;
+}"""
+
 INSTANCES_JS = """(name) => {
   const node = window.__viserSceneTree && window.__viserSceneTree.getState()[name];
   if (!node || !node.message) return 0;

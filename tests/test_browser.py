@@ -17,16 +17,10 @@ from pathlib import Path
 import pytest
 
 from app.viewer.style import MARK_COLORS, lighten
-from browser_support import (INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
+from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
                              dismiss_notifications, field, launch_chromium, open_tab, region_stats, wait_until)
 
 browser = pytest.mark.browser
-
-COLOR_JS = """([name, index]) => {
-  const node = window.__viserSceneTree.getState()[name];
-  const C = node && node.message && node.message.props.batched_colors;
-  return C ? Array.from(C.slice(3 * index, 3 * index + 3)) : null;
-}"""
 
 SMALL_SEGMENTS = 4
 HUMANOID_SEGMENTS = 18

@@ -12,8 +12,8 @@ import re
 
 import pytest
 
-from browser_support import (INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button, launch_chromium,
-                             open_tab, wait_until)
+from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
+                             launch_chromium, open_tab, wait_until)
 
 pytestmark = pytest.mark.browser
 
@@ -88,9 +88,11 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
     n = run["settings"]["evolution"]["families"]
     _population(page, n)
     open_tab(page, "Selection")
+    color = lambda i: page.evaluate(COLOR_JS, ["/lab/box", i * SMALL_SEGMENTS])  # noqa: E731
+    plain_body = [color(i) for i in range(n)]
     _row(page, 2).click()
     _selected_text(page, 2, g).wait_for(timeout=10_000)
-    wait_until(lambda: any(t.startswith("▶ #2 ") for t in page.evaluate(LABELS_JS)), 10, what="body 2 selected")
+    wait_until(lambda: color(2) != plain_body[2], 10, what="body 2 drawn selected (lighter)")
     plain = page.evaluate(ROW_COLOR_JS, "#0 · family 0 ")
     assert page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") != plain  # the selected row has its colour
 
@@ -120,7 +122,7 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
             return False
 
     wait_until(click_ground, 20, 0.2, "a click on empty space to deselect")
-    assert not any(t.startswith("▶ ") for t in page.evaluate(LABELS_JS))
+    wait_until(lambda: [color(i) for i in range(n)] == plain_body, 10, what="no body drawn selected")
     assert not page.errors, page.errors
 
 
@@ -133,8 +135,8 @@ def test_a_preview_in_one_tab_leaves_the_other_tabs_scene_unchanged(lab, page, o
     assert any(t.startswith("#0 ") for t in before)
     open_tab(page, "Body")
     click_button(page, "preview")
-    wait_until(lambda: any(t.startswith("preview: ") for t in page.evaluate(LABELS_JS)), 30, what="A's preview")
-    assert page.evaluate(INSTANCES_JS, "/lab/box") == SMALL_SEGMENTS
+    wait_until(lambda: any(t.startswith("edited: ") for t in page.evaluate(LABELS_JS)), 60, what="A's preview")
+    assert page.evaluate(INSTANCES_JS, "/lab/box") == 2 * SMALL_SEGMENTS  # the edited body next to the current one
     assert other.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS
     assert sorted(other.evaluate(LABELS_JS)) == before
     click_button(page, "back to the population")

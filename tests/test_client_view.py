@@ -25,6 +25,7 @@ from app.runs.store import Store
 from app.viewer import client as client_module
 from app.viewer import tableaux
 from app.viewer.gui import MESSAGE_SECONDS, eta_seconds, generations_text
+from app.viewer.style import MARK_COLORS, lighten
 from app.viewer.view import LabView
 from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
@@ -61,6 +62,12 @@ class Gated:
 
         ev.evaluate = evaluate
         return ev
+
+
+def color_of(stage, i: int) -> tuple:
+    """The colour stage draws individual ``i`` in (its first segment of the first mesh)."""
+    g, h = stage._meshes[0]
+    return tuple(int(v) for v in h.batched_colors[i * len(g.segments)])
 
 
 def click(handle):
@@ -187,7 +194,8 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     assert a.view == b.view == "population" and a.stage.tableau is b.stage.tableau is hub.population
     a.select(1)
     assert a.selected == 1 and b.selected is None
-    assert a.stage._labels[1].text != b.stage._labels[1].text  # a's selection is marked in a's scene only
+    assert color_of(a.stage, 1) != color_of(b.stage, 1)  # a's selection is drawn in a's scene only
+    assert color_of(a.stage, 0) == color_of(b.stage, 0)
     a.preview(SMALL)
     assert a.view == "preview" and b.view == "population" and b.stage.tableau is hub.population
     a.say("only for a")
@@ -199,10 +207,11 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     b.select(2)
     assert "favoured" in b.mark_selected("favour")
     lab.flush_events()
-    assert "favoured" in b.stage._labels[2].text and hub.live.marks[2] == "favour"
+    favoured = MARK_COLORS["favour"]
+    assert hub.live.marks[2] == "favour" and color_of(b.stage, 2) == lighten(favoured)  # b's own selection
     assert "generation 0, #2: favour" in a.gui.selection.history.content
     a.back_to_population()
-    assert a.view == "population" and "favoured" in a.stage._labels[2].text
+    assert a.view == "population" and color_of(a.stage, 2) == favoured
 
     # a new run: a's preview gives way to it by itself; the selection goes
     lab.restart(seed=3)
@@ -278,16 +287,10 @@ def test_one_way_of_counting_generations_and_the_eta_of_this_generation(hub, lab
     assert g.progress_text.content.endswith("ETA 8 s") and "generation 3 in flight" in g.progress_text.content
 
 
-# files of other helpers this session (issue 11 items 1, 3, 6, 7): they drop their emoji there
-EMOJI_ELSEWHERE = {"app/viewer/gui/body_tab.py", "app/viewer/gui/graphs_tab.py", "app/viewer/tableaux.py"}
-
-
 def test_no_emoji_in_the_app():
     found = []
     for path in sorted((REPO / "app").rglob("*.py")):
         rel = str(path.relative_to(REPO))
-        if rel in EMOJI_ELSEWHERE:
-            continue
         for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
             if EMOJI.search(line):
                 found.append(f"{rel}:{n}: {line.strip()}")

@@ -41,12 +41,12 @@ class BodyTab:
         try:
             body = self.panel.lab.validate_body(text, name)
         except BodyFileError as e:
-            self._say(f"❌ `` {e.line}:{e.column}: {e.message} ``")
+            self._say(f"error: `` {e.line}:{e.column}: {e.message} ``")
             return None
         except Exception as e:
-            self._say(f"❌ {e}")
+            self._say(f"error: {e}")
             return None
-        self._say(f"✅ valid: {len(body.segments)} segments, {len(body.joints)} joints ({body.n_ball}"
+        self._say(f"valid: {len(body.segments)} segments, {len(body.joints)} joints ({body.n_ball}"
                   f" ball-and-socket, {body.n_hinge} hinge), {body.dof} DOF")
         return body
 
@@ -66,7 +66,7 @@ class BodyTab:
         if self.keep.value:  # how many weights were carried (issue 12)
             self._say(f"applied: {lab.fork_message(run_id)}")
             return lab.fork_message(run_id)
-        self._say(f"✅ applied: run {run_id} with body {name}")
+        self._say(f"applied: run {run_id} with body {name}")
         return f"restarted: run {run_id} with the edited body {name}" + (f" (run {old} stays in the store)"
                                                                           if old is not None else "")
 
@@ -75,7 +75,7 @@ class BodyTab:
         try:
             text = f.content.decode("utf-8")
         except UnicodeDecodeError:
-            self._say("❌ the uploaded file is not UTF-8 text")
+            self._say("error: the uploaded file is not UTF-8 text")
             return
         stem = re.sub(r"[^A-Za-z0-9_.\-]", "_", f.name.rsplit("/", 1)[-1].removesuffix(".body"))[:64] or "body"
         self.name.value = stem
