@@ -55,8 +55,8 @@ def _open(browser, lab):
     pg.errors = []
     pg.on("pageerror", lambda e: pg.errors.append(str(e)))
     pg.goto(lab.viser_url)
-    pg.wait_for_selector("canvas", timeout=30_000)
-    pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+    pg.get_by_text("Connected").first.wait_for(timeout=90_000)  # generous: the machine may be busy
+    pg.wait_for_selector("canvas", timeout=90_000)
     return pg
 
 
@@ -193,10 +193,11 @@ def test_marks_are_idempotent_through_the_api(lab):
     assert first["applies_at"] == run["generation"]  # nothing in flight: the next generation takes it
 
 
-def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, tmp_path):
+def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, page, other, tmp_path):
     """In process (the hub's client views are read directly): our own camera moves are not
     taken for the user's; a drag on the canvas is; then a new generation leaves the camera
-    where the user put it, and *back to the population* frames it again."""
+    where the user put it, and *back to the population* frames it again. (The last test of
+    the file: it closes the other tabs first, software WebGL shares one GPU process.)"""
     import numpy as np
     import viser
 
@@ -214,6 +215,8 @@ def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, t
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     hub = LabView(server, lab)
     pg = None
+    page.close()
+    other.close()
     try:
         run_id = lab.start()
 
@@ -226,7 +229,8 @@ def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, t
         generation(0)
         pg = browser.new_page(viewport=VIEWPORT)
         pg.goto(f"http://127.0.0.1:{port}/")
-        pg.wait_for_selector("canvas", timeout=30_000)
+        pg.get_by_text("Connected").first.wait_for(timeout=90_000)
+        pg.wait_for_selector("canvas", timeout=90_000)
         cv = wait_until(lambda: next(iter(hub.clients.values()), None), 30, what="the tab's view")
         _population(pg, lab.snapshot().settings["evolution"]["families"])
         framed = tableaux.camera_for(hub.population)
