@@ -219,8 +219,11 @@ def test_showcase_and_preview_replace_the_view_and_come_back(lab, page):
 
     open_tab(page, "Body")
     click_button(page, "preview")
-    wait_until(lambda: any(t.startswith("preview: ") for t in page.evaluate(LABELS_JS)), 30, what="the preview")
-    assert page.evaluate(INSTANCES_JS, "/lab/box") == SMALL_SEGMENTS
+    # the edited body next to the current run's body (both labelled), in this tab's own view
+    labels = wait_until(lambda: (lambda t: t if any(x.startswith("edited: ") for x in t) else None)(
+        page.evaluate(LABELS_JS)), 60, what="the preview")
+    assert any(x.startswith("current: ") for x in labels)
+    assert page.evaluate(INSTANCES_JS, "/lab/box") == 2 * SMALL_SEGMENTS
     click_button(page, "back to the population")
     wait_until(lambda: any(t.startswith("#0 ") for t in page.evaluate(LABELS_JS)), 20, what="the population")
 
