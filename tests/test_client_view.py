@@ -15,6 +15,8 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+
+from app.viewer.style import MARK_COLORS, lighten
 import viser
 from fastapi.testclient import TestClient
 
@@ -179,6 +181,12 @@ def test_a_pending_pause_and_the_schedule_are_reported(lab):
 
 
 # ---- per-viewer views -----------------------------------------------------------------------------
+def instance_color(view, i: int) -> tuple:
+    """The colour individual ``i`` is drawn with on ``view``'s stage (its first segment)."""
+    group, mesh = view.stage._meshes[0]
+    return tuple(int(c) for c in mesh.batched_colors[i * len(group.segments)])
+
+
 def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     a = hub.connect(FakeClient(hub.server, 1))
     b = hub.connect(FakeClient(hub.server, 2))
@@ -187,7 +195,7 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     assert a.view == b.view == "population" and a.stage.tableau is b.stage.tableau is hub.population
     a.select(1)
     assert a.selected == 1 and b.selected is None
-    assert a.stage._labels[1].text != b.stage._labels[1].text  # a's selection is marked in a's scene only
+    assert instance_color(a, 1) == lighten(instance_color(b, 1))  # a's selection is marked (lighter) in a's scene only
     a.preview(SMALL)
     assert a.view == "preview" and b.view == "population" and b.stage.tableau is hub.population
     a.say("only for a")
@@ -199,10 +207,10 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     b.select(2)
     assert "favoured" in b.mark_selected("favour")
     lab.flush_events()
-    assert "favoured" in b.stage._labels[2].text and hub.live.marks[2] == "favour"
+    assert hub.live.marks[2] == "favour" and instance_color(b, 2) == lighten(MARK_COLORS["favour"])  # b selects it
     assert "generation 0, #2: favour" in a.gui.selection.history.content
     a.back_to_population()
-    assert a.view == "population" and "favoured" in a.stage._labels[2].text
+    assert a.view == "population" and instance_color(a, 2) == MARK_COLORS["favour"]
 
     # a new run: a's preview gives way to it by itself; the selection goes
     lab.restart(seed=3)
