@@ -12,8 +12,8 @@ import re
 
 import pytest
 
-from browser_support import (INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button, launch_chromium,
-                             open_tab, wait_until)
+from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
+                             launch_chromium, open_tab, wait_until)
 
 pytestmark = pytest.mark.browser
 
@@ -55,8 +55,8 @@ def _open(browser, lab):
     pg.errors = []
     pg.on("pageerror", lambda e: pg.errors.append(str(e)))
     pg.goto(lab.viser_url)
-    pg.wait_for_selector("canvas", timeout=30_000)
-    pg.get_by_text("Connected").first.wait_for(timeout=30_000)
+    pg.get_by_text("Connected").first.wait_for(timeout=90_000)  # generous: the machine may be busy
+    pg.wait_for_selector("canvas", timeout=90_000)
     return pg
 
 
@@ -88,9 +88,11 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
     n = run["settings"]["evolution"]["families"]
     _population(page, n)
     open_tab(page, "Selection")
+    color = lambda i: page.evaluate(COLOR_JS, ["/lab/box", i * SMALL_SEGMENTS])  # noqa: E731
+    plain_body = [color(i) for i in range(n)]
     _row(page, 2).click()
     _selected_text(page, 2, g).wait_for(timeout=10_000)
-    wait_until(lambda: any(t.startswith("▶ #2 ") for t in page.evaluate(LABELS_JS)), 10, what="body 2 selected")
+    wait_until(lambda: color(2) != plain_body[2], 10, what="body 2 drawn selected (lighter)")
     plain = page.evaluate(ROW_COLOR_JS, "#0 · family 0 ")
     assert page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") != plain  # the selected row has its colour
 
@@ -120,7 +122,7 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
             return False
 
     wait_until(click_ground, 20, 0.2, "a click on empty space to deselect")
-    assert not any(t.startswith("▶ ") for t in page.evaluate(LABELS_JS))
+    wait_until(lambda: [color(i) for i in range(n)] == plain_body, 10, what="no body drawn selected")
     assert not page.errors, page.errors
 
 
@@ -133,8 +135,8 @@ def test_a_preview_in_one_tab_leaves_the_other_tabs_scene_unchanged(lab, page, o
     assert any(t.startswith("#0 ") for t in before)
     open_tab(page, "Body")
     click_button(page, "preview")
-    wait_until(lambda: any(t.startswith("preview: ") for t in page.evaluate(LABELS_JS)), 30, what="A's preview")
-    assert page.evaluate(INSTANCES_JS, "/lab/box") == SMALL_SEGMENTS
+    wait_until(lambda: any(t.startswith("edited: ") for t in page.evaluate(LABELS_JS)), 60, what="A's preview")
+    assert page.evaluate(INSTANCES_JS, "/lab/box") == 2 * SMALL_SEGMENTS  # the edited body next to the current one
     assert other.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS
     assert sorted(other.evaluate(LABELS_JS)) == before
     click_button(page, "back to the population")
@@ -189,3 +191,79 @@ def test_marks_are_idempotent_through_the_api(lab):
               == (g, 0, "veto")]
     assert len(vetoes) == 1
     assert first["applies_at"] == run["generation"]  # nothing in flight: the next generation takes it
+
+
+def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, page, other, tmp_path):
+    """In process (the hub's client views are read directly): our own camera moves are not
+    taken for the user's; a drag on the canvas is; then a new generation leaves the camera
+    where the user put it, and *back to the population* frames it again. (The last test of
+    the file: it closes the other tabs first, software WebGL shares one GPU process.)"""
+    import numpy as np
+    import viser
+
+    from app.lab import Lab, LabOptions
+    from app.runs.store import Store
+    from app.viewer import tableaux
+    from app.viewer.view import LabView
+    from browser_support import REPO, free_port
+
+    text = (REPO / "bodies" / "small.body").read_text()
+    store = Store(tmp_path)
+    lab = Lab(store, LabOptions(body_name="small", body_text=text, preset="smoke", backend="serial",
+                                start_paused=True))
+    port = free_port()
+    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    hub = LabView(server, lab)
+    pg = None
+    page.close()
+    other.close()
+    try:
+        run_id = lab.start()
+
+        def generation(n):
+            lab.step()
+            wait_until(lambda: len(store.generations(run_id)) == n + 1 and lab.snapshot().status in (
+                "paused", "finished"), 60, what=f"generation {n}")
+            lab.flush_events()
+
+        generation(0)
+        pg = browser.new_page(viewport=VIEWPORT)
+        pg.goto(f"http://127.0.0.1:{port}/")
+        pg.get_by_text("Connected").first.wait_for(timeout=90_000)
+        pg.wait_for_selector("canvas", timeout=90_000)
+        cv = wait_until(lambda: next(iter(hub.clients.values()), None), 30, what="the tab's view")
+        _population(pg, lab.snapshot().settings["evolution"]["families"])
+        framed = tableaux.camera_for(hub.population)
+        wait_until(lambda: np.allclose(cv.client.camera.position, framed[0], atol=0.02), 20,
+                   what="the browser at our framing")
+        pg.wait_for_timeout(1500)  # its reports of our move have come back
+        assert not cv.camera_moved
+
+        pg.mouse.move(300, 600)
+        pg.mouse.down()
+        pg.mouse.move(450, 560, steps=8)
+        pg.mouse.up()
+        wait_until(lambda: cv.camera_moved, 20, what="the drag to count as the user's move")
+
+        def settled():  # the orbit controls glide on a little after the mouse is released
+            a = np.array(cv.client.camera.position)
+            pg.wait_for_timeout(700)
+            return np.allclose(a, cv.client.camera.position, atol=1e-3)
+
+        wait_until(settled, 20, 0.0, "the camera to come to rest")
+        where = np.array(cv.client.camera.position)
+        generation(1)
+        pg.wait_for_timeout(1000)
+        assert np.allclose(cv.client.camera.position, where, atol=0.05)  # left where the user put it
+
+        cv.back_to_population()  # what the button does (it shows only away from the population)
+        framed = tableaux.camera_for(hub.population)
+        wait_until(lambda: np.allclose(cv.client.camera.position, framed[0], atol=0.02), 20, what="framed again")
+        assert not cv.camera_moved
+    finally:
+        if pg is not None:
+            pg.close()
+        lab.shutdown()
+        hub.close()
+        server.stop()
+        store.close()
