@@ -81,7 +81,9 @@ def test_the_run_browser_lists_the_store_runs(lab, page):
     for r, text in zip(runs, rows):
         cells = [c.strip() for c in text.split("\t")]
         assert cells[1] == f"{r['body']} · {r['preset']} · {r['variant']} · family · seed {r['seed']}", cells
-        assert cells[2] == r["status"] and cells[3] == f"{r['generations_done']}/{r['generations_target']}", cells
+        live = lab.run()
+        status = live["status"] if r["id"] == live["id"] else r["status"]  # the current run's live status
+        assert cells[2] == status and cells[3] == f"{r['generations_done']}/{r['generations_target']}", cells
         best = max(g["best"] for g in lab.generations(r["id"]))
         assert float(cells[4]) == pytest.approx(best, abs=1e-3), cells
         assert cells[5] == ("–" if r["parent_run"] is None else str(r["parent_run"])), cells

@@ -131,12 +131,14 @@ def test_runs_tab_lists_opens_compares_and_resumes(lab_view):
     generations(lab, a, 1)
     b = lab.restart(seed=4)
     lab.pause()
+    wait_until(lambda: lab.snapshot().status == "paused", 60, what="run b to pause")
     lab.flush_events()
     wait_until(lambda: list(g.runs._rows) == [b, a], 10, what="a row per run, newest first")
     table = g.runs.table.content.splitlines()
     assert table[0] == "| run | setup | status | gens | best | parent |"
-    assert table[2].startswith(f"| **{b}** (current) | small · smoke · sin · family · seed 4 |")
+    assert table[2].startswith(f"| **{b}** (current) | small · smoke · sin · family · seed 4 | paused |")
     assert table[3].startswith(f"| **{a}** | small · smoke · sin · family · seed 0 | stopped | 1/3 |")
+    assert table[2].split("|")[4].strip() == f"{len(lab.generations(b))}/3"
     assert table[3].split("|")[5].strip() == f"{lab.generations(a)[0].best:.3f}"
     assert table[2].rstrip().endswith(f"| {a} |")  # b's parent is a
 

@@ -22,9 +22,11 @@ from .common import fmt
 MAX_GENERATION_LINES = 12  # the opened run's last generations listed (the graphs hold them all)
 
 
-def run_table(rows, current: int | None, opened: int | None) -> str:
+def run_table(rows, current: int | None, opened: int | None, current_status: str | None = None) -> str:
     """The markdown table of the run browser (``rows``: :class:`~app.lab.RunRow`, newest
-    first). Six columns fit the panel: *setup* is body · preset · variant · model · seed."""
+    first). Six columns fit the panel: *setup* is body · preset · variant · model · seed.
+    The current run's status is the live one (``current_status``: e.g. paused, which the
+    store does not record)."""
     if not rows:
         return "no run in the store yet"
     lines = ["| run | setup | status | gens | best | parent |", "|---|---|---|---|---|---|"]
@@ -35,7 +37,8 @@ def run_table(rows, current: int | None, opened: int | None) -> str:
             f"{s.parent_run}" + (f" (g {s.parent_generation})" if s.parent_generation is not None else ""))
         rid = f"**{s.id}**" + (f" ({', '.join(tags)})" if tags else "")
         setup = f"{s.body} · {s.preset} · {s.variant} · {r.model} · seed {s.seed}"
-        lines.append(f"| {rid} | {setup} | {s.status} | {s.generations_done}/{s.generations_target} |"
+        status = current_status if s.id == current and current_status else s.status
+        lines.append(f"| {rid} | {setup} | {status} | {s.generations_done}/{s.generations_target} |"
                      f" {fmt(r.best)} | {parent} |")
     return "\n".join(lines)
 
@@ -77,9 +80,9 @@ class RunsTab:
         table, add rows for new runs, redraw the opened run's generations."""
         lab = self.panel.lab
         rows = lab.run_rows()
-        current = lab.current_run_id
+        snap = lab.snapshot()
         with self._lock:
-            self.table.content = run_table(rows, current, self.opened)
+            self.table.content = run_table(rows, snap.id, self.opened, snap.status)
             ids = [r.run.id for r in rows]
             if ids != list(self._rows):
                 self._rebuild(ids)
