@@ -4,15 +4,18 @@ Debian's headless Chromium. The Runs tab lists the store's runs newest first; ti
 adds their curves to the comparison graph; opening a run shows its graphs while the
 current run goes on, and *back* returns; *resume* makes a stored run the current one
 (``/api/run`` says so); a graph opens large. The tests run in file order on one server
-and one page."""
+and one page; the last writes the run browser's picture (``EVOLAB_SCREENSHOTS=docs``
+puts it in the README's folder, by default it stays in a temporary one)."""
 
 from __future__ import annotations
 
+import os
 import re
 
 import pytest
 
-from browser_support import LabServer, VIEWPORT, chart, click_button, launch_chromium, open_tab, wait_until
+from browser_support import (REPO, VIEWPORT, LabServer, chart, click_button, dismiss_notifications, launch_chromium,
+                             open_tab, region_stats, wait_until)
 
 browser = pytest.mark.browser
 
@@ -175,3 +178,19 @@ def test_a_graph_opens_large(lab, page):
                f"the large graph to be wider than 1.5 x {small['width']:.0f} px")
     page.keyboard.press("Escape")
     assert not page.errors, page.errors
+
+
+@browser
+def test_screenshot_of_the_run_browser(lab, page, tmp_path):
+    open_tab(page, "Runs")
+    other = next(r["id"] for r in lab.get("/api/runs") if r["id"] != lab.run()["id"])
+    row(page, f"run {other}").get_by_role("button", name="open", exact=True).click()
+    page.get_by_text(f"run {other} opened").first.wait_for(timeout=20_000)
+    dismiss_notifications(page)
+    page.wait_for_timeout(1500)  # software WebGL draws a few frames
+    folder = os.environ.get("EVOLAB_SCREENSHOTS")
+    out = (REPO / folder if folder else tmp_path) / "run-browser.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(out))
+    panel = region_stats(out.read_bytes(), (880, 60, VIEWPORT["width"], VIEWPORT["height"]))
+    assert panel["size"] == (VIEWPORT["width"], VIEWPORT["height"]) and panel["distinct"] > 20, panel

@@ -176,6 +176,16 @@ def comparison_chart(runs) -> Chart:
                  (generation_axis(), value_axis("best fitness (§7.1.4, no unit)")))
 
 
+def _update(handle, chart: Chart) -> None:
+    """Give a uPlot handle ``chart``'s options and data; an option is sent only if it changed
+    (viser sends every dict it is given, and the page rebuilds the chart for each)."""
+    for name in ("scales", "axes", "series"):
+        value = getattr(chart, name)
+        if getattr(handle, name) != value:
+            setattr(handle, name, value)
+    handle.data = chart.data
+
+
 # ---- the tab ----------------------------------------------------------------------------------
 class GraphsTab:
     """``show(run_id)``: one run's graphs (the current run, unless this viewer opened
@@ -228,8 +238,7 @@ class GraphsTab:
         self.panel.showcase.set_generations(len(gens))
         null = rec.null_fitness if rec is not None else None
         for key, c in run_charts(gens, null).items():
-            h = self.charts[key]
-            h.scales, h.axes, h.series, h.data = c.scales, c.axes, c.series, c.data
+            _update(self.charts[key], c)
         which = "current run" if run_id == lab.current_run_id else "opened read-only; the current run goes on"
         self.heading.content = (f"**run {run_id}** ({which}) · {len(gens)} complete generation"
                                 f"{'' if len(gens) == 1 else 's'}" + (f" · {rec.body} · {rec.variant}" if rec else ""))
@@ -258,8 +267,7 @@ class GraphsTab:
             return "no run ticked for the comparison"
         c = comparison_chart(runs)
         if self.comparison is not None and len(self.comparison.series) == len(c.series):
-            h = self.comparison
-            h.scales, h.series, h.data = c.scales, c.series, c.data
+            _update(self.comparison, c)
         else:  # a new number of series: a new chart (viser sends data and series separately)
             if self.comparison is not None:
                 self.comparison.remove()

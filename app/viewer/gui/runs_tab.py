@@ -1,5 +1,6 @@
 """The Runs tab, the run browser (issue 11 item 1): every run in the store, newest first
-(id, body, preset, variant, model, seed, status, generations, best, parent run), and per
+(id; body, preset, variant, model and seed as its setup; status, generations, best
+fitness, parent run), and per
 run *open* (its graphs, generations and elites in this viewer, read-only, while the current
 run keeps evolving; *back to the current run* returns), *resume* (it becomes the current
 run, :meth:`~app.lab.Lab.resume_run`) and a *compare* tick that puts its best-fitness curve
@@ -172,8 +173,10 @@ class RunsTab:
         except NotFound:
             self.heading.content = f"run {rid} is no longer in the store"
             return
+        snap = lab.snapshot()
+        status = snap.status if rid == snap.id else rec.status  # the current run's live status
         self.heading.content = (f"**run {rid} opened** (read-only) · {rec.body} · {rec.preset} · {rec.variant} ·"
-                                f" seed {rec.seed} · {rec.status}; the current run ({lab.current_run_id}) goes on")
+                                f" seed {rec.seed} · {status}; the current run ({snap.id}) goes on")
         self.generations.content = generation_lines(gens)
         self.elite_generation.max = max(0, len(gens) - 1)
 
