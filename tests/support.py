@@ -72,3 +72,50 @@ def evolab(*args, check: bool = True, timeout: float = 300):
     if check and r.returncode != 0:
         raise AssertionError(f"evolab {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stderr}")
     return r
+
+
+def stats_without_time(gens) -> list[dict]:
+    """Generation statistics (dicts, or records with ``to_dict``) without their wall-clock
+    ``seconds``: what must be identical between two runs of one seed."""
+    return [{k: v for k, v in (g if isinstance(g, dict) else g.to_dict()).items() if k != "seconds"} for g in gens]
+
+
+class FakeCamera:
+    """A client's camera as a ClientView uses it: position, look_at, on_update."""
+
+    def __init__(self):
+        self.position = self.look_at = None
+        self.callbacks = []
+
+    def on_update(self, cb):
+        self.callbacks.append(cb)
+        return cb
+
+
+class _PrefixedScene:
+    """The server's scene with every node this client adds under its own prefix (two fake
+    clients on one server must not replace each other's nodes)."""
+
+    def __init__(self, scene, prefix: str):
+        self._scene, self._prefix = scene, prefix
+
+    def __getattr__(self, name):
+        fn = getattr(self._scene, name)
+        if name.startswith("add_"):
+            return lambda path, *a, **kw: fn(self._prefix + path, *a, **kw)
+        return fn
+
+
+class FakeClient:
+    """What a :class:`~app.viewer.client.ClientView` needs of a viser client, drawing on the
+    server's own scene and GUI: in-process viewer tests, no browser (``view.connect(FakeClient(server))``)."""
+
+    def __init__(self, server, client_id: int = 7):
+        self.client_id = client_id
+        self.scene = _PrefixedScene(server.scene, f"/client{client_id}")
+        self.gui, self.atomic = server.gui, server.atomic
+        self.camera = FakeCamera()
+        self.notes: list[str] = []
+
+    def add_notification(self, title, body, **kw):
+        self.notes.append(title)

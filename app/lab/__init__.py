@@ -16,6 +16,7 @@ from .events import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged
 from .service import Lab, LabOptions
 from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, LiveGeneration, Progress, RunSnapshot,
                     Replay, RunRow, RunSummary, SelectionResult, Trajectory)
+from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
 __all__ = [
     "ACTIONS", "BACKENDS", "BODY_NAME", "MAX_BODY_BYTES", "MAX_SEGMENTS", "MODELS", "MODES", "PRESETS", "VARIANTS",
@@ -23,4 +24,5 @@ __all__ = [
     "InvalidRequest", "Lab", "LabError", "LabOptions", "LiveGeneration", "MarksChanged", "Mode", "NotFound",
     "Progress", "ProgressMoved", "RunChanged", "RunRow", "RunSnapshot", "RunSummary", "SelectionResult", "Starting",
     "StatusChanged", "Trajectory", "Replay",
+    "AncestorReplay", "Ancestors", "ForkView", "ReplaySource",
 ]

@@ -8,15 +8,16 @@ from these classes (:mod:`app.web.schemas`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from evolution.individual import Individual
 from sim.body import Body
 
 from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
 
-__all__ = ["ActionRecord", "BodyView", "GenerationStats", "IndividualView", "LiveGeneration", "Progress",
-           "Replay", "RunRow", "RunSnapshot", "RunSummary", "SelectionResult", "Trajectory"]
+__all__ = ["ActionRecord", "AncestorReplay", "Ancestors", "BodyView", "ForkView", "GenerationStats", "IndividualView",
+           "LiveGeneration", "Progress", "Replay", "ReplaySource", "RunRow", "RunSnapshot", "RunSummary",
+           "SelectionResult", "Trajectory"]
 
 
 @dataclass(frozen=True)
@@ -35,8 +36,9 @@ class RunSnapshot:
     status: str = "starting"
     paused: bool = False
     mode: str = "fitness"
-    generation: int = 0  # completed generations
-    in_flight: int | None = None  # the generation being evaluated
+    generation: int = 0  # completed generations (numbered from 0: the last complete is generation - 1)
+    in_flight: int | None = None  # the generation bred and being evaluated
+    pausing_after: int | None = None  # a pause asked for: the run pauses once this generation completes
     progress: Progress | None = None
     best: float | None = None
     null_fitness: float | None = None
@@ -52,9 +54,7 @@ class RunSnapshot:
     def status_line(self) -> "RunSnapshot":
         """What a status display shows (progress and the in-flight counter left out):
         the lab pushes a status event only when this changes."""
-        return RunSnapshot(self.id, self.status, self.paused, self.mode, self.generation, None, None, self.best,
-                           self.null_fitness, self.body, self.variant, self.preset, self.seed,
-                           self.generations_target, None, self.parent_run, self.error)
+        return replace(self, in_flight=None, progress=None, settings=None)
 
 
 @dataclass(frozen=True)
@@ -95,12 +95,14 @@ class IndividualView:
 class SelectionResult:
     """A stored human action and the mark it leaves pending."""
 
-    action_id: int
+    action_id: int | None  # None: nothing was recorded (a clear with no mark to clear)
     run_id: int
     generation: int
     index: int
     action: str
     mark: str | None
+    recorded: bool = True  # False: the same action was already pending on it (marks are idempotent)
+    applies_at: int | None = None  # the generation whose breeding takes it ("applies when generation N is bred")
 
 
 @dataclass(frozen=True)
@@ -153,3 +155,67 @@ class Replay:
     upright_s: float | None
     forward_m: float | None
     seconds: float
+    stopped_at: float | None = None  # s: where the stored fitness evaluation stopped (§7.1.4), if it did
+
+
+# ---- runs as a tree (issue 12) ------------------------------------------------------------
+@dataclass(frozen=True)
+class ForkView:
+    """A fork made in the lab (:meth:`app.lab.Lab.fork`): the new run (now the current one),
+    where it came from, what it kept, and one sentence saying so."""
+
+    run_id: int
+    parent_run: int
+    parent_generation: int
+    continues_checkpoint: bool  # reproduces the parent's later generations
+    reused_evaluations: int
+    remap: dict | None  # carried, new, dropped weights ... (evolution.remap.GenomeMap.summary)
+    message: str
+
+
+@dataclass(frozen=True)
+class ReplaySource:
+    """What a *download replay* exports (:meth:`app.lab.Lab.replay_source`): a generation's
+    heads with their replays (``kind`` "population") or its elite's trajectory next to the
+    null-AI's fall ("showcase")."""
+
+    kind: str
+    run_id: int
+    generation: int
+    body: Body
+    physics: object  # sim.settings.PhysicsSettings
+    stats: GenerationStats
+    live: LiveGeneration | None = None  # population: the heads, their frames attached
+    elite: Trajectory | None = None  # showcase
+    null_frames: object = None  # showcase: (F, S, 7) float32
+
+
+@dataclass(frozen=True)
+class AncestorReplay:
+    """One individual of an ancestors view: who it is to the selected one (``relation``:
+    "selected", "parent", "grandparent"), its id, fitness and how it came to be, and its
+    replay (poses every ``frame_dt`` s: stored, or re-simulated; None if neither could be had,
+    ``why`` says why)."""
+
+    relation: str
+    run_id: int
+    generation: int
+    index: int
+    fitness: float | None
+    text: str
+    frames: object  # (F, S, 7) float32 or None
+    frame_dt: float
+    resimulated: bool = False
+    why: str | None = None
+
+
+@dataclass(frozen=True)
+class Ancestors:
+    """The selected individual and its recorded parents and grandparents, with replays."""
+
+    run_id: int
+    generation: int
+    index: int
+    body: Body
+    physics: object  # sim.settings.PhysicsSettings
+    members: tuple[AncestorReplay, ...]
