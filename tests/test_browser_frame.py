@@ -9,6 +9,7 @@ the GUI panel, and no two labels overlap."""
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import numpy as np
@@ -205,3 +206,116 @@ def test_docs_show_the_endpoint_list_with_no_internet(lab, page):
         assert left == [], left  # nothing was fetched from elsewhere
     finally:
         ctx.close()
+
+
+# ---- the showcase, the body editor, and the README's screenshots --------------------------------
+def _shot(page, name: str, tmp_path) -> None:
+    """Write ``name`` to $EVOLAB_SCREENSHOTS (e.g. ``docs``, the README's pictures) or to the
+    test's temporary directory (so a normal run leaves the clone clean); check it is the
+    whole page and not blank."""
+    import os
+
+    from browser_support import region_stats
+
+    def cleared():
+        dismiss_notifications(page)
+        return page.locator(".mantine-Notification-root").count() == 0
+
+    wait_until(cleared, 10, 0.3, "viser's notifications to close")
+    folder = os.environ.get("EVOLAB_SCREENSHOTS")
+    out = (REPO / folder if folder else tmp_path) / name
+    out.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(out))
+    stats = region_stats(out.read_bytes(), (0, 60, PANEL_LEFT, VIEWPORT["height"]))
+    assert stats["size"] == (VIEWPORT["width"], VIEWPORT["height"]) and stats["distinct"] > 40, stats
+
+
+def _labels(page):
+    return [lb["text"] for lb in page.evaluate(LABELS_JS)]
+
+
+def _settle(page, seconds: float = 1.5) -> None:
+    """Let software WebGL draw a few frames of what just arrived."""
+    page.wait_for_timeout(int(seconds * 1000))
+
+
+def test_screenshot_of_the_lab(lab, page, tmp_path):
+    from browser_support import open_tab
+
+    wait_until(lambda: len([t for t in _labels(page) if t.startswith("#")]) == N, 30, what="the population")
+    dismiss_notifications(page)
+    open_tab(page, "Graphs")
+    _settle(page)
+    _shot(page, "lab.png", tmp_path)
+    names = page.get_by_role("tab").all_inner_texts()
+    if any(n.strip() == "Runs" for n in names):  # the run browser (issue 11 item 1), where this branch has it
+        open_tab(page, "Runs")
+        _settle(page)
+        _shot(page, "runs.png", tmp_path)
+
+
+def test_the_showcase_covers_the_whole_episode_and_is_photographed(lab, page, tmp_path):
+    from browser_support import click_button, open_tab
+
+    run = lab.run()
+    physics = run["settings"]["physics"]
+    episode = physics["episode_steps"] * physics["control_dt"]
+    open_tab(page, "Showcase")
+    click_button(page, "show elite")
+    labels = wait_until(lambda: (lambda t: t if any(x.startswith("null-AI (motors off)") for x in t) else None)(
+        _labels(page)), 120, 0.5, "the showcase")
+    elite = next(x for x in labels if x.startswith("elite #"))
+    last = max(float(x.split()[0]) for x in labels if re.fullmatch(r"\d+\.\d s(: after the stop)?", x))
+    assert last == pytest.approx(0.8 * int(episode / 0.8 + 1e-9), abs=0.05)  # the strips reach the episode's end
+    gens = lab.generations(run["id"])
+    ind = lab.get(f"/api/runs/{run['id']}/generations/0/individuals")[gens[0]["elite_index"]]
+    stopped = ind["steps"] * physics["control_dt"] < episode - 1e-9
+    assert ("evaluation stopped at" in elite) == stopped  # the stop is marked where there was one
+    assert any(x.endswith(": after the stop") for x in labels) == (stopped and ind["steps"] * physics["control_dt"]
+                                                                     < 0.8 * int(episode / 0.8 + 1e-9))
+    dismiss_notifications(page)
+    _settle(page, 3.0)
+    _shot(page, "showcase.png", tmp_path)
+    click_button(page, "back to the population")
+    wait_until(lambda: any(t.startswith("#0 ") for t in _labels(page)), 20, what="the population")
+
+
+def test_the_body_editor_shows_the_error_in_place_and_previews_beside_the_current_body(lab, page, tmp_path):
+    from browser_support import click_button, field, open_tab
+    from sim.errors import BodyFileError
+    from sim.parser import parse_body
+
+    original = lab.get("/api/body")["text"]
+    broken = original.replace("segmentDimension", "segmentDimensoin", 7)
+    broken = broken.replace("segmentDimensoin", "segmentDimension", 6)  # only the 7th is misspelt
+    assert broken != original
+    with pytest.raises(BodyFileError) as err:
+        parse_body(broken, "humanoid")
+    e = err.value
+    open_tab(page, "Body")
+    box = field(page, "body file")
+    assert box.bounding_box()["height"] >= 300  # a tall editor, not viser's six rows
+    box.fill(broken)
+    page.get_by_text("not validated yet").first.wait_for(timeout=10_000)
+    click_button(page, "validate")
+    page.get_by_text(f"{e.line}:{e.column}: {e.message}").first.wait_for(timeout=10_000)
+    code = page.locator("pre", has_text=f"^ {e.message}").first
+    code.wait_for(timeout=10_000)
+    rows = code.inner_text().splitlines()
+    marked = [r for r in rows if r.startswith(">")]
+    assert len(marked) == 1 and marked[0].split("|")[0].strip() == f"> {e.line}"
+    assert marked[0].split("|", 1)[1].strip() == broken.split("\n")[e.line - 1].strip()
+    dismiss_notifications(page)
+    code.scroll_into_view_if_needed()
+    _settle(page, 0.5)
+    _shot(page, "body-error.png", tmp_path)
+
+    box.fill(original.replace("segmentDimension 1.0, 1.0, 1.0", "segmentDimension 1.4, 1.4, 1.4", 1))
+    page.get_by_text("not validated yet").first.wait_for(timeout=10_000)
+    click_button(page, "preview")
+    wait_until(lambda: (lambda t: any(x.startswith("current: humanoid") for x in t)
+                        and any(x.startswith("edited: humanoid") for x in t))(_labels(page)), 60,
+               what="the edited body next to the current one")
+    assert lab.get("/api/body")["text"] == original  # a preview changes nothing
+    click_button(page, "back to the population")
+    box.fill(original)

@@ -1,12 +1,47 @@
-"""The Body tab (SPEC §1, §2): the body file in an editor; validate (the first error's
-LINE:COLUMN, nothing changes), preview (the body at rest, DART output), apply & restart
-(a new run with it), upload a ``.body`` file."""
+"""The Body tab (SPEC §1, §2): the body file in a tall editor; validate (the first error's
+LINE:COLUMN and a numbered excerpt around it with the line marked, nothing changes),
+preview (the edited body at rest next to the current one, DART output), apply & restart
+(a new run with it), upload a ``.body`` file, download the current run's body file."""
 
 from __future__ import annotations
 
 import re
 
 from sim.errors import BodyFileError
+
+EDITOR_HEIGHT = "30em"  # viser's multiline text is 2..6 rows; a body file is hundreds of lines
+CONTEXT = 3  # lines shown before and after the error line
+
+
+def error_excerpt(text: str, line: int, column: int, message: str, context: int = CONTEXT) -> str:
+    """A numbered excerpt of ``text`` around ``line`` (1-based) as a markdown code block:
+    the error line marked ``>``, a caret under ``column`` with the message beside it."""
+    lines = text.split("\n")
+    lo, hi = max(1, line - context), min(len(lines), line + context)
+    width = len(str(hi))
+    out = []
+    for k in range(lo, hi + 1):
+        src = lines[k - 1] if k - 1 < len(lines) else ""
+        out.append(f"{'>' if k == line else ' '} {k:>{width}} | {src}".rstrip())
+        if k == line:
+            out.append(f"  {'':>{width}} | {' ' * max(0, column - 1)}^ {message}")
+    if line > len(lines):  # the error is past the end (something missing at the end of the file)
+        out.append(f"> {line:>{width}} | ^ {message}")
+    return "```\n" + "\n".join(out) + "\n```"
+
+
+def editor_css(handle) -> str:
+    """A style that makes the body editor (viser's textarea of ``handle``) tall and monospace.
+
+    viser 1.1.1 sizes multiline text to 2..6 rows (an inline ``height: …!important``: a
+    ``min-height`` overrides it) and has no option for it; its label is
+    ``<label for=UUID>``, so the rule picks the textarea of the row with that label (the
+    handle's uuid is viser's private ``_impl.uuid``; without it every GUI textarea)."""
+    uuid = getattr(getattr(handle, "_impl", None), "uuid", None)
+    scope = f'.mantine-Flex-root:has(label[for="{uuid}"]) ' if uuid else ""
+    return (f"<style>{scope}textarea {{ min-height: {EDITOR_HEIGHT} !important; max-height: none !important;"
+            " font-family: ui-monospace, 'DejaVu Sans Mono', monospace; font-size: 0.8em; white-space: pre;"
+            " overflow: auto !important; }</style>")
 
 
 class BodyTab:
@@ -17,16 +52,20 @@ class BodyTab:
         self._loaded = body.text  # what the editor held when it last followed the run
         self.name = panel.shared(gui.add_text("body name", body.name))
         self.text = panel.shared(gui.add_text("body file", body.text, multiline=True))
+        gui.add_html(editor_css(self.text))
         self.text.on_update(self._edited)
         self.status = gui.add_markdown("the current run's body")
+        self.excerpt = gui.add_markdown("", visible=False)  # the numbered lines around the first error
         self.validate = gui.add_button("validate", icon="check")
         self.validate.on_click(panel.gated(lambda e: self._validate()))
-        self.preview = gui.add_button("preview", icon="eye")
+        self.preview = gui.add_button("preview", icon="eye", hint="the edited body at rest next to the current one")
         self.preview.on_click(panel.gated(lambda e: view.submit(panel.guard(self._preview))))
         self.apply = gui.add_button("apply & restart", icon="refresh")
         self.apply.on_click(panel.control(self._apply, slow=True))
         self.upload = gui.add_upload_button("upload .body", icon="upload")
         self.upload.on_upload(panel.gated(self._upload))
+        self.download = gui.add_button("download .body", icon="download", hint="the current run's body file")
+        self.download.on_click(self._download)
 
     def _say(self, text: str) -> None:
         self.panel.say(text, self.status)
@@ -35,17 +74,22 @@ class BodyTab:
         return self.name.value.strip() or "body", self.text.value
 
     def _validate(self):
-        """Parse the editor's text; show the first error's LINE:COLUMN; change nothing."""
+        """Parse the editor's text; show the first error's LINE:COLUMN and the lines around
+        it; change nothing."""
         name, text = self._input()
         try:
             body = self.panel.lab.validate_body(text, name)
         except BodyFileError as e:
-            self._say(f"❌ `` {e.line}:{e.column}: {e.message} ``")
+            self._say(f"error at `` {e.line}:{e.column}: {e.message} ``")
+            self.excerpt.content = error_excerpt(text, e.line, e.column, e.message)
+            self.excerpt.visible = True
             return None
         except Exception as e:
-            self._say(f"❌ {e}")
+            self._say(f"error: {e}")
+            self.excerpt.visible = False
             return None
-        self._say(f"✅ valid: {len(body.segments)} segments, {len(body.joints)} joints ({body.n_ball}"
+        self.excerpt.visible = False
+        self._say(f"valid: {len(body.segments)} segments, {len(body.joints)} joints ({body.n_ball}"
                   f" ball-and-socket, {body.n_hinge} hinge), {body.dof} DOF")
         return body
 
@@ -62,7 +106,7 @@ class BodyTab:
         old = lab.current_run_id
         run_id = lab.restart(body_text=text, body_name=name)
         self._loaded = text
-        self._say(f"✅ applied: run {run_id} with body {name}")
+        self._say(f"applied: run {run_id} with body {name}")
         return f"restarted: run {run_id} with the edited body {name}" + (f" (run {old} stays in the store)"
                                                                           if old is not None else "")
 
@@ -71,12 +115,20 @@ class BodyTab:
         try:
             text = f.content.decode("utf-8")
         except UnicodeDecodeError:
-            self._say("❌ the uploaded file is not UTF-8 text")
+            self._say("error: the uploaded file is not UTF-8 text")
             return
         stem = re.sub(r"[^A-Za-z0-9_.\-]", "_", f.name.rsplit("/", 1)[-1].removesuffix(".body"))[:64] or "body"
         self.name.value = stem
         self.text.value = text
         self._validate()
+
+    def _download(self, event) -> None:
+        """Send the current run's body file to the browser that asked (changes nothing)."""
+        body = self.panel.lab.body()
+        name = re.sub(r"[^A-Za-z0-9_.\-]", "_", body.name)[:64] or "body"
+        if event.client is not None:
+            event.client.send_file_download(f"{name}.body", body.text.encode("utf-8"), save_immediately=True)
+        self._say(f"sent {name}.body ({body.text.count(chr(10)) + 1} lines): the current run's body")
 
     def _edited(self, event) -> None:
         if self.text.value != self._loaded:
@@ -90,3 +142,4 @@ class BodyTab:
             self.name.value = body.name
             self.text.value = body.text
             self._say("the current run's body")
+            self.excerpt.visible = False

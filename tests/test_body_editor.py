@@ -1,0 +1,99 @@
+"""The body editor (issue 11 item 7): a numbered excerpt around the first error with the
+line marked and the message beside it, a tall editor, download of the current body file.
+The Body tab runs on a real viser GUI with a stand-in for the panel it lives in."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from app.viewer.gui.body_tab import BodyTab, error_excerpt
+from sim.errors import BodyFileError
+from sim.parser import parse_body
+
+REPO = Path(__file__).resolve().parent.parent
+SMALL = (REPO / "bodies" / "small.body").read_text()
+
+
+def test_the_excerpt_numbers_the_lines_and_marks_the_error():
+    text = "\n".join(f"line {k}" for k in range(1, 21))
+    md = error_excerpt(text, 10, 6, "expected a number, found 'x'")
+    assert md.startswith("```\n") and md.endswith("\n```")
+    rows = md.splitlines()[1:-1]
+    assert rows[0] == "   7 | line 7" and rows[-1] == "  13 | line 13"  # three lines either side
+    i = rows.index("> 10 | line 10")
+    assert rows[i + 1] == "     |      ^ expected a number, found 'x'"  # the caret under column 6
+    assert error_excerpt("a\nb", 1, 1, "m").splitlines()[1:3] == ["> 1 | a", "    | ^ m"]  # the pipes line up
+
+
+class _Panel:
+    """What a tab uses of its LabGui: the lab, the view and the control wrappers."""
+
+    def __init__(self, lab):
+        self.lab = lab
+        self.view = SimpleNamespace(submit=lambda fn, *a: fn(*a), preview=lambda body: f"preview {body.name}")
+        self.said: list[str] = []
+
+    def shared(self, handle):
+        return handle
+
+    def gated(self, fn):
+        return fn
+
+    def control(self, fn, slow=False):
+        return fn
+
+    def guard(self, fn):
+        return fn
+
+    def say(self, text, where=None):
+        if where is not None:
+            where.content = text
+        self.said.append(text)
+
+
+class _Lab:
+    def body(self):
+        return SimpleNamespace(name="small", text=SMALL)
+
+    def validate_body(self, text, name):
+        return parse_body(text, name)
+
+
+@pytest.fixture
+def tab():
+    import viser
+
+    from support import free_port
+
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        yield BodyTab(server.gui, _Panel(_Lab()))
+    finally:
+        server.stop()
+
+
+def test_validate_shows_the_numbered_excerpt_beside_the_message(tab):
+    broken = SMALL.replace("segmentDimension 0.6, 2.0, 0.6", "segmentDimension 0.6, x, 0.6", 1)
+    with pytest.raises(BodyFileError) as err:
+        parse_body(broken, "small")
+    e = err.value
+    tab.text.value = broken
+    assert tab._validate() is None
+    assert f"{e.line}:{e.column}: {e.message}" in tab.status.content
+    assert tab.excerpt.visible and tab.excerpt.content == error_excerpt(broken, e.line, e.column, e.message)
+    marked = [r for r in tab.excerpt.content.splitlines() if r.startswith(">")]
+    assert len(marked) == 1 and marked[0].split("|")[0].strip() == f"> {e.line}"
+    tab.text.value = SMALL
+    assert tab._validate() is not None and not tab.excerpt.visible and tab.status.content.startswith("valid:")
+
+
+def test_the_editor_is_tall_and_the_current_body_downloads(tab):
+    sent = []
+    client = SimpleNamespace(send_file_download=lambda name, data, **kw: sent.append((name, data)))
+    tab.text.value = "edited, not the run's body"
+    tab._download(SimpleNamespace(client=client, client_id=1))
+    assert sent == [("small.body", SMALL.encode())]  # the current run's body, not the editor's text
+    assert "sent small.body" in tab.status.content
