@@ -196,7 +196,7 @@ def preview(body, physics, current=None) -> tuple[Tableau, str]:
 # ---- showcase ----------------------------------------------------------------------------------
 SHOWCASE_ELEVATION = 0.62  # rad (~35°): the filmstrips behind show above the two replays in front
 STRIP_BEHIND = 3.0  # the filmstrips stand this many body heights behind the replays
-ROW_BEHIND = 1.5  # and this many apart
+ROW_BEHIND = 2.0  # and this many apart
 STRIP_LINE = 7  # filmstrip poses in a line at most (a 10 s episode's 13 poses make two lines)
 
 
