@@ -181,3 +181,13 @@ def test_the_ancestors_come_with_their_replays(client, lab):
     assert any(m.resimulated for m in anc.members)
     with pytest.raises(NotFound):
         lab.ancestors(run, 2, 9)
+
+
+def test_the_ancestors_of_a_forks_individual_reach_into_its_parent_run(client, lab):
+    parent = completed(client, 2)["id"]
+    f = client.post(f"/api/runs/{parent}/fork", json={"generation": 1, "generations": 1}).json()
+    finished(client, f["run_id"])
+    anc = lab.ancestors(f["run_id"], 1, 0)
+    others = [m for m in anc.members if m.run_id == parent]
+    assert others and all(m.generation == 1 and m.frames is not None for m in others)  # the parent's heads
+    assert {m.relation for m in others} == {"grandparent"}

@@ -646,15 +646,18 @@ class Lab:
                 members[k] = AncestorReplay(relation, r, g, i, h.fitness, text, traj.frames, traj.frame_dt)
             else:
                 todo.append((k, h, other.config))
-        if todo:
-            ctx = cfg.eval_context()
+        by_config: dict[int, list] = {}  # each run's own episodes (a fork may have changed the preset)
+        for k, h, c in todo:
+            by_config.setdefault(nodes[k][2], []).append((k, h, c))
+        for group in by_config.values():
+            c = group[0][2]
             try:
-                frames = probes.replay_evaluations(ctx, [h.genome for _, h, _ in todo],
-                                                   [h.prev_best for _, h, _ in todo], REPLAY_TIMEOUT)
+                frames = probes.replay_evaluations(c.eval_context(), [h.genome for _, h, _ in group],
+                                                   [h.prev_best for _, h, _ in group], REPLAY_TIMEOUT)
             except ProbeFailed as e:
                 raise InvalidRequest(str(e)) from None
-            dt = cfg.record_every * cfg.physics.control_dt
-            for (k, h, _), fr in zip(todo, frames):
+            dt = c.record_every * c.physics.control_dt
+            for (k, h, _), fr in zip(group, frames):
                 relation, node, r = nodes[k]
                 members[k] = AncestorReplay(relation, r, node["generation"], node["index"], h.fitness,
                                             node.get("text", ""), fr, dt if fr is not None else 0.0, True,
