@@ -232,16 +232,18 @@ class Lab:
         except ValueError as e:  # an unknown preset or variant, a negative seed
             raise InvalidRequest(str(e)) from None
 
-    def _start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None) -> None:
+    def _start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None,
+                   evaluator: Evaluator | None = None) -> None:
         """Build and start the run's loop (the caller holds the lifecycle lock); a stored run
-        without ``checked`` is probed first (its null-AI then never runs on a lab thread)."""
+        without ``checked`` is probed first (its null-AI then never runs on a lab thread).
+        ``evaluator``: one already made for the run's settings, with ``checked`` (it is the run's now)."""
         rec = self._store.get_run(run_id)
         cfg = rec.config
         body = parse_body(cfg.body_text, cfg.body_name)
         if checked is None:
             checked = self._probe(cfg)
-        evaluator = self._make_evaluator(self.options.backend, cfg.eval_context(), self.options.workers,
-                                         self.options.ray_address)
+        if evaluator is None:
+            evaluator = self._new_evaluator(cfg)
         try:
             runner = Runner(self._store, run_id, evaluator, _Relay(self, run_id))
             runner.ensure_null_fitness(checked.null_evaluation)
@@ -263,6 +265,10 @@ class Lab:
             self._events.publish(GenerationCompleted(live))
         cur.thread.start()
         self._push_status()
+
+    def _new_evaluator(self, cfg: RunConfig) -> Evaluator:
+        return self._make_evaluator(self.options.backend, cfg.eval_context(), self.options.workers,
+                                    self.options.ray_address)
 
     def _thread(self, runner: Runner, generations: int | None) -> threading.Thread:
         return threading.Thread(target=self._loop, args=(runner, generations), daemon=True,
@@ -569,19 +575,27 @@ class Lab:
                 raise NotFound(f"run {run_id} has no complete generation {generation}"
                                + (f" (complete: 0..{rec.generations_done - 1})" if rec.generations_done else ""))
             checked = self._probe(cfg)  # before anything is stored or stops
+            evaluator = self._new_evaluator(cfg)  # the fork's: its generation 0 if simulated, then its loop
             try:
                 f = fork_run(self._store, run_id, generation, seed=seed, variant=variant,
                              body_text=None if body is None else body.source,
                              body_name=None if body is None else body.name, preset=preset, model=model,
-                             generations=generations)
-            except LookupError as e:
-                raise NotFound(str(e).strip("'\"")) from None
-            except ValueError as e:  # cannot remap cpg/hybrid, CMA-ES with too few individuals ...
-                raise InvalidRequest(str(e)) from None
+                             generations=generations, evaluator=evaluator)
+            except BaseException as e:
+                evaluator.close()
+                if isinstance(e, LookupError):
+                    raise NotFound(str(e).strip("'\"")) from None
+                if isinstance(e, ValueError):  # cannot remap cpg/hybrid, CMA-ES with too few individuals ...
+                    raise InvalidRequest(str(e)) from None
+                raise
             cur = self._current
-            self._stop_current()
             try:
-                self._start_run(f.run_id, checked=checked)
+                self._stop_current()
+            except BaseException:
+                evaluator.close()
+                raise
+            try:
+                self._start_run(f.run_id, checked=checked, evaluator=evaluator)
             except Exception as e:  # it probed fine but cannot start: give the user the old run back
                 self._store.set_status(f.run_id, "failed", None)
                 if cur is not None:
