@@ -222,3 +222,28 @@ def test_a_genome_file_of_format_1_still_reads(tmp_path):
     back = read_genome_file(str(again))
     assert json.loads(again.read_text())["format"] == "evolab-genome/2"
     assert back.config == gf.config and np.array_equal(back.genome, genome)
+
+
+def test_an_old_stores_latest_checkpoint_moves_into_the_per_generation_table(tmp_path):
+    """Migration 6: ``checkpoints`` (latest generation only) becomes ``strategy_states`` (one
+    zlib-compressed state per generation); the latest state reads back unchanged, and the
+    generations stored before have none (a fork of them needs a seed)."""
+    from app.runs.fork import fork_run
+
+    raw = sqlite3.connect(f"file:{FIXTURE}?mode=ro", uri=True)
+    try:
+        (g, text), = raw.execute("SELECT generation, state FROM checkpoints WHERE run_id=2").fetchall()
+    finally:
+        raw.close()
+    store = Store(old_store(tmp_path))
+    try:
+        tables = {r[0] for r in store._db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        assert "checkpoints" not in tables and "strategy_states" in tables
+        assert store.checkpoint(2) == (g, json.loads(text)) and store.checkpoint(2, g) == (g, json.loads(text))
+        assert store.checkpoint(2, g - 1) is None and len(store.checkpoint_sizes(2)) == 1
+        with pytest.raises(ValueError, match="fork it with --seed"):
+            fork_run(store, 2, g - 1)
+        # a trajectory stored before migration 7 has no hash: verify then compares frames alone
+        assert store.elite_trajectory(2, g).hash is None and store.elite_trajectory(2, g).platform is None
+    finally:
+        store.close()
