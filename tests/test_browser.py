@@ -16,10 +16,17 @@ from pathlib import Path
 
 import pytest
 
+from app.viewer.style import MARK_COLORS, lighten
 from browser_support import (INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
                              dismiss_notifications, field, launch_chromium, open_tab, region_stats, wait_until)
 
 browser = pytest.mark.browser
+
+COLOR_JS = """([name, index]) => {
+  const node = window.__viserSceneTree.getState()[name];
+  const C = node && node.message && node.message.props.batched_colors;
+  return C ? Array.from(C.slice(3 * index, 3 * index + 3)) : null;
+}"""
 
 SMALL_SEGMENTS = 4
 HUMANOID_SEGMENTS = 18
@@ -77,7 +84,7 @@ def test_population_renders(lab, page):
     n = run["settings"]["evolution"]["families"]
     wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS, 30, what="the batched mesh")
     labels = wait_until(lambda: [t for t in page.evaluate(LABELS_JS) if t.startswith("#")], 20, what="labels")
-    assert len(labels) == n and any("★ elite" in t for t in labels)
+    assert len(labels) == n and sum(t.endswith(" ★") for t in labels) == 1  # short: "#3 4.81", the elite ★
     dismiss_notifications(page)
     stats = wait_until(lambda: _rendered(page), 30, 0.5, "a non-blank canvas")
     assert stats["distinct"] > 40, stats
@@ -132,8 +139,9 @@ def test_click_an_individual_and_favour_it(lab, page):
         return ind if ind["mark"] == "favour" and "favour" in ind["actions"] else None
 
     wait_until(stored, 15, what="the favour mark in the API")
-    wait_until(lambda: any(t.startswith(f"▶ #{k} ") and "favoured" in t for t in page.evaluate(LABELS_JS)), 10,
-               what="the favoured label in the scene")
+    favoured = list(lighten(MARK_COLORS["favour"]))  # selected and favoured (labels stay short)
+    wait_until(lambda: page.evaluate(COLOR_JS, ["/lab/box", k * SMALL_SEGMENTS]) == favoured, 10,
+               what="the favoured colour in the scene")
     page.get_by_text(f"generation {g}, #{k}: favour").first.wait_for(timeout=10_000)  # the history
 
 
@@ -248,18 +256,14 @@ def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
     assert saved["size"] == (VIEWPORT["width"], VIEWPORT["height"])  # the whole page, as a PNG
     assert saved["distinct"] > 40 and saved["non_background"] > 0.01, saved  # the humanoids are in it
 
-    # the comparison (Fig. 25): by default every run of the store, then the ones asked for
+    # the comparison (Fig. 25): tick two runs in the Runs tab
     runs = sorted(r["id"] for r in lab.get("/api/runs"))
     runs_in = lambda c: sorted(int(x.split()[1]) for x in c["series"][1:]) if c else None  # noqa: E731
-    wait_until(lambda: runs_in(chart(page, f"run {run['id']} (humanoid, sin)")) == runs, 20, what="all runs compared")
-    field(page, "compare runs", "input").fill(f"{runs[0]}, {run['id']}")
-
-    def compared():  # the GUI may send the typed text just after the click: click until it shows
-        click_button(page, "compare")
-        c = wait_until(lambda: chart(page, f"run {run['id']} (humanoid, sin)"), 5, what="the comparison chart")
-        return c if runs_in(c) == [runs[0], run["id"]] else None
-
-    c = wait_until(compared, 20, 0.3, "the two runs compared")
+    open_tab(page, "Runs")
+    for rid in (runs[0], run["id"]):
+        page.get_by_label(f"compare run {rid}", exact=True).check()
+    c = wait_until(lambda: (lambda c: c if runs_in(c) == [runs[0], run["id"]] else None)(
+        chart(page, f"run {run['id']} (humanoid, sin)")), 20, 0.3, "the two ticked runs compared")
     best = [g["best"] for g in lab.generations(run["id"])]
     assert c["data"][c["series"].index(f"run {run['id']} (humanoid, sin)")][:len(best)] == pytest.approx(best)
 
@@ -272,32 +276,34 @@ def _view(tmp_path, body: str, token: str | None = None):
     from app.runs.store import Store
     from app.viewer.view import LabView
     from browser_support import free_port
+    from support import FakeClient
 
     text = (REPO / "bodies" / f"{body}.body").read_text()
     store = Store(tmp_path)
     lab = Lab(store, LabOptions(body_name=body, body_text=text, preset="smoke"))
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    return lab, server, LabView(server, lab, token=token), store
+    hub = LabView(server, lab, token=token)
+    return lab, server, hub, hub.connect(FakeClient(server)), store
 
 
 def test_token_gates_state_changing_controls(tmp_path):
     from types import SimpleNamespace
 
-    lab, server, view, store = _view(tmp_path, "small", token="s3cret")
+    lab, server, hub, view, store = _view(tmp_path, "small", token="s3cret")
     try:
         called = []
         control = view.gui.control(lambda e: called.append(e.client_id) or "done")
         control(SimpleNamespace(client_id=7, client=None))
-        assert called == [] and not view.allowed(None)
-        view._tokens[7] = SimpleNamespace(value="wrong")
+        assert called == [] and not view.allowed()
+        view._token_field = SimpleNamespace(value="wrong")
         control(SimpleNamespace(client_id=7, client=None))
         assert called == []
-        view._tokens[7] = SimpleNamespace(value="s3cret")
+        view._token_field = SimpleNamespace(value="s3cret")
         control(SimpleNamespace(client_id=7, client=None))
         assert called == [7] and view.gui.message.content == "done"
     finally:
         lab.shutdown()
-        view.close()
+        hub.close()
         server.stop()
         store.close()
 
@@ -310,7 +316,7 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
     from evolution.individual import Individual
     from sim.settings import PhysicsSettings
 
-    lab, server, view, store = _view(tmp_path, "quadruped")
+    lab, server, hub, view, store = _view(tmp_path, "quadruped")
     try:
         ev = EpisodeEvaluator(EvalContext((REPO / "bodies" / "quadruped.body").read_text(), "quadruped",
                                           physics=PhysicsSettings(episode_steps=60)))
@@ -320,7 +326,7 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         stats = GenerationStats(generation=0, best=evals[2].fitness, mean=0.0, median=0.0, dropped=0.0,
                                 rejected=0.0, learned_by_mimicking=0.0, evaluations=3, seconds=0.0, elite_index=2)
         live = LiveGeneration(1, 0, heads, stats, ev.body, (None, "favour", None))
-        view._on_event(GenerationCompleted(live))
+        hub._on_event(GenerationCompleted(live))
         tab = view.stage.tableau
         assert tab.kind == "population" and len(tab.frames) == 3
         keys = {g.key for g, _ in view.stage._meshes}
@@ -328,12 +334,15 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         assert view.stage.instances == 3 * len(ev.body.segments)
         assert view.stage.loop_seconds == pytest.approx(max(len(e.frames) for e in evals) * evals[0].frame_dt)
         texts = [t for t, _ in tab.labels]
-        assert "★ elite" in texts[2] and "favoured" in texts[1]
+        assert texts[2].endswith(" ★") and tuple(tab.colors[1]) == MARK_COLORS["favour"]
+        before = tuple(tab.colors[0])
         view._on_pick(0)
-        assert view.selected == 0 and texts[0] != view.stage.tableau.labels[0][0]
+        mesh = view.stage._meshes[0][1]
+        assert view.selected == 0 and tuple(mesh.batched_colors[0]) == lighten(before)
+        assert tuple(tab.colors[0]) == before  # the shared tableau is not changed by one viewer's selection
     finally:
         lab.shutdown()
-        view.close()
+        hub.close()
         server.stop()
         store.close()
 

@@ -56,8 +56,8 @@ from ..runs.version import code_version
 from .body_input import parse_body_input
 from .errors import Conflict, InvalidRequest, NotFound, Starting
 from .events import EventBus, GenerationCompleted, Listener, MarksChanged, ProgressMoved, RunChanged, StatusChanged
-from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, Progress, RunSnapshot, RunSummary,
-                    SelectionResult, Trajectory)
+from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, Progress, RunRow, RunSnapshot,
+                    RunSummary, SelectionResult, Trajectory)
 from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
 BUNDLED_WALKER = Path(__file__).resolve().parents[1] / "web" / "static" / "walker.genome.json"
@@ -129,6 +129,7 @@ class Lab:
         self._events = EventBus()
         self.version = code_version()
         self.skipped: list[str] = []  # one line per stored run start() could not resume
+        self.resumed = False  # whether start() resumed a stored run (else it created one)
 
     # ---- listeners ------------------------------------------------------------------
     def subscribe(self, fn: Listener) -> None:
@@ -151,6 +152,7 @@ class Lab:
                     break
                 try:
                     self._start_run(rec.id, paused=self.options.start_paused)
+                    self.resumed = True
                     return rec.id
                 except Conflict:  # another live process runs it
                     raise
@@ -214,6 +216,38 @@ class Lab:
                 raise InvalidRequest(f"the new run cannot start: {type(e).__name__}: {e}") from None
             return run_id
 
+    def resume_run(self, run_id: int) -> int:
+        """Make stored run ``run_id`` the current one (the run browser's *resume*): it goes on
+        from its last completed generation (checkpoint and RNG state, like a restart of
+        ``serve``), a finished run for another preset's worth of generations (as
+        :meth:`resume`). Checked (parsed, probed) before the current run stops, which then
+        stays in the store marked stopped; if the stored run cannot start after all, the
+        previous one comes back. The current run itself: :meth:`resume`."""
+        with self._lifecycle:
+            rec = self._store.get_run(run_id)
+            if rec is None:
+                raise NotFound(f"no run {run_id}")
+            cur = self._current
+            if cur is not None and cur.run_id == run_id:
+                self.resume()
+                return run_id
+            cfg = rec.config
+            try:
+                parse_body(cfg.body_text, cfg.body_name)
+            except Exception as e:
+                raise InvalidRequest(f"run {run_id} cannot resume: its body does not build: {e}") from None
+            checked = self._probe(cfg)  # before anything stops: a refusal leaves the current run going
+            self._stop_current()
+            try:
+                self._start_run(run_id, checked=checked, extend=True)
+            except Exception as e:
+                if cur is not None:
+                    self._start_run(cur.run_id)
+                if isinstance(e, Conflict):
+                    raise
+                raise InvalidRequest(f"run {run_id} cannot resume: {type(e).__name__}: {e}") from None
+            return run_id
+
     def _probe(self, config: RunConfig) -> ProbeResult:
         """Simulate the run's null-AI in a separate process (time limit): InvalidRequest if it fails."""
         try:
@@ -233,9 +267,10 @@ class Lab:
             raise InvalidRequest(str(e)) from None
 
     def _start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None,
-                   evaluator: Evaluator | None = None) -> None:
+                   extend: bool = False, evaluator: Evaluator | None = None) -> None:
         """Build and start the run's loop (the caller holds the lifecycle lock); a stored run
-        without ``checked`` is probed first (its null-AI then never runs on a lab thread).
+        without ``checked`` is probed first (its null-AI then never runs on a lab thread);
+        ``extend``: a finished run goes on for another preset's worth of generations;
         ``evaluator``: one already made for the run's settings, with ``checked`` (it is the run's now)."""
         rec = self._store.get_run(run_id)
         cfg = rec.config
@@ -257,7 +292,8 @@ class Lab:
         live = None
         if runner.heads is not None:
             live = self._live_of(runner, runner.next_generation - 1, runner.last_stats, runner.heads, body)
-        cur = _Current(run_id, runner, evaluator, body, rec.parent_run, self._thread(runner, None))
+        more = runner.settings.generations if extend and runner.finished else None
+        cur = _Current(run_id, runner, evaluator, body, rec.parent_run, self._thread(runner, more))
         with self._lock:
             self._current, self._live, self._error = cur, live, None
         self._events.publish(RunChanged(run_id))
@@ -334,9 +370,12 @@ class Lab:
         self._push_status()
 
     def step(self) -> None:
-        """One generation (also while paused or finished; in aesthetic mode: breed from the picks)."""
+        """One generation (also while paused or finished; in aesthetic mode: breed from the
+        picks, refused without any: InvalidRequest, nothing changes)."""
         with self._lifecycle:
             cur = self._require()
+            if cur.runner.needs_picks():
+                raise InvalidRequest("pick at least one individual first: favour or make elite one, then breed")
             if not cur.runner.step():
                 self._start_loop(cur, 1)
         self._push_status()
@@ -350,14 +389,15 @@ class Lab:
         self._push_status()
 
     def mark(self, run_id: int | None, generation: int, index: int, action: str) -> SelectionResult:
-        """A human action on an individual of the current run (SPEC §7)."""
+        """A human action on an individual of the current run (SPEC §7); the same action
+        again on the same individual and generation is recorded once (``recorded`` False)."""
         with self._lifecycle:
             cur = self._require()
             if run_id is not None and run_id != cur.run_id:
                 raise Conflict(f"run {run_id} is not the current run ({cur.run_id}); marks act on the current run")
             try:
                 key = cur.runner.key_of(generation, index)
-                aid = cur.runner.mark(generation, index, action)
+                done = cur.runner.mark(generation, index, action)
             except IndexError as e:
                 raise NotFound(str(e)) from None
             except ValueError as e:
@@ -369,8 +409,10 @@ class Lab:
                     live = self._live = replace(live, marks=tuple(pending.get(h.key) for h in live.heads))
                 else:
                     live = None
-        self._events.publish(MarksChanged(live, generation, index, action))
-        return SelectionResult(aid, cur.run_id, generation, index, action, pending.get(key))
+        if done.recorded:
+            self._events.publish(MarksChanged(live, generation, index, action))
+        return SelectionResult(done.action_id, cur.run_id, generation, index, action, pending.get(key), done.recorded,
+                               done.applies_at)
 
     def validate_body(self, text: str, name: str = "body") -> Body:
         """Check a body as the lab would take it; changes nothing."""
@@ -410,9 +452,10 @@ class Lab:
             return RunSnapshot(error=error)
         r, cfg = cur.runner, cur.runner.config
         stats = r.last_stats
+        in_flight = r.in_flight
         return RunSnapshot(
             id=cur.run_id, status=r.status, paused=r.paused, mode=r.mode, generation=r.next_generation,
-            in_flight=r.next_generation if r.status == "running" else None, progress=Progress(*r.progress),
+            in_flight=in_flight, pausing_after=in_flight if r.paused else None, progress=Progress(*r.progress),
             best=stats.best if stats else None, null_fitness=r.null_fitness, body=cfg.body_name,
             variant=cfg.variant, preset=cfg.preset, seed=cfg.seed, generations_target=r.target,
             settings=cfg.settings(), parent_run=cur.parent_run, error=error)
@@ -441,6 +484,11 @@ class Lab:
     def physics(self) -> PhysicsSettings:
         cur = self._current
         return cur.runner.config.physics if cur else PhysicsSettings()
+
+    def workers(self) -> int | None:
+        """How many workers evaluate the current run (None before the first run)."""
+        cur = self._current
+        return cur.evaluator.workers if cur else None
 
     def null_evaluation(self) -> Evaluation | None:
         """The null-AI's evaluation of the current run (motors off, §8 Fig. 12), with poses."""
@@ -479,9 +527,36 @@ class Lab:
                       frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
                       summary["seconds"])
 
+    def elite_full(self, run_id: int, generation: int, seconds: float | None = None,
+                   frame_dt: float = 0.02) -> Replay:
+        """The elite of a stored generation re-simulated over its whole episode (``seconds``
+        long if given) — past the point where its fitness evaluation stopped (§7.1.4: a drop
+        below 75 % ends it) — next to the null-AI's fall, in a child process with a time
+        limit (the showcase's filmstrip). ``stopped_at`` is where the evaluation stopped;
+        the same genome, config and DART give the same poses up to there."""
+        gf = self.export(run_id, generation)  # NotFound: no such run or generation
+        cfg = gf.config
+        try:
+            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT)
+        except ProbeFailed as e:
+            raise InvalidRequest(str(e)) from None
+        stopped = None if gf.steps is None else gf.steps * cfg.physics.control_dt
+        return Replay(f"elite #{gf.index} of generation {generation}", parse_body(cfg.body_text, cfg.body_name),
+                      cfg.physics, frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
+                      summary["seconds"], stopped)
+
     def runs(self) -> list[RunSummary]:
         """Every run in the store, newest first."""
         return self._store.list_runs()
+
+    def run_rows(self) -> list[RunRow]:
+        """Every run in the store, newest first, with its model and best fitness (the run browser)."""
+        rows = []
+        for s in self._store.list_runs():
+            rec = self._store.get_run(s.id)
+            best = max((g.best for g in self._store.generations(s.id) if g.best is not None), default=None)
+            rows.append(RunRow(s, rec.config.evolution.model, best))
+        return rows
 
     def run_summary(self, run_id: int) -> RunSummary:
         s = self._store.run_summary(run_id)

@@ -8,7 +8,7 @@ from these classes (:mod:`app.web.schemas`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from evolution.individual import Individual
 from sim.body import Body
@@ -16,8 +16,8 @@ from sim.body import Body
 from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
 
 __all__ = ["ActionRecord", "AncestorReplay", "Ancestors", "BodyView", "ForkView", "GenerationStats", "IndividualView",
-           "LiveGeneration", "Progress", "Replay", "ReplaySource", "RunSnapshot", "RunSummary", "SelectionResult",
-           "Trajectory"]
+           "LiveGeneration", "Progress", "Replay", "ReplaySource", "RunRow", "RunSnapshot", "RunSummary",
+           "SelectionResult", "Trajectory"]
 
 
 @dataclass(frozen=True)
@@ -36,8 +36,9 @@ class RunSnapshot:
     status: str = "starting"
     paused: bool = False
     mode: str = "fitness"
-    generation: int = 0  # completed generations
-    in_flight: int | None = None  # the generation being evaluated
+    generation: int = 0  # completed generations (numbered from 0: the last complete is generation - 1)
+    in_flight: int | None = None  # the generation bred and being evaluated
+    pausing_after: int | None = None  # a pause asked for: the run pauses once this generation completes
     progress: Progress | None = None
     best: float | None = None
     null_fitness: float | None = None
@@ -53,9 +54,18 @@ class RunSnapshot:
     def status_line(self) -> "RunSnapshot":
         """What a status display shows (progress and the in-flight counter left out):
         the lab pushes a status event only when this changes."""
-        return RunSnapshot(self.id, self.status, self.paused, self.mode, self.generation, None, None, self.best,
-                           self.null_fitness, self.body, self.variant, self.preset, self.seed,
-                           self.generations_target, None, self.parent_run, self.error)
+        return replace(self, in_flight=None, progress=None, settings=None)
+
+
+@dataclass(frozen=True)
+class RunRow:
+    """A line of the run browser: a stored run's summary, its evolution model ("family",
+    "ga", "cmaes") and the best fitness of any of its completed generations (None before
+    the first)."""
+
+    run: RunSummary
+    model: str
+    best: float | None
 
 
 @dataclass(frozen=True)
@@ -85,12 +95,14 @@ class IndividualView:
 class SelectionResult:
     """A stored human action and the mark it leaves pending."""
 
-    action_id: int
+    action_id: int | None  # None: nothing was recorded (a clear with no mark to clear)
     run_id: int
     generation: int
     index: int
     action: str
     mark: str | None
+    recorded: bool = True  # False: the same action was already pending on it (marks are idempotent)
+    applies_at: int | None = None  # the generation whose breeding takes it ("applies when generation N is bred")
 
 
 @dataclass(frozen=True)
@@ -143,6 +155,7 @@ class Replay:
     upright_s: float | None
     forward_m: float | None
     seconds: float
+    stopped_at: float | None = None  # s: where the stored fitness evaluation stopped (§7.1.4), if it did
 
 
 # ---- runs as a tree (issue 12) ------------------------------------------------------------
