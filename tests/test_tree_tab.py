@@ -44,7 +44,7 @@ class Panel:
 
 class View:
     def __init__(self):
-        self.live = self.selected = self.selected_generation = None
+        self.live = self.selected = self.selected_generation = self.opened = None
         self.shown = []
 
     def submit(self, fn, *args):
@@ -96,6 +96,10 @@ def test_fork_from_here_with_and_without_a_seed(setup):
     tab.seed.value = "5"
     msg = tab._fork(SimpleNamespace(client=None))
     assert "evaluations kept, a fresh generator" in msg
+    view.opened = parent  # a browser that opened the parent forks the parent, not the current run
+    tab.generation.value = 1
+    msg = tab._fork(SimpleNamespace(client=None))
+    assert f"fork of run {parent} at generation 1" in msg
 
 
 def test_download_replay_and_ancestors(setup):

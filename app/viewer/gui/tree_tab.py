@@ -30,7 +30,7 @@ class TreeTab:
     # ---- what this browser shows --------------------------------------------------------------
     def _run_id(self) -> int | None:
         """The run this browser has opened, else the current run."""
-        opened = getattr(self.panel.view, "opened_run", None)
+        opened = self.panel.view.opened
         return opened if opened is not None else self.panel.lab.current_run_id
 
     def _say(self, text: str) -> None:
