@@ -267,17 +267,18 @@ class Lab:
             raise InvalidRequest(str(e)) from None
 
     def _start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None,
-                   extend: bool = False) -> None:
+                   extend: bool = False, evaluator: Evaluator | None = None) -> None:
         """Build and start the run's loop (the caller holds the lifecycle lock); a stored run
         without ``checked`` is probed first (its null-AI then never runs on a lab thread);
-        ``extend``: a finished run goes on for another preset's worth of generations."""
+        ``extend``: a finished run goes on for another preset's worth of generations;
+        ``evaluator``: one already made for the run's settings, with ``checked`` (it is the run's now)."""
         rec = self._store.get_run(run_id)
         cfg = rec.config
         body = parse_body(cfg.body_text, cfg.body_name)
         if checked is None:
             checked = self._probe(cfg)
-        evaluator = self._make_evaluator(self.options.backend, cfg.eval_context(), self.options.workers,
-                                         self.options.ray_address)
+        if evaluator is None:
+            evaluator = self._new_evaluator(cfg)
         try:
             runner = Runner(self._store, run_id, evaluator, _Relay(self, run_id))
             runner.ensure_null_fitness(checked.null_evaluation)
@@ -300,6 +301,10 @@ class Lab:
             self._events.publish(GenerationCompleted(live))
         cur.thread.start()
         self._push_status()
+
+    def _new_evaluator(self, cfg: RunConfig) -> Evaluator:
+        return self._make_evaluator(self.options.backend, cfg.eval_context(), self.options.workers,
+                                    self.options.ray_address)
 
     def _thread(self, runner: Runner, generations: int | None) -> threading.Thread:
         return threading.Thread(target=self._loop, args=(runner, generations), daemon=True,
@@ -645,19 +650,27 @@ class Lab:
                 raise NotFound(f"run {run_id} has no complete generation {generation}"
                                + (f" (complete: 0..{rec.generations_done - 1})" if rec.generations_done else ""))
             checked = self._probe(cfg)  # before anything is stored or stops
+            evaluator = self._new_evaluator(cfg)  # the fork's: its generation 0 if simulated, then its loop
             try:
                 f = fork_run(self._store, run_id, generation, seed=seed, variant=variant,
                              body_text=None if body is None else body.source,
                              body_name=None if body is None else body.name, preset=preset, model=model,
-                             generations=generations)
-            except LookupError as e:
-                raise NotFound(str(e).strip("'\"")) from None
-            except ValueError as e:  # cannot remap cpg/hybrid, CMA-ES with too few individuals ...
-                raise InvalidRequest(str(e)) from None
+                             generations=generations, evaluator=evaluator)
+            except BaseException as e:
+                evaluator.close()
+                if isinstance(e, LookupError):
+                    raise NotFound(str(e).strip("'\"")) from None
+                if isinstance(e, ValueError):  # cannot remap cpg/hybrid, CMA-ES with too few individuals ...
+                    raise InvalidRequest(str(e)) from None
+                raise
             cur = self._current
-            self._stop_current()
             try:
-                self._start_run(f.run_id, checked=checked)
+                self._stop_current()
+            except BaseException:
+                evaluator.close()
+                raise
+            try:
+                self._start_run(f.run_id, checked=checked, evaluator=evaluator)
             except Exception as e:  # it probed fine but cannot start: give the user the old run back
                 self._store.set_status(f.run_id, "failed", None)
                 if cur is not None:
@@ -722,15 +735,18 @@ class Lab:
                 members[k] = AncestorReplay(relation, r, g, i, h.fitness, text, traj.frames, traj.frame_dt)
             else:
                 todo.append((k, h, other.config))
-        if todo:
-            ctx = cfg.eval_context()
+        by_config: dict[int, list] = {}  # each run's own episodes (a fork may have changed the preset)
+        for k, h, c in todo:
+            by_config.setdefault(nodes[k][2], []).append((k, h, c))
+        for group in by_config.values():
+            c = group[0][2]
             try:
-                frames = probes.replay_evaluations(ctx, [h.genome for _, h, _ in todo],
-                                                   [h.prev_best for _, h, _ in todo], REPLAY_TIMEOUT)
+                frames = probes.replay_evaluations(c.eval_context(), [h.genome for _, h, _ in group],
+                                                   [h.prev_best for _, h, _ in group], REPLAY_TIMEOUT)
             except ProbeFailed as e:
                 raise InvalidRequest(str(e)) from None
-            dt = cfg.record_every * cfg.physics.control_dt
-            for (k, h, _), fr in zip(todo, frames):
+            dt = c.record_every * c.physics.control_dt
+            for (k, h, _), fr in zip(group, frames):
                 relation, node, r = nodes[k]
                 members[k] = AncestorReplay(relation, r, node["generation"], node["index"], h.fitness,
                                             node.get("text", ""), fr, dt if fr is not None else 0.0, True,
