@@ -18,7 +18,7 @@ from app.runs.store import Store
 from app.viewer.gui.graphs_tab import (GENERATION_INCRS, comparison_chart, generation_range, legend_label, run_charts,
                                        series_name, value_range)
 from app.viewer.view import LabView
-from support import free_port, wait_until
+from support import FakeClient, free_port, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -83,24 +83,9 @@ def test_the_comparison_holds_one_curve_per_run_with_gaps_after_the_shorter():
 
 # ---- the Runs tab in process ---------------------------------------------------------------------
 def viewer(server, lab, **kw):
-    """(hub, the panels' view): the one shared view, or a browser tab's own view where the
-    hub makes one per client (``connect``; tests/support.py's FakeClient stands for the tab)."""
+    """(hub, one browser tab's own view: tests/support.py's FakeClient stands for the tab)."""
     hub = LabView(server, lab, **kw)
-    if not hasattr(hub, "connect"):
-        return hub, hub
-    from support import FakeClient
-
     return hub, hub.connect(FakeClient(server))
-
-
-def give_token(view, token: str) -> None:
-    """The client (id 7) typed ``token`` into its token field."""
-    from types import SimpleNamespace
-
-    if hasattr(view, "_tokens"):  # one shared view: a token field per client
-        view._tokens[7] = SimpleNamespace(value=token)
-    else:  # a tab's own view: its own field
-        view._token_field = SimpleNamespace(value=token)
 
 
 @pytest.fixture
@@ -198,7 +183,7 @@ def test_resume_needs_the_token(tmp_path):
         click()
         view.submit(lambda: None).result(30)
         assert notes == ["token required"] and lab.current_run_id == b
-        give_token(view, "s3cret")
+        view._token_field = SimpleNamespace(value="s3cret")  # the tab's own token field
         click()
         view.submit(lambda: None).result(60)
         assert lab.current_run_id == a

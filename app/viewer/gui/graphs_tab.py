@@ -189,12 +189,11 @@ def _update(handle, chart: Chart) -> None:
 # ---- the tab ----------------------------------------------------------------------------------
 class GraphsTab:
     """``show(run_id)``: one run's graphs (the current run, unless this viewer opened
-    another: :meth:`open`); ``compare(run_ids)``: the comparison graph (the Runs tab's ticks)."""
+    another); ``compare(run_ids)``: the comparison graph (the Runs tab's ticks)."""
 
     def __init__(self, gui, panel):
         self.gui = gui
         self.panel = panel
-        self.opened: int | None = None  # a run opened in the Runs tab (None: follow the current run)
         self.shown: int | None = None  # the run whose graphs are on screen
         self.heading = gui.add_markdown("no run yet")
         self.hint = gui.add_markdown("To see a graph large, point at it and click the icon at its top right.")
@@ -213,19 +212,14 @@ class GraphsTab:
         self.compared: tuple[int, ...] = ()
 
     def show(self, run_id: int | None) -> None:
-        """Refresh the graphs for ``run_id`` (the current run on the lab's events); a run this
-        viewer opened stays on screen instead (its graphs are redrawn only if it is that run)."""
-        target = self.opened if self.opened is not None else run_id
-        if target is None or (target != run_id and target == self.shown):
+        """The graphs of ``run_id`` (the current run on the lab's events, or the run this
+        viewer opened: ``ClientView.opened``, which stays on screen until it is closed; a
+        stored run's graphs are drawn once, they do not change)."""
+        opened = self.panel.view.opened
+        target = opened if opened is not None else run_id
+        if target is None or (target == self.shown and target != self.panel.lab.current_run_id):
             return
         self._draw(target)
-
-    def open(self, run_id: int | None) -> None:
-        """Show ``run_id``'s graphs until :meth:`open` (None: the current run's again)."""
-        self.opened = run_id
-        target = run_id if run_id is not None else self.panel.lab.current_run_id
-        if target is not None:
-            self._draw(target)
 
     def _draw(self, run_id: int) -> None:
         lab = self.panel.lab

@@ -57,7 +57,6 @@ class RunsTab:
     def __init__(self, gui, panel):
         self.gui = gui
         self.panel = panel
-        self.opened: int | None = None
         self._lock = threading.RLock()
         self._rows: dict[int, tuple] = {}  # run id -> (button group, compare checkbox)
         self.heading = gui.add_markdown("following the current run")
@@ -88,12 +87,14 @@ class RunsTab:
         if self.opened is not None:
             self._show_opened()
 
+    @property
+    def opened(self) -> int | None:
+        """The run this viewer opened (None: it follows the current run): ``ClientView.opened``."""
+        return self.panel.view.opened
+
     def open(self, run_id: int | None) -> None:
-        """Show run ``run_id`` in this viewer (graphs, generations, elites), read-only; None:
-        back to the current run."""
-        with self._lock:
-            self.opened = run_id
-        self.panel.graphs.open(run_id)
+        """This tab for the opened run ``run_id`` (its generations, *back*, the table's mark;
+        None: back to the current run), after ``ClientView.open_run`` showed its graphs."""
         self.back.visible = run_id is not None
         self.opened_folder.visible = run_id is not None
         if run_id is None:
@@ -142,8 +143,8 @@ class RunsTab:
             self.panel.say(f"{e}")
 
     def _open_here(self, run_id: int | None) -> None:
-        """This viewer's ``open_run`` (it keeps the opened run), then this tab, its graphs and
-        the showcase's range (:meth:`open`)."""
+        """This viewer's ``open_run`` (it keeps the opened run and shows its graphs, which
+        set the showcase's range), then this tab (:meth:`open`)."""
         self.panel.view.open_run(run_id)
         self.open(run_id)
 
