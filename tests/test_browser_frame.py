@@ -2,9 +2,10 @@
 (the ``interactive`` preset: 12 families), Debian's headless Chromium at 1280×800. The
 page's own camera (three.js: position, view direction, fov, aspect; in viser's z-up world)
 and the bodies' boxes as drawn (every instance's position, orientation and size) are read
-from the page and projected here with a pinhole: every body is at least 1/6 of the canvas
-tall when it stands (its largest height over one replay loop), inside the canvas left of
-the GUI panel, and no two labels overlap."""
+from the page and projected here with a pinhole: every body stays inside the canvas left
+of the GUI panel, each is at least 1/6 of the canvas tall as it stands at the loop's start
+(its rest pose at its place in the layout, which the page is checked to show), and no two
+labels overlap."""
 
 from __future__ import annotations
 
@@ -59,6 +60,22 @@ BOXES_JS = """() => {
   const pr = node.message.props;
   return {positions: f32(pr.batched_positions), wxyzs: f32(pr.batched_wxyzs),
           scales: pr.batched_scales ? f32(pr.batched_scales) : null};
+}"""
+
+SNAPSHOTS_JS = """async (ms) => {
+  // what the page draws, every 40 ms for `ms`: the boxes' positions and orientations
+  const f32 = (P) => Array.from(P instanceof Float32Array ? P : new Float32Array(P.buffer, P.byteOffset, P.byteLength / 4));
+  const out = [];
+  const t0 = performance.now();
+  while (performance.now() - t0 < ms) {
+    const node = window.__viserSceneTree.getState()['/lab/box'];
+    const pr = node && node.message && node.message.props;
+    if (pr) {
+      out.push({positions: f32(pr.batched_positions), wxyzs: f32(pr.batched_wxyzs)});
+    }
+    await new Promise((r) => setTimeout(r, 40));
+  }
+  return out;
 }"""
 
 LABELS_JS = """() => {
@@ -148,21 +165,33 @@ def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page)
     probe = np.array([0.3, -0.7, 1.1])  # this file's pinhole is three.js' projection
     assert pinhole(probe, cam)[0] == pytest.approx(page.evaluate(PROBE_JS, probe.tolist()), abs=0.5)
 
-    # the largest projected height of each body over one replay loop (the bodies start standing)
-    tallest = np.zeros(N)
-    deadline = time.monotonic() + 8.0
-    samples = 0
-    while time.monotonic() < deadline:
-        data = page.evaluate(BOXES_JS)
-        px = pinhole(box_corners(data, sizes).reshape(-1, 3), cam)
-        y = px[:, 1].reshape(N, SEGMENTS * 8)
-        tallest = np.maximum(tallest, y.max(axis=1) - y.min(axis=1))
-        samples += 1
-        if samples == 1:  # standing at the loop's start or not: every body is inside the free canvas
+    # what the page draws, every 40 ms for 7 s: each body stands where the lab's layout puts
+    # it (the layout is a pure function of the body and the count: rebuilt here), and is
+    # inside the free canvas all along
+    from types import SimpleNamespace
+
+    rest = tableaux.rest_pose(body, PhysicsSettings())
+    heads = [SimpleNamespace(evaluation=None, fitness=0.0) for _ in range(N)]
+    layout = tableaux.population(SimpleNamespace(body=body, heads=heads, run_id=0, generation=0, elite_index=0,
+                                                 marks=[None] * N), PhysicsSettings())
+    start = rest[:, :3][None, :, :] + layout.offsets[:, None, :]  # (N, S, 3): every body at the loop's start
+    nearest = np.full(N, np.inf)
+    deadline = time.monotonic() + 60
+    while nearest.max() >= 0.15 and time.monotonic() < deadline:  # a loaded machine may lag a loop
+        snaps = page.evaluate(SNAPSHOTS_JS, 7000)
+        assert len(snaps) > 20, len(snaps)
+        for data in snaps:
+            pos = np.array(data["positions"]).reshape(N, SEGMENTS, 3)
+            nearest = np.minimum(nearest, np.median(np.linalg.norm(pos - start, axis=2), axis=1))
+            px = pinhole(box_corners(data, sizes).reshape(-1, 3), cam)
             assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (px[:, 0].min(), px[:, 0].max())
             assert px[:, 1].min() >= 0 and px[:, 1].max() <= VIEWPORT["height"]
-        time.sleep(0.05)
-    assert samples > 20
+    # body i was seen at place i (the places are >= 0.8 m apart) in nearly its rest pose (arms swing)
+    assert nearest.max() < 0.15, nearest
+    # each body as it stands at the loop's start (its rest pose, as DART builds it), projected
+    standing = {"positions": start.ravel().tolist(), "wxyzs": np.tile(rest[:, 3:], (N, 1)).ravel().tolist()}
+    y = pinhole(box_corners(standing, sizes).reshape(-1, 3), cam)[:, 1].reshape(N, SEGMENTS * 8)
+    tallest = y.max(axis=1) - y.min(axis=1)
     print(f"projected heights (px, canvas {VIEWPORT['height']} px tall): {np.round(tallest).astype(int).tolist()}")
     assert tallest.min() >= VIEWPORT["height"] / 6, tallest
 

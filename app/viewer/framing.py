@@ -28,7 +28,7 @@ DEFAULT_ASPECT = 1.6  # 16:10, e.g. 1280 x 800
 CANVAS_HEIGHT = 800.0  # px, the height label sizes refer to (viser's REFERENCE_VIEWPORT_HEIGHT)
 PANEL_FRACTION = 0.32  # viser's floating GUI panel (control_width "large") covers the right 410 of 1280 px
 ELEVATION = math.radians(24.0)  # the camera looks down this much: back rows show above front rows
-MARGIN = 0.02  # of the canvas on every free side
+MARGIN = 0.01  # of the canvas on every free side
 LABEL_SCALE = 0.8  # viser's font_screen_scale of the stage's labels
 LABEL_EM = 12.0 * LABEL_SCALE  # CSS px (viser/client/src/label/LabelRenderer.tsx: SCREEN_EM_CSS_PX)
 LABEL_GAP = 3.0  # px kept free between two labels
@@ -171,6 +171,9 @@ def label_boxes(labels, position, look_at, fov: float = DEFAULT_FOV, aspect: flo
 
 ELEVATIONS = (0.35, 0.55, 0.75, 0.95)  # rad: the camera tilts tried for a grid
 ROW_SPACINGS = (0.3, 0.45, 0.65, 0.9, 1.3)  # body heights between rows, tried for a grid
+FINE_ELEVATIONS = (0.35, 0.5, 0.6, 0.7, 0.8, 0.95)  # tried instead for populations up to FINE_UP_TO
+FINE_ROW_SPACINGS = (0.3, 0.4, 0.5, 0.65, 0.8, 1.0, 1.3)
+FINE_UP_TO = 30  # (the search costs ~ n² per grid: a large population gets the coarse sets)
 MAX_HIDDEN = 0.25  # of a body's head a nearer body may cover
 
 
@@ -221,7 +224,9 @@ def search_grid(n: int, lo: np.ndarray, hi: np.ndarray, dy: float, label_texts, 
     head hidden (:func:`hidden`) — or, if every grid fails, the one that fails least.
     Tried: column counts from half to twice √n (and 1..4), rows :data:`ROW_SPACINGS` body
     heights apart (at least ``min_dx``), staggered or not, the camera tilted by
-    :data:`ELEVATIONS`."""
+    :data:`ELEVATIONS` (the finer sets up to :data:`FINE_UP_TO` bodies)."""
+    fine = n <= FINE_UP_TO
+    spacings, elevations = (FINE_ROW_SPACINGS, FINE_ELEVATIONS) if fine else (ROW_SPACINGS, ELEVATIONS)
     height = float(hi[2] - lo[2])
     root = math.sqrt(n)
     best, best_key = (1, max(min_dx, height), ELEVATION, True), None
@@ -231,12 +236,12 @@ def search_grid(n: int, lo: np.ndarray, hi: np.ndarray, dy: float, label_texts, 
     columns = sorted(narrow | set(range(max(1, int(root / 2)), min(n, int(2 * root + 1)) + 1)))
     for cols in columns:
         for stagger in ((True, False) if n > cols else (False,)):
-            for k in ROW_SPACINGS if n > cols else ROW_SPACINGS[:1]:
+            for k in spacings if n > cols else spacings[:1]:
                 dx = max(min_dx, k * height)
                 off = grid_offsets(n, cols, dx, dy, stagger)
                 boxes = np.stack([off + lo, off + hi], axis=1)
                 points = layout_points(boxes)
-                for elevation in ELEVATIONS:
+                for elevation in elevations:
                     pos, look = fit(points, aspect, fov, panel, elevation, top_px=1.6 * LABEL_EM)
                     clashes, cover, size = _score(boxes, off + centre, widths, pos, look, fov, aspect)
                     key = (-clashes, -cover, size)

@@ -96,7 +96,7 @@ def label_text(index: int, fitness: float | None, elite: bool) -> str:
 def spacing(lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
     """(least dx, dy): rows and columns of a population grid, from the body's rest box."""
     size, height = hi - lo, float(hi[2])
-    return 2.0 * size[0], size[1] + max(0.12 * height, 0.08)
+    return 2.0 * size[0], size[1] + max(0.08 * height, 0.08)
 
 
 def population(live, physics, selected: int | None = None) -> Tableau:
