@@ -172,9 +172,9 @@ def label_boxes(labels, position, look_at, fov: float = DEFAULT_FOV, aspect: flo
 ELEVATIONS = (0.35, 0.55, 0.75, 0.95)  # rad: the camera tilts tried for a grid
 ROW_SPACINGS = (0.3, 0.45, 0.65, 0.9, 1.3)  # body heights between rows, tried for a grid
 FINE_ELEVATIONS = (0.35, 0.5, 0.6, 0.7, 0.8, 0.95)  # tried instead for populations up to FINE_UP_TO
-FINE_ROW_SPACINGS = (0.3, 0.4, 0.5, 0.65, 0.8, 1.0, 1.3)
+FINE_ROW_SPACINGS = (0.45, 0.55, 0.65, 0.8, 1.0, 1.3)
 FINE_UP_TO = 30  # (the search costs ~ n² per grid: a large population gets the coarse sets)
-MAX_HIDDEN = 0.25  # of a body's head a nearer body may cover
+MAX_HIDDEN = 0.15  # of a body's head a nearer body may cover
 
 
 def _score(boxes: np.ndarray, tops: np.ndarray, widths: np.ndarray, pos, look, fov: float, aspect: float):
