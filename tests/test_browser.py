@@ -3,16 +3,15 @@ headless Chromium (Playwright). The browser tests run in file order on one serve
 page: the population renders, the graphs hold every completed generation, a click on a
 body plus *favour* reaches the store, a broken body shows its line and column while the
 run advances, an uploaded file lands in the editor, a valid edit restarts with the new
-body, the showcase and the preview replace the view and come back; the last writes the
-README screenshot (``EVOLAB_SCREENSHOT=static/lab.png`` to refresh it) and checks the comparison graph. Two in-process tests
+body, the showcase and the preview replace the view and come back; the last takes a
+screenshot of the whole page (the README's pictures are taken by tests/test_browser_frame.py)
+and checks the comparison graph. Two in-process tests
 at the end (no browser, not marked) cover the token gate and a body with spheres and
 capsules."""
 
 from __future__ import annotations
 
-import os
 import re
-from pathlib import Path
 
 import pytest
 
@@ -242,9 +241,7 @@ def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
     dismiss_notifications(page)
     stats = wait_until(lambda: _rendered(page), 30, 0.5, "the humanoids on the canvas")
     assert stats["distinct"] > 40
-    # EVOLAB_SCREENSHOT=static/lab.png refreshes the README's picture; by default it stays out of the tree
-    out = Path(os.environ.get("EVOLAB_SCREENSHOT") or tmp_path / "lab.png")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    out = tmp_path / "lab.png"
     page.screenshot(path=str(out))
     saved = region_stats(out.read_bytes(), (0, 60, PANEL_LEFT, VIEWPORT["height"]))
     assert saved["size"] == (VIEWPORT["width"], VIEWPORT["height"])  # the whole page, as a PNG
