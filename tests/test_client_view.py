@@ -214,9 +214,10 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     assert a.view == "population" and color_of(a.stage, 2) == favoured
 
     # a new run: a's preview gives way to it by itself; the selection goes
-    lab.restart(seed=3)
-    lab.flush_events()
-    assert a.view == b.view == "waiting" and a.stage.tableau is hub.population and b.selected is None
+    new = lab.restart(seed=3)
+    lab.flush_events()  # the new run waits for its generation 0, or (a quiet machine) already shows it
+    assert a.view == b.view and a.view in ("waiting", "population") and b.selected is None
+    assert a.stage.tableau is b.stage.tableau is hub.population and hub.population.run_id == new
     hub.disconnect(a.client)
     assert 1 not in hub.clients and a.closed
 
