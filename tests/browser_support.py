@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+from contextlib import contextmanager
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -56,6 +57,14 @@ class LabServer:
         self.data.mkdir(parents=True, exist_ok=True)
         self._log = open(self.log_path, "w")
         self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=self._log, stderr=subprocess.STDOUT)
+
+    def __enter__(self) -> "LabServer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """Stop the server and print the end of its log (pytest shows it for a failed test)."""
+        self.stop()
+        print(self.log()[-2000:])
 
     def log(self) -> str:
         try:
@@ -191,6 +200,31 @@ def launch_chromium(playwright):
     if not os.path.exists(CHROMIUM):
         raise RuntimeError(f"{CHROMIUM} not found (apt-get install chromium)")
     return playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+
+
+@contextmanager
+def chromium():
+    """Debian's headless Chromium driven by Playwright, closed afterwards."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = launch_chromium(pw)
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+def open_lab(browser, url: str, timeout_ms: int = 30_000):
+    """A new page at ``url`` (the lab's viewer) in the tests' viewport, waited for until its
+    canvas is there and viser says *Connected*; ``page.errors`` collects its page errors."""
+    pg = browser.new_page(viewport=VIEWPORT)
+    pg.errors = []
+    pg.on("pageerror", lambda e: pg.errors.append(str(e)))
+    pg.goto(url)
+    pg.wait_for_selector("canvas", timeout=timeout_ms)
+    pg.get_by_text("Connected").first.wait_for(timeout=timeout_ms)
+    return pg
 
 
 def chart(page, label: str) -> dict | None:

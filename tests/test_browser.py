@@ -17,7 +17,7 @@ import pytest
 
 from app.viewer.style import MARK_COLORS, lighten
 from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
-                             dismiss_notifications, field, launch_chromium, open_tab, region_stats, wait_until)
+                             dismiss_notifications, field, chromium, open_lab, open_tab, region_stats, wait_until)
 
 browser = pytest.mark.browser
 
@@ -28,8 +28,7 @@ PANEL_LEFT = 870  # the GUI panel covers the canvas right of this (1280 px wide 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    srv = LabServer(tmp_path_factory.mktemp("lab"), body="small", preset="smoke")
-    try:
+    with LabServer(tmp_path_factory.mktemp("lab"), body="small", preset="smoke") as srv:
         srv.wait_healthy()
         srv.post("/api/run/pause")  # generation 0 (in flight) completes, then the run waits for us
         run = srv.wait_idle()
@@ -38,25 +37,12 @@ def lab(tmp_path_factory):
             wait_until(lambda: srv.generations(run["id"]), 60, what="generation 0")
             srv.wait_idle()
         yield srv
-    finally:
-        srv.stop()
-        print(srv.log()[-2000:])
 
 
 @pytest.fixture(scope="module")
 def page(lab):
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        browser = launch_chromium(pw)
-        pg = browser.new_page(viewport=VIEWPORT)
-        errors: list[str] = []
-        pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.goto(lab.viser_url)
-        pg.wait_for_selector("canvas", timeout=30_000)
-        pg.get_by_text("Connected").first.wait_for(timeout=30_000)
-        pg.errors = errors
-        yield pg
-        browser.close()
+    with chromium() as browser:
+        yield open_lab(browser, lab.viser_url)
 
 
 def _rendered(page, box=(0, 60, PANEL_LEFT, VIEWPORT["height"])):

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from browser_support import REPO, VIEWPORT, LabServer, dismiss_notifications, launch_chromium, wait_until
+from browser_support import REPO, VIEWPORT, LabServer, dismiss_notifications, chromium, open_lab, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -117,30 +117,19 @@ def box_corners(data, sizes):
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    srv = LabServer(tmp_path_factory.mktemp("frame"), body="humanoid", preset="interactive",
-                    extra=("--workers", "2"))
-    try:
+    with LabServer(tmp_path_factory.mktemp("frame"), body="humanoid", preset="interactive",
+                   extra=("--workers", "2")) as srv:
         srv.wait_healthy()
-        run = wait_until(lambda: (lambda r: r if r["generation"] >= 1 else None)(srv.run()), 240, 0.5,
-                         "generation 0 of twelve humanoids")
+        wait_until(lambda: (lambda r: r if r["generation"] >= 1 else None)(srv.run()), 240, 0.5,
+                   "generation 0 of twelve humanoids")
         srv.post("/api/run/pause")
         yield srv
-    finally:
-        srv.stop()
-        print(srv.log()[-2000:])
 
 
 @pytest.fixture(scope="module")
 def page(lab):
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        browser = launch_chromium(pw)
-        pg = browser.new_page(viewport=VIEWPORT)
-        pg.goto(lab.viser_url)
-        pg.wait_for_selector("canvas", timeout=30_000)
-        pg.get_by_text("Connected").first.wait_for(timeout=30_000)
-        yield pg
-        browser.close()
+    with chromium() as browser:
+        yield open_lab(browser, lab.viser_url)
 
 
 def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page):

@@ -14,7 +14,7 @@ import re
 
 import pytest
 
-from browser_support import (REPO, VIEWPORT, LabServer, chart, click_button, dismiss_notifications, launch_chromium,
+from browser_support import (REPO, VIEWPORT, LabServer, chart, click_button, dismiss_notifications, chromium, open_lab,
                              open_tab, region_stats, wait_until)
 
 browser = pytest.mark.browser
@@ -32,8 +32,7 @@ def _one_generation_then_pause(srv: LabServer) -> dict:
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    srv = LabServer(tmp_path_factory.mktemp("runs"), body="small", preset="smoke")
-    try:
+    with LabServer(tmp_path_factory.mktemp("runs"), body="small", preset="smoke") as srv:
         srv.wait_healthy()
         _one_generation_then_pause(srv)
         srv.post("/api/run/restart", {"seed": 1, "variant": "quant-joint"})
@@ -41,26 +40,14 @@ def lab(tmp_path_factory):
         srv.post("/api/run/restart", {"seed": 2})
         _one_generation_then_pause(srv)
         yield srv
-    finally:
-        srv.stop()
-        print(srv.log()[-2000:])
 
 
 @pytest.fixture(scope="module")
 def page(lab):
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        browser = launch_chromium(pw)
-        pg = browser.new_page(viewport=VIEWPORT)
-        errors: list[str] = []
-        pg.on("pageerror", lambda e: errors.append(str(e)))
-        pg.goto(lab.viser_url)
-        pg.wait_for_selector("canvas", timeout=30_000)
-        pg.get_by_text("Connected").first.wait_for(timeout=30_000)
-        pg.errors = errors
+    with chromium() as browser:
+        pg = open_lab(browser, lab.viser_url)
         open_tab(pg, "Runs")
         yield pg
-        browser.close()
 
 
 def row(page, label: str):
@@ -156,7 +143,7 @@ def test_resume_switches_the_current_run(lab, page):
     row(page, f"run {first['id']}").get_by_role("button", name="resume", exact=True).click()
     wait_until(lambda: lab.run()["id"] == first["id"], 60, 0.3, f"run {first['id']} to be the current run")
     lab.post("/api/run/pause")
-    assert lab.get(f"/api/runs")[0]["id"] == current["id"]  # no new run: the stored one goes on
+    assert lab.get("/api/runs")[0]["id"] == current["id"]  # no new run: the stored one goes on
     statuses = {r["id"]: r["status"] for r in lab.get("/api/runs")}
     assert statuses[current["id"]] == "stopped"
     wait_until(lambda: re.search(rf"{first['id']}\s*\(current", " ".join(page.locator("table tbody tr")

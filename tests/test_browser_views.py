@@ -13,7 +13,7 @@ import re
 import pytest
 
 from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
-                             launch_chromium, open_tab, wait_until)
+                             chromium, open_lab, open_tab, wait_until)
 
 pytestmark = pytest.mark.browser
 
@@ -28,36 +28,23 @@ ROW_COLOR_JS = """(prefix) => {
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    srv = LabServer(tmp_path_factory.mktemp("views"), body="small", preset="smoke", extra=("--paused",))
-    try:
+    with LabServer(tmp_path_factory.mktemp("views"), body="small", preset="smoke", extra=("--paused",)) as srv:
         srv.wait_healthy()
         run = srv.run()
         srv.post("/api/run/step")
         wait_until(lambda: srv.generations(run["id"]), 60, what="generation 0")
         srv.wait_idle()
         yield srv
-    finally:
-        srv.stop()
-        print(srv.log()[-2000:])
 
 
 @pytest.fixture(scope="module")
 def browser(lab):
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        b = launch_chromium(pw)
+    with chromium() as b:
         yield b
-        b.close()
 
 
 def _open(browser, lab):
-    pg = browser.new_page(viewport=VIEWPORT)
-    pg.errors = []
-    pg.on("pageerror", lambda e: pg.errors.append(str(e)))
-    pg.goto(lab.viser_url)
-    pg.get_by_text("Connected").first.wait_for(timeout=90_000)  # generous: the machine may be busy
-    pg.wait_for_selector("canvas", timeout=90_000)
-    return pg
+    return open_lab(browser, lab.viser_url, timeout_ms=90_000)  # generous: the machine may be busy
 
 
 @pytest.fixture(scope="module")
@@ -227,10 +214,7 @@ def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, p
             lab.flush_events()
 
         generation(0)
-        pg = browser.new_page(viewport=VIEWPORT)
-        pg.goto(f"http://127.0.0.1:{port}/")
-        pg.get_by_text("Connected").first.wait_for(timeout=90_000)
-        pg.wait_for_selector("canvas", timeout=90_000)
+        pg = open_lab(browser, f"http://127.0.0.1:{port}/", timeout_ms=90_000)
         cv = wait_until(lambda: next(iter(hub.clients.values()), None), 30, what="the tab's view")
         _population(pg, lab.snapshot().settings["evolution"]["families"])
         framed = tableaux.camera_for(hub.population)

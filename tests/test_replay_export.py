@@ -131,39 +131,34 @@ def colored_share(png: bytes, color: tuple[int, int, int]) -> float:
 
 @pytest.mark.browser
 def test_the_exported_replay_plays_in_a_browser(static_server):
-    sync_api = pytest.importorskip("playwright.sync_api")
-    from browser_support import VIEWPORT, dismiss_notifications, launch_chromium
+    from browser_support import VIEWPORT, chromium, dismiss_notifications
 
-    with sync_api.sync_playwright() as pw:
-        browser = launch_chromium(pw)
-        try:
-            page = browser.new_page(viewport=VIEWPORT)
-            errors: list[str] = []
-            page.on("pageerror", lambda exc: errors.append(str(exc)))
-            page.goto(static_server)  # index.html redirects to the client with ?playbackPath=
-            wait_until(lambda: "playbackPath=" in page.url, 20, what="the redirect to the client")
-            page.wait_for_selector("canvas", timeout=30_000)
-            canvas = page.locator("canvas").first
-            dismiss_notifications(page)
-            # not blank: both bodies are drawn in their colours
-            shot = wait_until(lambda: (lambda s: s if colored_share(s, RED) > 0.001 and colored_share(s, BLUE) > 0.001
-                                       else None)(canvas.screenshot()), 60, 0.3, "the bodies on the canvas")
-            dismiss_notifications(page)
-            # it animates: a later screenshot differs (the red body falls; the loop is 1.1 s)
-            later = wait_until(lambda: (lambda s: s if s != shot else None)(canvas.screenshot()), 30, 0.3,
-                               "a different frame")
-            assert later != shot
-            # and the playback clock advances the recorded poses (not only the camera settling)
-            pos_js = """() => { const t = window.__viserSceneTree && window.__viserSceneTree.getState();
-                const n = t && t['/replay/box']; if (!n || !n.message) return null;
-                const P = n.message.props.batched_positions;
-                const f = P instanceof Float32Array ? P : new Float32Array(P.buffer, P.byteOffset, P.byteLength / 4);
-                return Array.from(f.slice(0, 3)); }"""
-            first = wait_until(lambda: page.evaluate(pos_js), 20, what="the scene tree")
-            wait_until(lambda: page.evaluate(pos_js) != first, 20, 0.1, "the poses to change")
-            assert not errors, errors
-        finally:
-            browser.close()
+    with chromium() as browser:
+        page = browser.new_page(viewport=VIEWPORT)
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.goto(static_server)  # index.html redirects to the client with ?playbackPath=
+        wait_until(lambda: "playbackPath=" in page.url, 20, what="the redirect to the client")
+        page.wait_for_selector("canvas", timeout=30_000)
+        canvas = page.locator("canvas").first
+        dismiss_notifications(page)
+        # not blank: both bodies are drawn in their colours
+        shot = wait_until(lambda: (lambda s: s if colored_share(s, RED) > 0.001 and colored_share(s, BLUE) > 0.001
+                                   else None)(canvas.screenshot()), 60, 0.3, "the bodies on the canvas")
+        dismiss_notifications(page)
+        # it animates: a later screenshot differs (the red body falls; the loop is 1.1 s)
+        later = wait_until(lambda: (lambda s: s if s != shot else None)(canvas.screenshot()), 30, 0.3,
+                           "a different frame")
+        assert later != shot
+        # and the playback clock advances the recorded poses (not only the camera settling)
+        pos_js = """() => { const t = window.__viserSceneTree && window.__viserSceneTree.getState();
+            const n = t && t['/replay/box']; if (!n || !n.message) return null;
+            const P = n.message.props.batched_positions;
+            const f = P instanceof Float32Array ? P : new Float32Array(P.buffer, P.byteOffset, P.byteLength / 4);
+            return Array.from(f.slice(0, 3)); }"""
+        first = wait_until(lambda: page.evaluate(pos_js), 20, what="the scene tree")
+        wait_until(lambda: page.evaluate(pos_js) != first, 20, 0.1, "the poses to change")
+        assert not errors, errors
 
 
 def test_a_lab_tableau_exports_as_shown_and_zips(fall, tmp_path):
