@@ -1,6 +1,7 @@
 """Helpers the tests share: free ports, and polling a condition with a deadline (never a fixed sleep)."""
 
 import socket
+from contextlib import contextmanager
 import time
 
 
@@ -119,3 +120,33 @@ class FakeClient:
 
     def add_notification(self, title, body, **kw):
         self.notes.append(title)
+
+
+@contextmanager
+def api_client(lab):
+    """FastAPI's test client on the web app of ``lab``; on leaving, checks that no request
+    answered 500 (the app counts its internal errors)."""
+    from fastapi.testclient import TestClient
+
+    from app.web.app import create_app
+
+    app = create_app(lab, viser_url="http://127.0.0.1:1")
+    with TestClient(app, base_url="http://127.0.0.1", raise_server_exceptions=False) as c:
+        yield c
+    assert app.state.internal_errors == 0, "a request of this test answered 500"
+
+
+def completed(client, n: int = 1, idle: tuple[str, ...] = ("paused",)) -> dict:
+    """Drive a paused run to ``n`` completed generations with /api/run/step; the run as it
+    then is (each step waited for until the run is in one of the ``idle`` states again)."""
+    run = client.get("/api/run").json()
+    while run["generation"] < n:
+        before = run["generation"]
+        assert client.post("/api/run/step").status_code == 200
+
+        def stepped():
+            r = client.get("/api/run").json()
+            return r if r["generation"] == before + 1 and r["status"] in idle else None
+
+        run = wait_until(stepped, 60.0, what=f"generation {before} to complete")
+    return run

@@ -14,7 +14,7 @@ from app.lab import Lab, LabOptions
 from app.runs.store import Store
 from app.web.app import create_app
 from sim.parser import load_body
-from support import wait_until
+from support import api_client, completed
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
@@ -34,25 +34,8 @@ def lab(tmp_path):
 
 @pytest.fixture
 def client(lab):
-    app = create_app(lab, viser_url="http://127.0.0.1:1")
-    with TestClient(app, base_url="http://127.0.0.1", raise_server_exceptions=False) as c:
+    with api_client(lab) as c:
         yield c
-    assert app.state.internal_errors == 0, "a request of this test answered 500"
-
-
-def completed(client, n=1):
-    """Drive the paused run to ``n`` completed generations with /step; the run as it then is."""
-    run = client.get("/api/run").json()
-    while run["generation"] < n:
-        before = run["generation"]
-        assert client.post("/api/run/step").status_code == 200
-
-        def stepped():
-            r = client.get("/api/run").json()
-            return r if r["generation"] == before + 1 and r["status"] == "paused" else None
-
-        run = wait_until(stepped, 60.0, what=f"generation {before} to complete")
-    return run
 
 
 def test_health(client):

@@ -9,15 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
 from app.lab import InvalidRequest, Lab, LabOptions, NotFound
 from app.runs import probe as probes
 from app.runs.store import Store
 from app.viewer.replay_export import replay_zip
-from app.web.app import create_app
 from sim.parser import load_body
-from support import wait_until
+import support
+from support import api_client, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
@@ -42,24 +41,12 @@ def lab(store):
 
 @pytest.fixture
 def client(lab):
-    app = create_app(lab, viser_url="http://127.0.0.1:1")
-    with TestClient(app, base_url="http://127.0.0.1", raise_server_exceptions=False) as c:
+    with api_client(lab) as c:
         yield c
-    assert app.state.internal_errors == 0, "a request of this test answered 500"
 
 
 def completed(client, n):
-    run = client.get("/api/run").json()
-    while run["generation"] < n:
-        before = run["generation"]
-        assert client.post("/api/run/step").status_code == 200
-
-        def stepped():
-            r = client.get("/api/run").json()
-            return r if r["generation"] == before + 1 and r["status"] in ("paused", "finished") else None
-
-        run = wait_until(stepped, 60.0, what=f"generation {before} to complete")
-    return run
+    return support.completed(client, n, idle=("paused", "finished"))
 
 
 def finished(client, run_id):
