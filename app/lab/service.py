@@ -610,7 +610,8 @@ class Lab:
             h = heads[i]
             return Origin.from_dict(h.lineage), {"id": f"{g}-{i}", "fitness": h.fitness, "outcome": h.outcome}
 
-        if not 0 <= index < len(self._store.heads(run_id, generation, with_genomes=False)):
+        lookup(generation, index)  # reads the generation into the cache
+        if not 0 <= index < len(cache[generation]):
             raise NotFound(f"generation {generation} of run {run_id} has no individual {index}")
         return ancestor_tree(lookup, generation, index, depth, run_id)
 
@@ -716,12 +717,17 @@ class Lab:
         walk(tree, 0, run_id)
         members: list[AncestorReplay | None] = [None] * len(nodes)
         todo: list[tuple[int, object, float | None]] = []
+        runs: dict[int, object] = {}
         cache: dict[tuple[int, int], list] = {}
         for k, (relation, node, r) in enumerate(nodes):
             g, i = node["generation"], node["index"]
             text = node.get("text") or ("not recorded" if node.get("missing") else f"run {r}")
-            other = self._store.get_run(r)
-            heads = cache.setdefault((r, g), self._store.heads(r, g) if other is not None else [])
+            if r not in runs:
+                runs[r] = self._store.get_run(r)
+            other = runs[r]
+            if (r, g) not in cache:  # each stored generation read once, however many ancestors it holds
+                cache[r, g] = self._store.heads(r, g) if other is not None else []
+            heads = cache[r, g]
             if not 0 <= i < len(heads):
                 members[k] = AncestorReplay(relation, r, g, i, None, text, None, 0.0, why="not stored")
                 continue
