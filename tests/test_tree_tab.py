@@ -1,5 +1,5 @@
 """The Tree tab (app/viewer/gui/tree_tab.py) on a real lab and viser GUI, through the tab
-interface only (``panel.lab``, ``panel.view``, ``panel.control/gated/shared/guard/say``,
+interface only (``panel.lab``, ``panel.view``, ``panel.control/shared/guard/say``,
 ``event.client``): fork from here, download replay, show ancestors."""
 
 from __future__ import annotations
@@ -34,9 +34,6 @@ class Panel:
 
     def control(self, fn, slow=False):
         return lambda event: self.say(fn(event))
-
-    def gated(self, fn):
-        return fn
 
     def shared(self, handle):
         return handle

@@ -1,10 +1,10 @@
 """The lab's GUI panels (SPEC §7, §8): a header (status, progress, messages) and one module
-per tab — Run, Selection, Graphs, Body, Showcase.
+per tab — Run, Selection, Graphs, Runs, Body, Showcase, Tree.
 
 :class:`LabGui` is built once per browser tab on that tab's ``client.gui`` for its
 :class:`~app.viewer.client.ClientView` (issue 11 item 4), so what a control shows
 (validate, preview, showcase, compare, the list of individuals) changes that tab alone and
-needs no token (:meth:`LabGui.gated`). Every control that changes the lab goes through
+needs no token: such a control calls its handler directly. Every control that changes the lab goes through
 :meth:`LabGui.control`: it checks the token (when the server has one; each tab types it
 into its own *token* field) and runs quick lab calls at once, slow ones (restart) on the
 hub's background worker, so the animation never waits. The inputs that describe the run
@@ -130,15 +130,6 @@ class LabGui:
 
         return callback
 
-    def gated(self, fn):
-        """A control that changes only what this tab shows (validate, preview, showcase,
-        compare): ``fn(event)``, no token needed — every tab has its own view."""
-
-        def callback(event):
-            fn(event)
-
-        return callback
-
     def shared(self, handle):
         """A shared input: a change by a client without the token is refused and reverted
         (the server's own changes, ``event.client is None``, always pass)."""
@@ -206,8 +197,7 @@ class LabGui:
     # ---- lab events ---------------------------------------------------------------------------
     def _shown_run(self, run_id: int) -> int:
         """The run this tab's graphs show: the one it opened, else the current one."""
-        opened = getattr(self.view, "opened", None)
-        return opened if opened is not None else run_id
+        return self.view.opened if self.view.opened is not None else run_id
 
     def on_run(self, run_id: int) -> None:
         snap = self.lab.snapshot()

@@ -57,14 +57,14 @@ class BodyTab:
         self.status = gui.add_markdown("the current run's body")
         self.excerpt = gui.add_markdown("", visible=False)  # the numbered lines around the first error
         self.validate = gui.add_button("validate", icon="check")
-        self.validate.on_click(panel.gated(lambda e: self._validate()))
+        self.validate.on_click(lambda e: self._validate())
         self.preview = gui.add_button("preview", icon="eye", hint="the edited body at rest next to the current one")
-        self.preview.on_click(panel.gated(lambda e: view.submit(panel.guard(self._preview))))
+        self.preview.on_click(lambda e: view.submit(panel.guard(self._preview)))
         self.keep = panel.shared(gui.add_checkbox("keep the population (remapped)", False))
         self.apply = gui.add_button("apply & restart", icon="refresh")
         self.apply.on_click(panel.control(self._apply, slow=True))
         self.upload = gui.add_upload_button("upload .body", icon="upload")
-        self.upload.on_upload(panel.gated(self._upload))
+        self.upload.on_upload(self._upload)
         self.download = gui.add_button("download .body", icon="download", hint="the current run's body file")
         self.download.on_click(self._download)
 

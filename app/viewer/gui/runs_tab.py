@@ -61,13 +61,13 @@ class RunsTab:
         self._rows: dict[int, tuple] = {}  # run id -> (button group, compare checkbox)
         self.heading = gui.add_markdown("following the current run")
         self.back = gui.add_button("back to the current run", icon="arrow-back-up", visible=False)
-        self.back.on_click(panel.gated(lambda e: self.open_clicked(None)))
+        self.back.on_click(lambda e: self.open_clicked(None))
         self.opened_folder = gui.add_folder("opened run", visible=False)
         with self.opened_folder:
             self.generations = gui.add_markdown("")
             self.elite_generation = gui.add_number("elite of generation", 0, min=0, step=1)
             self.show_elite = gui.add_button("show this elite", icon="trophy")
-            self.show_elite.on_click(panel.gated(lambda e: panel.view.submit(panel.guard(self._show_elite))))
+            self.show_elite.on_click(lambda e: panel.view.submit(panel.guard(self._show_elite)))
         self.table = gui.add_markdown("")
         self.rows_folder = gui.add_folder("open · resume · compare")
         self.follow()
@@ -99,9 +99,7 @@ class RunsTab:
         self.opened_folder.visible = run_id is not None
         if run_id is None:
             self.heading.content = "following the current run"
-        else:
-            self._show_opened()
-        self.follow()
+        self.follow()  # the table's marks, and the opened run's generations
 
     @property
     def ticked(self) -> list[int]:
@@ -122,11 +120,11 @@ class RunsTab:
                 group = self.gui.add_button_group(f"run {rid}", ("open", "resume"))
                 group.on_click(self._row_click(rid))
                 box = self.gui.add_checkbox(f"compare run {rid}", rid in ticked)
-                box.on_update(self.panel.gated(lambda e: self._compare()))  # what this viewer sees
+                box.on_update(lambda e: self._compare())  # what this viewer sees
                 self._rows[rid] = (group, box)
 
     def _row_click(self, run_id: int):
-        open_it = self.panel.gated(lambda e: self.open_clicked(run_id))
+        open_it = lambda e: self.open_clicked(run_id)
         resume_it = self.panel.control(lambda e: self._resume(run_id), slow=True)
 
         def clicked(event):

@@ -18,11 +18,11 @@ class TreeTab:
         self.fork = gui.add_button("fork from here", icon="git-fork")
         self.fork.on_click(panel.control(self._fork, slow=True))
         self.download = gui.add_button("download replay", icon="download")
-        self.download.on_click(panel.gated(lambda e: view.submit(panel.guard(lambda: self._download(e, False)))))
+        self.download.on_click(lambda e: view.submit(panel.guard(lambda: self._download(e, False))))
         self.download_elite = gui.add_button("download elite replay", icon="trophy")
-        self.download_elite.on_click(panel.gated(lambda e: view.submit(panel.guard(lambda: self._download(e, True)))))
+        self.download_elite.on_click(lambda e: view.submit(panel.guard(lambda: self._download(e, True))))
         self.ancestors = gui.add_button("show ancestors", icon="hierarchy")
-        self.ancestors.on_click(panel.gated(lambda e: view.submit(panel.guard(self._ancestors))))
+        self.ancestors.on_click(lambda e: view.submit(panel.guard(self._ancestors)))
         self.info = gui.add_markdown("fork the run shown here at a generation (nothing changed and no seed: it"
                                      " reproduces the run), download a replay, or see the selected individual"
                                      " next to its parents and grandparents")
