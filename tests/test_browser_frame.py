@@ -148,21 +148,37 @@ def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page)
     assert all(kind.name == "CUBOID" for kind, _ in geometry) and len(geometry) == SEGMENTS
     sizes = np.array([np.asarray(s, float) for _, s in geometry])
 
-    cam = wait_until(lambda: page.evaluate(CAMERA_JS), 10, what="the page's camera")
-    assert cam["canvas"][2:] == [VIEWPORT["width"], VIEWPORT["height"]]
-    assert cam["aspect"] == pytest.approx(1.6) and cam["fov"] == pytest.approx(75.0)
-    probe = np.array([0.3, -0.7, 1.1])  # this file's pinhole is three.js' projection
-    assert pinhole(probe, cam)[0] == pytest.approx(page.evaluate(PROBE_JS, probe.tolist()), abs=0.5)
-
-    # what the page draws, every 40 ms for 7 s: each body stands where the lab's layout puts
-    # it (the layout is a pure function of the body and the count: rebuilt here), and is
-    # inside the free canvas all along
+    # the layout is a pure function of the body and the count: rebuilt here, with the camera
+    # the lab points at it; the page's camera gets there (a slow machine renders a few frames
+    # a second, so the move shows some frames after the boxes)
     from types import SimpleNamespace
 
     rest = tableaux.rest_pose(body, PhysicsSettings())
     heads = [SimpleNamespace(evaluation=None, fitness=0.0) for _ in range(N)]
     layout = tableaux.population(SimpleNamespace(body=body, heads=heads, run_id=0, generation=0, elite_index=0,
                                                  marks=[None] * N), PhysicsSettings())
+    want_pos, want_look = (np.asarray(v, float) for v in tableaux.camera_for(layout))
+    want_dir = (want_look - want_pos) / np.linalg.norm(want_look - want_pos)
+    seen = []
+
+    def framed():
+        c = page.evaluate(CAMERA_JS)
+        seen[:] = [c]
+        ok = c and np.abs(np.asarray(c["position"]) - want_pos).max() < 0.02 \
+            and np.abs(np.asarray(c["direction"]) - want_dir).max() < 0.002
+        return c if ok else None
+
+    try:
+        cam = wait_until(framed, 60, 0.2, "the page's camera where the lab frames twelve humanoids")
+    except AssertionError as e:
+        raise AssertionError(f"{e}: the page's camera {seen}, the lab's {want_pos.tolist()} looking {want_dir.tolist()}")
+    assert cam["canvas"][2:] == [VIEWPORT["width"], VIEWPORT["height"]]
+    assert cam["aspect"] == pytest.approx(1.6) and cam["fov"] == pytest.approx(75.0)
+    probe = np.array([0.3, -0.7, 1.1])  # this file's pinhole is three.js' projection
+    assert pinhole(probe, cam)[0] == pytest.approx(page.evaluate(PROBE_JS, probe.tolist()), abs=0.5)
+
+    # what the page draws, every 40 ms for 7 s: each body stands where the lab's layout puts
+    # it, and is inside the free canvas all along
     start = rest[:, :3][None, :, :] + layout.offsets[:, None, :]  # (N, S, 3): every body at the loop's start
     nearest = np.full(N, np.inf)
     deadline = time.monotonic() + 60
