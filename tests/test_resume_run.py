@@ -1,6 +1,7 @@
 """The run browser's lab side: ``Lab.run_rows`` (every stored run with its model and best
 fitness, newest first) and ``Lab.resume_run`` (a stored run becomes the current one, from
-its last completed generation; a refusal leaves the current run going)."""
+its last completed generation; a refusal leaves the current run going), also as
+``POST /api/runs/{id}/resume``."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from app.lab import InvalidRequest, Lab, LabOptions, NotFound
 from app.runs.store import Store
 from sim.parser import load_body
-from support import wait_until
+from support import api_client, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
@@ -92,3 +93,21 @@ def test_resume_run_of_a_finished_run_goes_on(lab):
     wait_until(lambda: len(lab.generations(first)) > target, 120, what="a generation past the old target")
     lab.pause()
     assert lab.current_run_id == first and lab.run_summary(second).status == "stopped"
+
+
+def test_resume_over_the_api(lab):
+    first = lab.start()
+    one_generation(lab)
+    second = lab.restart(seed=4)
+    lab.pause()
+    with api_client(lab) as client:
+        assert client.post("/api/runs/999/resume").status_code == 404
+        assert "no run 999" in client.post("/api/runs/999/resume").json()["detail"]
+        assert client.get("/api/run").json()["id"] == second
+        r = client.post(f"/api/runs/{first}/resume")
+        assert r.status_code == 200, r.text
+        assert r.json()["run_id"] == first
+        info = client.get("/api/run").json()
+        assert info["id"] == first and info["generation"] >= 1  # from its last completed generation
+        assert {s["id"]: s["status"] for s in client.get("/api/runs").json()}[second] == "stopped"
+        lab.pause()

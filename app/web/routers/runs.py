@@ -1,11 +1,12 @@
-"""The stored runs: the list, each run's generations, individuals, lineage, actions, export, fork."""
+"""The stored runs: the list, each run's generations, individuals, lineage, actions, export,
+resume, fork."""
 
 from fastapi import APIRouter, Depends, Path, Query
 from fastapi.responses import Response
 
 from ...lab import Lab
 from ..deps import CHANGES, get_lab
-from ..schemas import (SQLITE_MAX, ActionRecord, ForkRequest, ForkView, GenerationNo, GenerationStats, IndividualView,
+from ..schemas import (SQLITE_MAX, Ack, ActionRecord, ForkRequest, ForkView, GenerationNo, GenerationStats, IndividualView,
                        RunId, RunSummary)
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
@@ -52,6 +53,15 @@ def export(run_id: RunId, generation: int | None = Query(None, ge=0, le=SQLITE_M
     name = f"run{run_id}-gen{gf.generation}-elite.genome.json"
     return Response(gf.to_json(), media_type="application/json",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
+
+@router.post("/{run_id}/resume", response_model=Ack, dependencies=CHANGES)
+def resume(run_id: RunId, lab: Lab = Depends(get_lab)):
+    """The run browser's *resume*: stored run ``run_id`` becomes the current run and goes on
+    from its last completed generation (checkpoint and RNG state; a finished run for another
+    preset's worth). 404 for an unknown run; 422 for a run that cannot start (its body no
+    longer builds, its null-AI blows up), and the current run keeps going."""
+    return Ack(run_id=lab.resume_run(run_id), message=f"run {run_id} resumed")
 
 
 @router.post("/{run_id}/fork", response_model=ForkView, dependencies=CHANGES)
