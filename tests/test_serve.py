@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -116,8 +117,6 @@ def test_serve_reports_a_broken_body_with_line_and_column(tmp_path):
 
 def _lines(proc):
     """A thread reading ``proc``'s stdout into a list (the test polls it)."""
-    import threading
-
     out: list[str] = []
 
     def read():
@@ -173,3 +172,42 @@ def test_the_terminal_says_what_runs_where_and_one_line_per_generation(tmp_path)
         assert float(m[5]) == pytest.approx(g["seconds"], abs=0.05)
     first_gen = next(i for i, x in enumerate(out) if pattern.match(x))
     assert first_gen > next(i for i, x in enumerate(out) if "Ctrl-C to stop" in x)  # after the opening lines
+
+
+def test_ctrl_c_at_any_moment_of_the_start_ends_serve_without_a_traceback(tmp_path):
+    """While the modules load (DART, numpy, viser), while the run starts, and once it serves:
+    a Ctrl-C ends ``serve`` with one line (or the stop message), never a traceback."""
+    moments = ("loading", "starting", "serving")
+    for moment in moments:
+        port, vport = free_port(), free_port()
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--workers", "2",
+             "--data", str(tmp_path / moment), "--port", str(port), "--viser-port", str(vport)],
+            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        out: list[str] = []
+
+        def read():
+            for line in proc.stdout:
+                out.append(line.rstrip("\n"))
+
+        reader = threading.Thread(target=read, daemon=True)
+        reader.start()
+        try:
+            if moment == "loading":  # the interpreter is up (its own Ctrl-C handler) and imports the CLI
+                time.sleep(0.3)  # a moment, not a condition: nothing shows that the imports are under way
+            elif moment == "starting":
+                wait_until(lambda: any(line.startswith("evolab: new run") for line in out), 90,
+                           what="the run to start")
+            else:
+                wait_until(lambda: any("Ctrl-C to stop" in line for line in out), 90, what="serve to be ready")
+            proc.send_signal(signal.SIGINT)
+            rc = proc.wait(60)
+        finally:
+            kill_group(proc)
+        reader.join(10)  # everything it printed
+        text = "\n".join(out)
+        assert "Traceback" not in text, (moment, text)
+        assert rc in (0, 130, -signal.SIGINT), (moment, rc, text)
+        if moment != "serving":
+            continue
+        assert rc == 0 and "evolab: stopping; committed generations are safe" in text

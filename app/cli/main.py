@@ -5,7 +5,8 @@ Every user error (a broken body file, a bad option, an unknown run) is one reada
 stderr and exit status 1 (2 for usage errors, from argparse) — never a traceback. Each
 command module declares its arguments next to its command: :mod:`.bodies` (check-body,
 simulate), :mod:`.runs` (run, resume, runs, export), :mod:`.tree` (fork, verify, export-replay),
-:mod:`.serve` (serve).
+:mod:`.serve` (serve). They are imported inside :func:`main` (DART, numpy, viser: a second
+or more), so that a Ctrl-C while they load is "evolab: interrupted" too, not a traceback.
 """
 
 from __future__ import annotations
@@ -13,13 +14,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sim.errors import BodyFileError
-
-from ..runs.errors import UserError
-from . import bodies, runs, serve, tree
-
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import bodies, runs, serve, tree
+
     p = argparse.ArgumentParser(prog="evolab", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     bodies.add_commands(sub)
@@ -30,7 +28,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        from sim.errors import BodyFileError
+
+        from ..runs.errors import UserError
+
+        args = build_parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("evolab: interrupted", file=sys.stderr)
+        return 130
     try:
         return int(args.func(args) or 0)
     except BodyFileError as e:
