@@ -296,3 +296,25 @@ def test_no_emoji_in_the_app():
             if EMOJI.search(line):
                 found.append(f"{rel}:{n}: {line.strip()}")
     assert not found, "\n".join(found)
+
+
+def test_a_slow_call_in_one_tab_never_delays_another_tabs(hub, lab):
+    """Each tab has its own background worker: tab A's slow showcase or preview (here, a call
+    held at a gate) leaves tab B's calls running at once; A's own calls keep their order; a
+    closed tab's queued calls are dropped."""
+    a, b = hub.connect(FakeClient(hub.server, 1)), hub.connect(FakeClient(hub.server, 2))
+    gate, order = threading.Event(), []
+    held = a.submit(lambda: (gate.wait(60), order.append("a1")))
+    queued = a.submit(lambda: order.append("a2"))
+    assert b.submit(lambda: "b").result(timeout=10) == "b"  # while A's call is held
+    assert not held.done() and not queued.done()
+    gate.set()
+    queued.result(timeout=10)
+    assert order == ["a1", "a2"]
+    gate.clear()
+    a.submit(lambda: gate.wait(60))
+    dropped = a.submit(lambda: order.append("never"))
+    hub.disconnect(a.client)
+    gate.set()
+    assert dropped.cancelled() and a.closed
+    assert b.submit(lambda: "still").result(timeout=10) == "still"

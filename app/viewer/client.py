@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -51,6 +52,9 @@ class ClientView:
         self.camera_moved = False
         self.closed = False
         self._lock = threading.RLock()
+        # this tab's slow calls (preview, showcase, downloads, restart), in the order it asked;
+        # another tab's never wait behind them
+        self._work = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"evolab-tab-{client.client_id}")
         self._camera_target = None
         self._camera_set_at = 0.0
         self._token_field = None
@@ -283,8 +287,13 @@ class ClientView:
         return self.hub.policy.token_ok(self._token_field.value if self._token_field is not None else "")
 
     def submit(self, fn, *args):
-        """Run ``fn(*args)`` on the hub's background worker (slow lab calls)."""
-        return self.hub.submit(fn, *args)
+        """Run ``fn(*args)`` on this tab's background worker (slow lab calls)."""
+        return self._work.submit(fn, *args)
+
+    def close(self) -> None:
+        """The tab is gone: nothing more is drawn for it; its queued slow calls are dropped."""
+        self.closed = True
+        self._work.shutdown(wait=False, cancel_futures=True)
 
     def say(self, text: str) -> None:
         """A message to this viewer alone (it expires)."""

@@ -12,7 +12,7 @@ every ClientView, so the run, its marks, mode, status and progress update everyo
 
 Threads: lab events arrive on the lab's event thread (never the evolution thread), where
 the tableau is built and the clients' GUIs are updated; slow lab calls from a GUI
-(restart, preview, showcase) run on the hub's one background worker; one animation thread
+(restart, preview, showcase) run on that tab's own background worker; one animation thread
 ticks every client's stage at real time and only slices arrays; its rate is measured
 server-side (:attr:`LabView.tick_hz`, shown in each Run tab's diagnostics). The view talks
 to the lab alone (no store, no runner).
@@ -24,7 +24,6 @@ import threading
 import time
 import traceback
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 
 from ..lab import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
 from ..lab.access import AccessPolicy
@@ -52,7 +51,6 @@ class LabView:
         self._closed = False
         self._stop = threading.Event()
         self._lock = threading.RLock()
-        self._work = ThreadPoolExecutor(max_workers=1, thread_name_prefix="evolab-view")
         self._last_progress = (None, 0.0)  # (generation, time) of the last progress forwarded
         server.scene.set_up_direction("+z")
         server.scene.configure_environment_map("warehouse", environment_intensity=0.45)
@@ -64,11 +62,12 @@ class LabView:
 
     # ---- lifecycle -----------------------------------------------------------------------
     def close(self) -> None:
-        """Stop the animation thread and the background worker (the lab keeps running)."""
+        """Stop the animation thread and every tab's background worker (the lab keeps running)."""
         self._closed = True
         self._stop.set()
         self._thread.join(2.0)
-        self._work.shutdown(wait=False, cancel_futures=True)
+        for cv in self._each():
+            cv.close()
 
     def connect(self, client) -> ClientView:
         """A new browser tab: its own view, showing the shared population (or whatever
@@ -83,7 +82,7 @@ class LabView:
         with self._lock:
             cv = self.clients.pop(client.client_id, None)
         if cv is not None:
-            cv.closed = True
+            cv.close()
 
     def _each(self) -> list[ClientView]:
         with self._lock:
@@ -181,8 +180,3 @@ class LabView:
         self._last_progress = (event.generation, now)
         for cv in self._each():
             cv.on_progress(event)
-
-    # ---- for the clients -------------------------------------------------------------------------
-    def submit(self, fn, *args):
-        """Run ``fn(*args)`` on the hub's background worker (slow lab calls)."""
-        return self._work.submit(fn, *args)

@@ -7,7 +7,7 @@ per tab — Run, Selection, Graphs, Runs, Body, Showcase, Tree.
 needs no token: such a control calls its handler directly. Every control that changes the lab goes through
 :meth:`LabGui.control`: it checks the token (when the server has one; each tab types it
 into its own *token* field) and runs quick lab calls at once, slow ones (restart) on the
-hub's background worker, so the animation never waits. The inputs that describe the run
+tab's own background worker, so the animation never waits. The inputs that describe the run
 (seed, preset, body name, body text: :meth:`LabGui.shared`) follow the current run in every
 tab, and with a token a change by a tab without it is refused and reverted. Errors are
 shown where the user acted, never raised; the header's messages expire after
