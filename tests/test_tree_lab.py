@@ -178,3 +178,34 @@ def test_the_ancestors_of_a_forks_individual_reach_into_its_parent_run(client, l
     others = [m for m in anc.members if m.run_id == parent]
     assert others and all(m.generation == 1 and m.frames is not None for m in others)  # the parent's heads
     assert {m.relation for m in others} == {"grandparent"}
+
+
+def test_the_current_runs_controls_answer_while_a_fork_is_made(client, lab, monkeypatch):
+    """A fork's first population (its generation 0 simulated when the body or variant
+    changed: seconds on the humanoid) is made outside the lifecycle lock: pause and mode
+    answer meanwhile, and the switch to the fork comes after."""
+    import threading
+
+    from app.lab import service
+
+    parent = completed(client, 1)["id"]
+    gate, entered = threading.Event(), threading.Event()
+    real = service.fork_run
+
+    def slow_fork_run(*a, **kw):
+        entered.set()
+        assert gate.wait(60)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(service, "fork_run", slow_fork_run)
+    result = {}
+    t = threading.Thread(target=lambda: result.update(view=lab.fork(parent, 0, seed=3)))
+    t.start()
+    assert entered.wait(30)
+    done = threading.Event()
+    threading.Thread(target=lambda: (lab.pause(), lab.set_mode("aesthetic"), done.set()), daemon=True).start()
+    assert done.wait(10), "pause and mode waited for the fork"
+    assert lab.current_run_id == parent  # not switched yet
+    gate.set()
+    t.join(60)
+    assert result["view"].parent_run == parent and lab.current_run_id == result["view"].run_id

@@ -120,6 +120,8 @@ class Lab:
         self.options = options
         self._make_evaluator = evaluator_factory
         self._lifecycle = threading.RLock()
+        self._forking = threading.Lock()  # one fork at a time (its first population is made unlocked)
+        self._shut = False
         self._lock = threading.Lock()  # _current, _live, _error
         self._status_lock = threading.Lock()
         self._current: _Current | None = None
@@ -172,6 +174,7 @@ class Lab:
         """Stop cleanly: the generation in flight is abandoned (resume recomputes it exactly),
         everything completed is already committed."""
         with self._lifecycle:
+            self._shut = True  # a fork making its first population meanwhile does not start it
             self._stop_current()
         self._events.close()
 
@@ -193,8 +196,8 @@ class Lab:
                     more = evolution_preset(preset or old.preset).evolution.generations
                 except ValueError as e:
                     raise InvalidRequest(str(e)) from None
-                return self.fork(cur.run_id, g, seed=seed, variant=variant, body_text=body_text,
-                                 body_name=body_name, preset=preset, generations=more).run_id
+            return self.fork(cur.run_id, g, seed=seed, variant=variant, body_text=body_text,
+                             body_name=body_name, preset=preset, generations=more).run_id
         with self._lifecycle:
             cur = self._current
             old = cur.runner.config if cur is not None else None
@@ -635,8 +638,11 @@ class Lab:
         (:func:`app.runs.fork.fork_run`: with nothing changed and no seed it reproduces the
         parent's later generations; another body or variant remaps every genome), which
         becomes the current run. Checked (parsed, probed) before the current run stops; a
-        refusal is one line and changes nothing."""
-        with self._lifecycle:
+        refusal is one line and changes nothing. The fork's first population is made (its
+        generation 0 simulated, when it must be) outside the lifecycle lock: meanwhile the
+        current run's controls (pause, step, mode, marks) answer at once; only the switch to
+        the fork holds it."""
+        with self._forking:
             rec = self._store.get_run(run_id)
             if rec is None:
                 raise NotFound(f"no run {run_id}")
@@ -664,19 +670,24 @@ class Lab:
                 if isinstance(e, ValueError):  # cannot remap cpg/hybrid, CMA-ES with too few individuals ...
                     raise InvalidRequest(str(e)) from None
                 raise
-            cur = self._current
-            try:
-                self._stop_current()
-            except BaseException:
-                evaluator.close()
-                raise
-            try:
-                self._start_run(f.run_id, checked=checked, evaluator=evaluator)
-            except Exception as e:  # it probed fine but cannot start: give the user the old run back
-                self._store.set_status(f.run_id, "failed", None)
-                if cur is not None:
-                    self._start_run(cur.run_id)
-                raise InvalidRequest(f"the fork cannot start: {type(e).__name__}: {e}") from None
+            with self._lifecycle:
+                if self._shut:  # the lab stopped while the fork was made: it stays in the store
+                    evaluator.close()
+                    self._store.set_status(f.run_id, "stopped", None)
+                    raise Conflict("the lab is stopping; the fork is stored, not started")
+                cur = self._current
+                try:
+                    self._stop_current()
+                except BaseException:
+                    evaluator.close()
+                    raise
+                try:
+                    self._start_run(f.run_id, checked=checked, evaluator=evaluator)
+                except Exception as e:  # it probed fine but cannot start: give the user the old run back
+                    self._store.set_status(f.run_id, "failed", None)
+                    if cur is not None:
+                        self._start_run(cur.run_id)
+                    raise InvalidRequest(f"the fork cannot start: {type(e).__name__}: {e}") from None
             return ForkView(f.run_id, f.parent_run, f.parent_generation, f.continues_checkpoint,
                             f.reused_evaluations, f.remap, f.describe())
 
