@@ -554,12 +554,7 @@ class Lab:
 
     def run_rows(self) -> list[RunRow]:
         """Every run in the store, newest first, with its model and best fitness (the run browser)."""
-        rows = []
-        for s in self._store.list_runs():
-            rec = self._store.get_run(s.id)
-            best = max((g.best for g in self._store.generations(s.id) if g.best is not None), default=None)
-            rows.append(RunRow(s, rec.config.evolution.model, best))
-        return rows
+        return [RunRow(s, model, best) for s, model, best in self._store.run_overview()]
 
     def run_summary(self, run_id: int) -> RunSummary:
         s = self._store.run_summary(run_id)

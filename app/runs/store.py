@@ -23,7 +23,6 @@ import threading
 import time
 import zlib
 from contextlib import contextmanager
-from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
@@ -148,6 +147,13 @@ class Store:
     def list_runs(self) -> list[RunSummary]:
         """Newest first."""
         return [self._summary(r) for r in self._q("SELECT * FROM runs ORDER BY id DESC")]
+
+    def run_overview(self) -> list[tuple[RunSummary, str, float | None]]:
+        """(summary, model, best fitness of any generation or None) of every run, newest
+        first: the run browser's rows in two queries, whatever the number of runs."""
+        best = dict(self._q("SELECT run_id, MAX(json_extract(stats, '$.best')) FROM generations GROUP BY run_id"))
+        return [(self._summary(r), self._record(r).config.evolution.model, best.get(r["id"]))
+                for r in self._q("SELECT * FROM runs ORDER BY id DESC")]
 
     def newest_unfinished(self) -> RunSummary | None:
         return next((r for r in self.list_runs() if r.unfinished), None)
