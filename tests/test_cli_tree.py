@@ -4,7 +4,6 @@ and the parent in ``evolab runs --json``, on real smoke runs of bodies/small.bod
 import json
 import shutil
 import sqlite3
-import subprocess
 import sys
 from pathlib import Path
 

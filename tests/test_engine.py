@@ -11,7 +11,6 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from app.runs.config import RunConfig
 from app.runs.runner import Runner

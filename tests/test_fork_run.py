@@ -1,6 +1,5 @@
 """Forking a stored run (issue 12 item 1): app/runs/fork.py on real smoke runs of the small body."""
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np

@@ -6,7 +6,6 @@ shell) stops it and `evolab resume` ends at the uninterrupted statistics."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import sqlite3
 import subprocess
@@ -21,7 +20,7 @@ from app.runs.errors import StoreWriteError
 from app.runs.runner import Runner
 from app.runs.store import DB_NAME, Store
 from evolution.evaluation.serial import SerialEvaluator
-from sim.parser import MAX_BODY_BYTES, MAX_SEGMENTS, load_body
+from sim.parser import MAX_BODY_BYTES, MAX_SEGMENTS
 from support import degenerate_body, free_port, newest_run_done, stats_without_time
 
 REPO = Path(__file__).resolve().parent.parent

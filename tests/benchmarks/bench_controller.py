@@ -126,8 +126,8 @@ def main() -> None:
         return
     print(f"controller cost per control step on {body.name}: medians in µs over "
           f"{rows[0]['control_steps']} control steps of full episodes per variant; physics = Episode.step")
-    print(f"| variant | inputs | read | encode | forward+decode | controller | physics | controller/physics"
-          f" | with read |")
+    print("| variant | inputs | read | encode | forward+decode | controller | physics | controller/physics"
+          " | with read |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         if r["encode_us"] is None:  # cpg / hybrid: act() timed whole
