@@ -10,7 +10,6 @@ labels overlap."""
 from __future__ import annotations
 
 import math
-import re
 import time
 
 import numpy as np
@@ -299,8 +298,10 @@ def test_the_showcase_covers_the_whole_episode_and_is_photographed(lab, page, tm
     labels = wait_until(lambda: (lambda t: t if any(x.startswith("null-AI (motors off)") for x in t) else None)(
         _labels(page)), 120, 0.5, "the showcase")
     elite = next(x for x in labels if x.startswith("elite #"))
-    last = max(float(x.split()[0]) for x in labels if re.fullmatch(r"\d+\.\d s(: after the stop)?", x))
-    assert last == pytest.approx(0.8 * int(episode / 0.8 + 1e-9), abs=0.05)  # the strips reach the episode's end
+    poses = int(episode / 0.8 + 1e-9) + 1  # 0, 0.8, ... to the episode's end
+    drawn = wait_until(lambda: (lambda d: d and len(d["positions"]) // 3 // SEGMENTS)(page.evaluate(BOXES_JS)), 10,
+                       what="the showcase's bodies")
+    assert drawn == 2 + 2 * poses  # the two replays and both filmstrips over the whole episode
     gens = lab.generations(run["id"])
     ind = lab.get(f"/api/runs/{run['id']}/generations/0/individuals")[gens[0]["elite_index"]]
     stopped = ind["steps"] * physics["control_dt"] < episode - 1e-9

@@ -186,3 +186,50 @@ def test_a_ten_second_filmstrip_wraps_and_its_labels_stay_apart():
     assert overlaps(label_rects(tab, pos, look)) == []
     y = pinhole(body_boxes(tab).reshape(-1, 3), pos, look)[:, 1].reshape(len(tab.frames), 8)
     assert (y.max(axis=1) - y.min(axis=1))[0] >= 0.2 * H
+
+
+@pytest.mark.parametrize("replay", ["fall", "walker"])
+def test_a_showcase_of_real_motion_keeps_every_pose_in_view_and_its_captions_apart(replay):
+    """Real DART episodes: the null-AI's whole fall as both replays (with a stop mark), and
+    the bundled walker's 10 s, 5 m walk next to the null-AI: every pose of the two replays
+    and of the filmstrips — lying or walking, not only standing — is inside the canvas left
+    of the panel (each segment's box corners as its recorded orientation turns them), and no
+    two labels overlap; the titles, each row's first caption and the stop's mark stay."""
+    from app.lab import Trajectory
+    from app.lab.service import BUNDLED_WALKER
+    from app.runs import probe
+    from app.runs.genome_file import read_genome_file
+
+    physics = PhysicsSettings()
+    if replay == "fall":
+        b = body("humanoid")
+        fall = probe.null_fall(b.source, b.name, physics, 0.02)
+        assert len(fall) > 200 and np.ptp(fall[:, :, 2]) > 1.0  # a real fall, the whole episode
+        tab = tableaux.showcase(3, 7, Trajectory(2, 0.02, fall), SimpleNamespace(best=1.0), b, physics,
+                                fall.copy(), stopped_at=1.62)
+    else:
+        gf = read_genome_file(str(BUNDLED_WALKER))
+        walk, fall, summary = probe.genome_replay(gf.config, gf.genome, 0.02, None, 120.0)
+        assert summary["forward_m"] > 4.0  # it walks
+        b, physics = parse_body(gf.config.body_text, gf.config.body_name), gf.config.physics
+        tab = tableaux.showcase(None, None, Trajectory(0, 0.02, walk), None, b, physics, fall,
+                                title="the bundled walker: 10.0 s upright · 5.0 m")
+    pos, look = tableaux.camera_for(tab)
+    sizes = np.array([np.asarray(s, float) for _, s in tab.geometry])
+    signs = np.array([[a, c, d] for a in (-1, 1) for c in (-1, 1) for d in (-1, 1)], float)
+    for frames, off in zip(tab.frames, tab.offsets):
+        f = np.asarray(frames, float)
+        w, q = f[..., 3:4], f[..., 4:]
+        v = np.broadcast_to(signs[None, None] * (sizes / 2)[None, :, None, :],  # (F, S, 8, 3): in each
+                            (len(f), len(sizes), 8, 3))                           # segment's own frame
+        qb = np.broadcast_to(q[:, :, None, :], v.shape)
+        t = 2 * np.cross(qb, v)
+        corners = f[:, :, None, :3] + off + v + w[:, :, None] * t + np.cross(qb, t)
+        px = pinhole(corners.reshape(-1, 3), pos, look)
+        assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (px[:, 0].min(), px[:, 0].max())
+        assert px[:, 1].min() >= 0 and px[:, 1].max() <= H, (px[:, 1].min(), px[:, 1].max())
+    assert overlaps(label_rects(tab, pos, look)) == []
+    texts = [t for t, _ in tab.labels]
+    assert texts[1] == "null-AI (motors off)" and "elite t = 0.0 s" in texts and "null-AI t = 0.0 s" in texts
+    if replay == "fall":
+        assert texts[0].startswith("elite #2, generation 7") and "2.4 s: after the stop" in texts

@@ -64,6 +64,21 @@ def rest_box(frame: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarray]
     return (p - sizes / 2.0).min(axis=0), (p + sizes / 2.0).max(axis=0)
 
 
+def posed_box(frames: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding box (lo, hi) of every pose of ``frames`` (F, S, 7) or (S, 7): each segment's
+    box turned by its recorded orientation (wxyz), sized by ``geometry`` — where a lying or
+    falling body really is, unlike :func:`rest_box`."""
+    fr = np.asarray(frames, float).reshape(-1, len(geometry), 7)
+    half = np.array([np.asarray(s, float) for _, s in geometry]).reshape(1, -1, 3) / 2.0
+    w, x, y, z = (fr[..., 3 + k] for k in range(4))
+    rot = np.stack([  # the rotation matrix of each unit quaternion, (F, S, 3, 3)
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)], axis=-2)
+    ext = np.einsum("fsij,fsj->fsi", np.abs(rot), np.broadcast_to(half, fr[..., :3].shape))
+    return (fr[..., :3] - ext).min(axis=(0, 1)), (fr[..., :3] + ext).max(axis=(0, 1))
+
+
 def stack_tracks(frames: list[np.ndarray], offsets: np.ndarray) -> np.ndarray:
     """(F_max, N, S, 7) float32: every track padded with its last pose, translated."""
     f_max = max(f.shape[0] for f in frames)
@@ -221,7 +236,8 @@ def showcase(run_id: int | None, generation: int | None, elite, stats, body, phy
         tracks.append(fr)
         offsets.append(off)
         colors.append(color)
-        boxes.append((off + lo, off + hi))
+        b_lo, b_hi = posed_box(fr, geometry)  # where its poses really are (a walk, a fall): the camera frames them
+        boxes.append((off + np.minimum(lo, b_lo), off + np.maximum(hi, b_hi)))
         if label:
             labels.append((label, off + lift))
 
@@ -256,9 +272,51 @@ def showcase(run_id: int | None, generation: int | None, elite, stats, body, phy
             add(fr[k:k + 1], (-behind - line * row_dx, y, 0.0), lighten(color, 0.6 if after else 0.15), text)
         line += 1
     offsets = np.array(offsets)
-    return Tableau("showcase", geometry, tracks, offsets, np.array(colors, np.uint8), labels, dt,
-                   (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), run_id, generation,
-                   {"elevation": SHOWCASE_ELEVATION, "stopped_at": stopped_at}, np.array(boxes))
+    tab = Tableau("showcase", geometry, tracks, offsets, np.array(colors, np.uint8), labels, dt,
+                  (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), run_id, generation,
+                  {"elevation": SHOWCASE_ELEVATION, "stopped_at": stopped_at}, np.array(boxes))
+    return _declutter(tab, 2 if null_frames is not None else 1)
+
+
+def _declutter(tab: Tableau, titles: int) -> Tableau:
+    """Labels are drawn at a constant screen size, so the farther the camera (a long walk, a
+    wide fall) the closer they crowd: the two replays move apart until their titles do not
+    overlap (at most a few times: each move frames the camera anew), then the filmstrips'
+    captions are kept in order of worth (each row's first, the stop's mark, the rest in
+    time order) as long as none overlaps another kept one; each row's first caption and the
+    stop's mark are always kept."""
+    focal = framing.CANVAS_HEIGHT / 2.0 / np.tan(framing.DEFAULT_FOV / 2.0)
+    for _ in range(4 if titles == 2 else 0):
+        pos, look = camera_for(tab)
+        (ta, pa), (tb, pb) = tab.labels[0], tab.labels[1]
+        (a, b), depth = framing.project(np.array([pa, pb]), pos, look)
+        ra, rb = framing.label_box(ta, a), framing.label_box(tb, b)
+        over = ra[2] + framing.LABEL_GAP - rb[0]  # px the elite's title reaches into the null-AI's
+        if over <= 0.0:
+            break
+        d = (over + 2.0) * float(depth.max()) / focal / 2.0  # m each way, at the titles' depth
+        shift = np.array([[0.0, -d, 0.0], [0.0, d, 0.0]])
+        tab.offsets[:2] += shift
+        tab.boxes[:2] += shift[:, None, :]
+        tab.labels[:2] = [(ta, pa + shift[0]), (tb, pb + shift[1])]
+        tab.bounds = (np.minimum(tab.bounds[0], tab.boxes[:2, 0].min(axis=0)),
+                      np.maximum(tab.bounds[1], tab.boxes[:2, 1].max(axis=0)))
+    pos, look = camera_for(tab)
+    texts = [t for t, _ in tab.labels]
+    px = framing.project(np.array([p for _, p in tab.labels], float), pos, look)[0]
+    rects = [framing.label_box(t, xy) for t, xy in zip(texts, px)]
+    last = max(range(titles, len(texts)), key=lambda i: float(texts[i].split()[-2]) if " t = " not in texts[i]
+               and texts[i].endswith(" s") else -1.0, default=None)  # the elite's last pose: the episode's end
+    worth = sorted(range(titles, len(texts)), key=lambda i: (
+        0 if " t = " in texts[i] else 1 if "after the stop" in texts[i] else 2 if i == last else 3, i))
+    kept = list(range(titles)) + [i for i in worth if " t = " in texts[i] or "after the stop" in texts[i]]
+    for i in worth[len(kept) - titles:]:  # (overlapping() gives pairs (earlier, later): the candidate is last)
+        if all(j != len(kept) for _, j in framing.overlapping([rects[k] for k in kept] + [rects[i]])):
+            kept.append(i)
+    tab.labels = [tab.labels[i] for i in sorted(kept)]
+    return tab
+
+
 
 
 def camera_for(tab: Tableau, aspect: float = framing.DEFAULT_ASPECT, fov: float = framing.DEFAULT_FOV,
