@@ -205,7 +205,8 @@ def test_showcase_and_preview_replace_the_view_and_come_back(lab, page):
     open_tab(page, "Body")
     click_button(page, "preview")
     wait_until(lambda: any(t.startswith("edited: ") for t in page.evaluate(LABELS_JS)), 30, what="the preview")
-    assert page.evaluate(INSTANCES_JS, "/lab/box") == 2 * SMALL_SEGMENTS  # next to the current body
+    wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == 2 * SMALL_SEGMENTS, 10,
+               what="the edited body next to the current one")  # (labels and boxes are separate messages)
     click_button(page, "back to the population")
     wait_until(lambda: any(t.startswith("#0 ") for t in page.evaluate(LABELS_JS)), 20, what="the population")
 

@@ -67,17 +67,25 @@ def test_the_run_browser_lists_the_store_runs(lab, page):
     ids = [r["id"] for r in runs]
     assert ids == sorted(ids, reverse=True)
     wait_until(lambda: table_ids(page) == ids, 20, 0.3, "the table to list every run newest first")
-    rows = page.locator("table tbody tr").all_inner_texts()
-    for r, text in zip(runs, rows):
-        cells = [c.strip() for c in text.split("\t")]
-        assert cells[1] == f"{r['body']} · {r['preset']} · {r['variant']} · family · seed {r['seed']}", cells
-        live = lab.run()
+    live = lab.run()
+    want = []
+    for r in runs:
         status = live["status"] if r["id"] == live["id"] else r["status"]  # the current run's live status
-        assert cells[2] == status and cells[3] == f"{r['generations_done']}/{r['generations_target']}", cells
         best = max(g["best"] for g in lab.generations(r["id"]))
-        assert float(cells[4]) == pytest.approx(best, abs=1e-3), cells
-        assert cells[5] == ("–" if r["parent_run"] is None else str(r["parent_run"])), cells
-    assert "current" in rows[0]
+        want.append([f"{r['body']} · {r['preset']} · {r['variant']} · family · seed {r['seed']}", status,
+                     f"{r['generations_done']}/{r['generations_target']}", f"{best:.3f}",
+                     "–" if r["parent_run"] is None else str(r["parent_run"])])
+    seen = []
+
+    def rows_match():  # (the table redraws on status events: wait for the last one)
+        seen[:] = page.locator("table tbody tr").all_inner_texts()
+        return [[c.strip() for c in text.split("\t")][1:6] for text in seen] == want
+
+    try:
+        wait_until(rows_match, 20, 0.3, "the table's rows to say each run's setup, status, generations, best")
+    except AssertionError as e:
+        raise AssertionError(f"{e}: {seen} != {want}") from None
+    assert "current" in seen[0]
     for rid in ids:
         assert row(page, f"run {rid}").get_by_role("button", name="open", exact=True).count() == 1
         assert row(page, f"compare run {rid}").count() == 1

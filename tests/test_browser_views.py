@@ -81,7 +81,8 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
     _selected_text(page, 2, g).wait_for(timeout=10_000)
     wait_until(lambda: color(2) != plain_body[2], 10, what="body 2 drawn selected (lighter)")
     plain = page.evaluate(ROW_COLOR_JS, "#0 · family 0 ")
-    assert page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") != plain  # the selected row has its colour
+    wait_until(lambda: page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") != plain, 10,
+               what="the selected row in its colour")
 
     k = 1
 
@@ -98,7 +99,7 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
     wait_until(click_body, 30, 0.2, f"a canvas click to select #{k}")
     wait_until(lambda: page.evaluate(ROW_COLOR_JS, f"#{k} · family {k} ") != page.evaluate(
         ROW_COLOR_JS, "#0 · family 0 "), 10, what=f"row {k} coloured")
-    assert page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") == plain  # the old row is plain again
+    wait_until(lambda: page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") == plain, 10, what="the old row plain again")
 
     def click_ground():  # empty ground in front of the bodies (the bottom of the canvas)
         page.mouse.click(420, VIEWPORT["height"] - 80)
@@ -123,7 +124,8 @@ def test_a_preview_in_one_tab_leaves_the_other_tabs_scene_unchanged(lab, page, o
     open_tab(page, "Body")
     click_button(page, "preview")
     wait_until(lambda: any(t.startswith("edited: ") for t in page.evaluate(LABELS_JS)), 60, what="A's preview")
-    assert page.evaluate(INSTANCES_JS, "/lab/box") == 2 * SMALL_SEGMENTS  # the edited body next to the current one
+    wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == 2 * SMALL_SEGMENTS, 10,
+               what="A's edited body next to the current one")
     assert other.evaluate(INSTANCES_JS, "/lab/box") == n * SMALL_SEGMENTS
     assert sorted(other.evaluate(LABELS_JS)) == before
     click_button(page, "back to the population")
