@@ -175,14 +175,18 @@ def test_the_terminal_says_what_runs_where_and_one_line_per_generation(tmp_path)
 
 
 def test_ctrl_c_at_any_moment_of_the_start_ends_serve_without_a_traceback(tmp_path):
-    """While the modules load (DART, numpy, viser), while the run starts, and once it serves:
-    a Ctrl-C ends ``serve`` with one line (or the stop message), never a traceback."""
-    moments = ("loading", "starting", "serving")
+    """Ctrl-C as a terminal sends it (to the whole process group: serve and its workers) at
+    moments spread over the start — modules loading, the store and the run's probe, the
+    workers spawning — and once it serves: ``serve`` ends with one line or its stop message,
+    never a traceback from it or a worker (measured before: pydantic-core turned the
+    interrupt into a SchemaError, a half-imported module into a TypeError, a worker spawned
+    as its parent stopped into an EOFError)."""
+    moments = (0.2, 0.5, 0.9, 1.4, "serving")  # s after the process starts; the start takes ~2-4 s here
     for moment in moments:
         port, vport = free_port(), free_port()
         proc = subprocess.Popen(
             [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--workers", "2",
-             "--data", str(tmp_path / moment), "--port", str(port), "--viser-port", str(vport)],
+             "--data", str(tmp_path / str(moment)), "--port", str(port), "--viser-port", str(vport)],
             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
         out: list[str] = []
 
@@ -193,21 +197,17 @@ def test_ctrl_c_at_any_moment_of_the_start_ends_serve_without_a_traceback(tmp_pa
         reader = threading.Thread(target=read, daemon=True)
         reader.start()
         try:
-            if moment == "loading":  # the interpreter is up (its own Ctrl-C handler) and imports the CLI
-                time.sleep(0.3)  # a moment, not a condition: nothing shows that the imports are under way
-            elif moment == "starting":
-                wait_until(lambda: any(line.startswith("evolab: new run") for line in out), 90,
-                           what="the run to start")
-            else:
+            if moment == "serving":
                 wait_until(lambda: any("Ctrl-C to stop" in line for line in out), 90, what="serve to be ready")
-            proc.send_signal(signal.SIGINT)
+            else:
+                time.sleep(moment)  # a moment of the start, not a condition: nothing shows where it is
+            os.killpg(proc.pid, signal.SIGINT)
             rc = proc.wait(60)
         finally:
             kill_group(proc)
-        reader.join(10)  # everything it printed
+        reader.join(10)  # everything it and its workers printed
         text = "\n".join(out)
-        assert "Traceback" not in text, (moment, text)
+        assert "Traceback" not in text and "Error" not in text, (moment, text)
         assert rc in (0, 130, -signal.SIGINT), (moment, rc, text)
-        if moment != "serving":
-            continue
-        assert rc == 0 and "evolab: stopping; committed generations are safe" in text
+        if moment == "serving":
+            assert rc == 0 and "evolab: stopping; committed generations are safe" in text

@@ -6,13 +6,16 @@ stderr and exit status 1 (2 for usage errors, from argparse) — never a traceba
 command module declares its arguments next to its command: :mod:`.bodies` (check-body,
 simulate), :mod:`.runs` (run, resume, runs, export), :mod:`.tree` (fork, verify, export-replay),
 :mod:`.serve` (serve). They are imported inside :func:`main` (DART, numpy, viser: a second
-or more), so that a Ctrl-C while they load is "evolab: interrupted" too, not a traceback.
+or more) with a first Ctrl-C deferred (:func:`.signals.deferred_interrupt`), so that a
+Ctrl-C while they load is "evolab: interrupted" too, not a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+
+from .signals import deferred_interrupt
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,13 +31,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        from sim.errors import BodyFileError
+    with deferred_interrupt() as interrupted:  # a Ctrl-C while the modules load: "interrupted", no traceback
+        try:
+            from sim.errors import BodyFileError
 
-        from ..runs.errors import UserError
+            from ..runs.errors import UserError
 
-        args = build_parser().parse_args(argv)
-    except KeyboardInterrupt:
+            args = build_parser().parse_args(argv)
+        except KeyboardInterrupt:  # a second Ctrl-C
+            interrupted.append(2)
+    if interrupted:
         print("evolab: interrupted", file=sys.stderr)
         return 130
     try:

@@ -23,6 +23,7 @@ from evolution.settings import PRESETS, VARIANTS, preset
 
 from ..lab.access import AccessPolicy, is_loopback
 from ..runs.errors import UserError
+from .signals import deferred_interrupt
 
 
 def _num(v: float | None) -> str:
@@ -115,13 +116,16 @@ def serve(args) -> int:
     from ..runs.bodies import load_body
     from ..runs.datadir import DataDirLock, prepare
 
-    _check(args)
-    body = load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
-    with DataDirLock(prepare(args.data)):  # one server per data directory (names the holder's PID)
-        return _serve(args, body)
+    # a Ctrl-C while the lab starts (modules loading, workers spawning, the run's probe) is
+    # acted on once it has started: an interrupt inside those comes out as any exception
+    with deferred_interrupt("evolab: stopping once started (Ctrl-C again to quit at once)") as interrupted:
+        _check(args)
+        body = load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
+        with DataDirLock(prepare(args.data)):  # one server per data directory (names the holder's PID)
+            return _serve(args, body, interrupted)
 
 
-def _serve(args, body) -> int:
+def _serve(args, body, interrupted: list) -> int:
     import uvicorn
 
     from ..lab import Conflict, Lab, LabError, LabOptions
@@ -159,14 +163,16 @@ def _serve(args, body) -> int:
     config = uvicorn.Config(app, host=args.host, port=args.port, log_level="warning", access_log=False,
                             lifespan="off")  # no startup hooks; and Ctrl-C then ends without a traceback
     server = uvicorn.Server(config)
-    terminal.started(run_id, lab.resumed)
-    terminal.say(f"store {store.path}")
-    terminal.say(f"open the lab: {viser_url}")
-    terminal.say(f"API {api_url}  (docs {api_url}/docs)")
-    terminal.say("Ctrl-C to stop (completed generations are kept; the next serve resumes)")
-    terminal.ready()
+    if not interrupted:
+        terminal.started(run_id, lab.resumed)
+        terminal.say(f"store {store.path}")
+        terminal.say(f"open the lab: {viser_url}")
+        terminal.say(f"API {api_url}  (docs {api_url}/docs)")
+        terminal.say("Ctrl-C to stop (completed generations are kept; the next serve resumes)")
+        terminal.ready()
     try:
-        server.run()
+        if not interrupted:  # (uvicorn handles Ctrl-C itself while it serves)
+            server.run()
     except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it handled: stopping is the normal way out
         pass
     finally:

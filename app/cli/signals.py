@@ -1,5 +1,5 @@
-"""Stopping a headless run by signal: Ctrl-C (SIGINT) or SIGTERM ends ``evolab run`` and
-``evolab resume`` within a few seconds, like ``serve``.
+"""Stopping by signal: Ctrl-C (SIGINT) or SIGTERM ends ``evolab run`` and ``evolab resume``
+within a few seconds, like ``serve``; a Ctrl-C while evolab starts waits for a safe point.
 
 The handlers are installed explicitly because a process started in the background by a
 shell inherits SIGINT *ignored*, and Python then never raises KeyboardInterrupt (measured:
@@ -12,6 +12,8 @@ one raises KeyboardInterrupt on the spot.
 from __future__ import annotations
 
 import signal
+import sys
+import threading
 from contextlib import contextmanager
 from typing import Callable
 
@@ -37,3 +39,34 @@ def stop_on_signals(stop: Callable[[], None], signals=STOP_SIGNALS):
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+@contextmanager
+def deferred_interrupt(note: str | None = None):
+    """Inside the block a first Ctrl-C is only recorded (the list yielded holds it; ``note``,
+    if given, is printed to stderr) and a second raises KeyboardInterrupt at once; the
+    previous handler comes back afterwards.
+
+    For start-up: a KeyboardInterrupt raised inside a third-party import or a pool start
+    comes out as anything — pydantic-core turns it into a ``SchemaError``, a half-imported
+    module into a ``TypeError``, a parent stopped mid-spawn leaves its child an
+    ``EOFError`` (all measured with Ctrl-C at random moments of ``serve``'s start) — so the
+    caller looks at the record when start-up is done. Only the main thread may install a
+    handler; elsewhere the block changes nothing."""
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+
+    def handler(signum, frame):
+        received.append(signum)
+        if len(received) > 1:
+            raise KeyboardInterrupt
+        if note:
+            print(note, file=sys.stderr, flush=True)
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield received
+    finally:
+        signal.signal(signal.SIGINT, previous)

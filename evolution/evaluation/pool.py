@@ -12,15 +12,32 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
+from multiprocessing import resource_tracker
 from multiprocessing.connection import wait
 
 from ..evaluate import EpisodeEvaluator, EvalContext
 from .protocol import Batch, Cancelled
 
 # ---- process pool ------------------------------------------------------------------
-def _worker_main(conn, ctx: EvalContext) -> None:  # pragma: no cover - runs in the child
-    import signal
+def start_ignoring_sigint(proc) -> None:
+    """``proc.start()`` with SIGINT blocked in the child from its first instruction: a Ctrl-C
+    in a terminal reaches the whole process group, and a child still importing its modules
+    would print a KeyboardInterrupt traceback (the parent decides when workers stop). The
+    calling thread blocks SIGINT while ``start()`` runs and the spawned child inherits the
+    mask across its exec; blocked, not ignored, so a Ctrl-C meanwhile is not lost for the
+    parent: it is delivered when the mask is lifted (or at once to another of its threads).
+    multiprocessing's resource tracker, which ``start()`` launches the first time, unblocks
+    SIGINT in the calling thread after starting itself: it is started first."""
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        proc.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
+
+def _worker_main(conn, ctx: EvalContext) -> None:  # pragma: no cover - runs in the child
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
     ev = EpisodeEvaluator(ctx)
     while True:
@@ -38,7 +55,7 @@ class _Worker:
     def __init__(self, ctx: EvalContext, context):
         self.conn, child = context.Pipe()
         self.proc = context.Process(target=_worker_main, args=(child, ctx), daemon=True)
-        self.proc.start()
+        start_ignoring_sigint(self.proc)
         child.close()
         self.task: int | None = None
 
