@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evolution.evaluate import EpisodeEvaluator, EvalContext
-from evolution.evaluation.pool import start_ignoring_sigint
+from evolution.evaluation.pool import start_with_sigint_blocked
 from evolution.individual import Evaluation
 
 DEFAULT_TIMEOUT = 20.0  # s; the humanoid's null-AI probe takes ~2 s here, most of it start-up
@@ -130,7 +130,7 @@ def _in_child(target, args, timeout: float, what: str):
     context = mp.get_context("spawn")
     parent, child = context.Pipe(duplex=False)
     proc = context.Process(target=target, args=(child, *args), daemon=True, name="evolab-probe")
-    start_ignoring_sigint(proc)
+    start_with_sigint_blocked(proc)
     child.close()
     try:
         if not parent.poll(timeout):

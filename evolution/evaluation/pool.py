@@ -20,7 +20,7 @@ from ..evaluate import EpisodeEvaluator, EvalContext
 from .protocol import Batch, Cancelled
 
 # ---- process pool ------------------------------------------------------------------
-def start_ignoring_sigint(proc) -> None:
+def start_with_sigint_blocked(proc) -> None:
     """``proc.start()`` with SIGINT blocked in the child from its first instruction: a Ctrl-C
     in a terminal reaches the whole process group, and a child still importing its modules
     would print a KeyboardInterrupt traceback (the parent decides when workers stop). The
@@ -55,7 +55,7 @@ class _Worker:
     def __init__(self, ctx: EvalContext, context):
         self.conn, child = context.Pipe()
         self.proc = context.Process(target=_worker_main, args=(child, ctx), daemon=True)
-        start_ignoring_sigint(self.proc)
+        start_with_sigint_blocked(self.proc)
         child.close()
         self.task: int | None = None
 
