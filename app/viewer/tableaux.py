@@ -17,7 +17,8 @@ the view's worker) and the stage only swaps arrays.
   evaluation stops when the body drops below 75 % (§7.1.4); the showcase re-runs the same
   deterministic simulations to the end of the episode (``Lab.elite_full``,
   ``Lab.null_fall``) so both filmstrips cover the whole episode, and the elite's marks
-  where its evaluation stopped (a label, paler poses after it);
+  where its evaluation stopped (a label, paler poses after it). The camera frames every
+  pose as recorded (:func:`posed_box`: a fall, a walk), not only the standing body;
 * preview: an edited body at rest as DART builds it.
 """
 
@@ -281,10 +282,10 @@ def showcase(run_id: int | None, generation: int | None, elite, stats, body, phy
 def _declutter(tab: Tableau, titles: int) -> Tableau:
     """Labels are drawn at a constant screen size, so the farther the camera (a long walk, a
     wide fall) the closer they crowd: the two replays move apart until their titles do not
-    overlap (at most a few times: each move frames the camera anew), then the filmstrips'
-    captions are kept in order of worth (each row's first, the stop's mark, the rest in
-    time order) as long as none overlaps another kept one; each row's first caption and the
-    stop's mark are always kept."""
+    overlap (at most a few times: each move frames the camera anew). Then the filmstrips'
+    captions: each row's first and the stop's mark are always kept; the elite's last pose
+    (the episode's end) and then the others in time order are kept as long as none
+    overlaps a caption already kept."""
     focal = framing.CANVAS_HEIGHT / 2.0 / np.tan(framing.DEFAULT_FOV / 2.0)
     for _ in range(4 if titles == 2 else 0):
         pos, look = camera_for(tab)
@@ -315,8 +316,6 @@ def _declutter(tab: Tableau, titles: int) -> Tableau:
             kept.append(i)
     tab.labels = [tab.labels[i] for i in sorted(kept)]
     return tab
-
-
 
 
 def camera_for(tab: Tableau, aspect: float = framing.DEFAULT_ASPECT, fov: float = framing.DEFAULT_FOV,
