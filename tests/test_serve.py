@@ -209,5 +209,6 @@ def test_ctrl_c_at_any_moment_of_the_start_ends_serve_without_a_traceback(tmp_pa
         text = "\n".join(out)
         assert "Traceback" not in text and "Error" not in text, (moment, text)
         assert rc in (0, 130, -signal.SIGINT), (moment, rc, text)
-        if moment == "serving":
+        if moment == "serving":  # uvicorn's own Ctrl-C, no word about a deferred one
             assert rc == 0 and "evolab: stopping; committed generations are safe" in text
+            assert "stopping once started" not in text, text

@@ -125,7 +125,7 @@ def serve(args) -> int:
             return _serve(args, body, interrupted)
 
 
-def _serve(args, body, interrupted: list) -> int:
+def _serve(args, body, interrupted) -> int:
     import uvicorn
 
     from ..lab import Conflict, Lab, LabError, LabOptions
@@ -170,8 +170,9 @@ def _serve(args, body, interrupted: list) -> int:
         terminal.say(f"API {api_url}  (docs {api_url}/docs)")
         terminal.say("Ctrl-C to stop (completed generations are kept; the next serve resumes)")
         terminal.ready()
+    interrupted.release()  # from here on uvicorn handles Ctrl-C (and re-raises it when it has stopped)
     try:
-        if not interrupted:  # (uvicorn handles Ctrl-C itself while it serves)
+        if not interrupted:
             server.run()
     except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it handled: stopping is the normal way out
         pass

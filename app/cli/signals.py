@@ -41,11 +41,32 @@ def stop_on_signals(stop: Callable[[], None], signals=STOP_SIGNALS):
             signal.signal(s, h)
 
 
+class Deferred:
+    """What :func:`deferred_interrupt` yields: true once a Ctrl-C came (``received`` holds
+    them); :meth:`release` puts the previous handler back before the block ends (e.g. just
+    before a server that handles Ctrl-C itself starts)."""
+
+    def __init__(self):
+        self.received: list[int] = []
+        self._restore: Callable[[], None] | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.received)
+
+    def append(self, signum: int) -> None:
+        self.received.append(signum)
+
+    def release(self) -> None:
+        if self._restore is not None:
+            self._restore()
+            self._restore = None
+
+
 @contextmanager
 def deferred_interrupt(note: str | None = None):
-    """Inside the block a first Ctrl-C is only recorded (the list yielded holds it; ``note``,
-    if given, is printed to stderr) and a second raises KeyboardInterrupt at once; the
-    previous handler comes back afterwards.
+    """Inside the block (or until :meth:`Deferred.release`) a first Ctrl-C is only recorded
+    (``note``, if given, is printed to stderr) and a second raises KeyboardInterrupt at
+    once; the previous handler comes back afterwards.
 
     For start-up: a KeyboardInterrupt raised inside a third-party import or a pool start
     comes out as anything — pydantic-core turns it into a ``SchemaError``, a half-imported
@@ -53,20 +74,21 @@ def deferred_interrupt(note: str | None = None):
     ``EOFError`` (all measured with Ctrl-C at random moments of ``serve``'s start) — so the
     caller looks at the record when start-up is done. Only the main thread may install a
     handler; elsewhere the block changes nothing."""
-    received: list[int] = []
+    deferred = Deferred()
     if threading.current_thread() is not threading.main_thread():
-        yield received
+        yield deferred
         return
 
     def handler(signum, frame):
-        received.append(signum)
-        if len(received) > 1:
+        deferred.append(signum)
+        if len(deferred.received) > 1:
             raise KeyboardInterrupt
         if note:
             print(note, file=sys.stderr, flush=True)
 
     previous = signal.signal(signal.SIGINT, handler)
+    deferred._restore = lambda: signal.signal(signal.SIGINT, previous)
     try:
-        yield received
+        yield deferred
     finally:
-        signal.signal(signal.SIGINT, previous)
+        deferred.release()
