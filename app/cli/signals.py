@@ -20,41 +20,12 @@ from typing import Callable
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-@contextmanager
-def stop_on_signals(stop: Callable[[], None], signals=STOP_SIGNALS):
-    """Inside the block the first of ``signals`` calls ``stop()``, a second raises
-    KeyboardInterrupt; the previous handlers come back afterwards. Yields a list that
-    holds the signals received."""
-    received: list[int] = []
+class Received(list):
+    """The signals a block of :func:`stop_on_signals` received so far; :meth:`release`
+    puts the previous handlers back before the block ends (e.g. just before a server that
+    handles Ctrl-C itself starts)."""
 
-    def handler(signum, frame):
-        received.append(signum)
-        if len(received) > 1:
-            raise KeyboardInterrupt
-        stop()
-
-    previous = {s: signal.signal(s, handler) for s in signals}
-    try:
-        yield received
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
-
-
-class Deferred:
-    """What :func:`deferred_interrupt` yields: true once a Ctrl-C came (``received`` holds
-    them); :meth:`release` puts the previous handler back before the block ends (e.g. just
-    before a server that handles Ctrl-C itself starts)."""
-
-    def __init__(self):
-        self.received: list[int] = []
-        self._restore: Callable[[], None] | None = None
-
-    def __bool__(self) -> bool:
-        return bool(self.received)
-
-    def append(self, signum: int) -> None:
-        self.received.append(signum)
+    _restore: Callable[[], None] | None = None
 
     def release(self) -> None:
         if self._restore is not None:
@@ -63,8 +34,29 @@ class Deferred:
 
 
 @contextmanager
+def stop_on_signals(stop: Callable[[], None], signals=STOP_SIGNALS):
+    """Inside the block the first of ``signals`` calls ``stop()``, a second raises
+    KeyboardInterrupt; the previous handlers come back afterwards. Yields the
+    :class:`Received` signals."""
+    received = Received()
+
+    def handler(signum, frame):
+        received.append(signum)
+        if len(received) > 1:
+            raise KeyboardInterrupt
+        stop()
+
+    previous = {s: signal.signal(s, handler) for s in signals}
+    received._restore = lambda: [signal.signal(s, h) for s, h in previous.items()]
+    try:
+        yield received
+    finally:
+        received.release()
+
+
+@contextmanager
 def deferred_interrupt(note: str | None = None):
-    """Inside the block (or until :meth:`Deferred.release`) a first Ctrl-C is only recorded
+    """Inside the block (or until :meth:`Received.release`) a first Ctrl-C is only recorded
     (``note``, if given, is printed to stderr) and a second raises KeyboardInterrupt at
     once; the previous handler comes back afterwards.
 
@@ -74,21 +66,13 @@ def deferred_interrupt(note: str | None = None):
     ``EOFError`` (all measured with Ctrl-C at random moments of ``serve``'s start) — so the
     caller looks at the record when start-up is done. Only the main thread may install a
     handler; elsewhere the block changes nothing."""
-    deferred = Deferred()
     if threading.current_thread() is not threading.main_thread():
-        yield deferred
+        yield Received()
         return
 
-    def handler(signum, frame):
-        deferred.append(signum)
-        if len(deferred.received) > 1:
-            raise KeyboardInterrupt
+    def say() -> None:
         if note:
             print(note, file=sys.stderr, flush=True)
 
-    previous = signal.signal(signal.SIGINT, handler)
-    deferred._restore = lambda: signal.signal(signal.SIGINT, previous)
-    try:
-        yield deferred
-    finally:
-        deferred.release()
+    with stop_on_signals(say, (signal.SIGINT,)) as received:
+        yield received
