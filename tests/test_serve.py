@@ -27,12 +27,19 @@ def get(url: str, timeout=5.0):
         return json.loads(r.read())
 
 
-def start_serve(data: Path, *extra) -> tuple[subprocess.Popen, str, int]:
+def spawn_serve(data: Path, *extra) -> tuple[subprocess.Popen, int, int]:
+    """``evolab serve`` on the small body (smoke preset, 2 workers) in its own process
+    group, not waited for: (process, API port, viser port)."""
     port, vport = free_port(), free_port()
     proc = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--data", str(data),
          "--port", str(port), "--viser-port", str(vport), "--workers", "2", *extra],
         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    return proc, port, vport
+
+
+def start_serve(data: Path, *extra) -> tuple[subprocess.Popen, str, int]:
+    proc, port, vport = spawn_serve(data, *extra)
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
@@ -115,16 +122,18 @@ def test_serve_reports_a_broken_body_with_line_and_column(tmp_path):
     assert r.returncode == 1 and r.stderr.startswith(f"{bad}:5:13:") and "Traceback" not in r.stderr
 
 
-def _lines(proc):
-    """A thread reading ``proc``'s stdout into a list (the test polls it)."""
+def _lines(proc) -> tuple[list[str], threading.Thread]:
+    """A thread reading ``proc``'s stdout into a list (the test polls it; join the thread
+    once the process has ended for all it printed)."""
     out: list[str] = []
 
     def read():
         for line in proc.stdout:
             out.append(line.rstrip("\n"))
 
-    threading.Thread(target=read, daemon=True).start()
-    return out
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    return out, reader
 
 
 def _stop(proc) -> None:
@@ -140,12 +149,13 @@ def test_the_terminal_says_what_runs_where_and_one_line_per_generation(tmp_path)
     import re
 
     proc, base, vport = start_serve(tmp_path, "--paused")  # a new run, paused before generation 0
-    out = _lines(proc)
+    out, reader = _lines(proc)
     try:
         wait_until(lambda: any("Ctrl-C to stop" in x for x in out), 30, 0.05, what="the opening lines")
         run_id = get(base + "/api/run")["id"]
     finally:
         _stop(proc)
+    reader.join(10)
     opening = [x for x in out if x.startswith("evolab: ")]
     assert opening[0] == f"evolab: new run {run_id}: body small, preset smoke, variant sin, seed 0, 2 workers"
     assert f"evolab: open the lab: http://127.0.0.1:{vport}" in opening
@@ -154,13 +164,14 @@ def test_the_terminal_says_what_runs_where_and_one_line_per_generation(tmp_path)
     assert not any(re.search(r"generation \d+: best", x) for x in out)  # paused: no generation ran
 
     proc, base, vport = start_serve(tmp_path)  # the same run, resumed: it runs its 3 generations
-    out = _lines(proc)
+    out, reader = _lines(proc)
     try:
         wait_until(lambda: any(f"run {run_id} finished" in x for x in out), 180, 0.1, what="the run to finish")
         run = get(base + "/api/run")
         gens = get(base + f"/api/runs/{run_id}/generations")
     finally:
         _stop(proc)
+    reader.join(10)
     assert out[0] == (f"evolab: resumed run {run_id}, 0 of 3 generations complete: body small, preset smoke,"
                       " variant sin, seed 0, 2 workers")
     pattern = re.compile(rf"evolab: run {run_id} generation (\d+): best (\S+)  mean (\S+)  null-AI (\S+)  (\S+) s$")
@@ -183,19 +194,8 @@ def test_ctrl_c_at_any_moment_of_the_start_ends_serve_without_a_traceback(tmp_pa
     as its parent stopped into an EOFError)."""
     moments = (0.2, 0.5, 0.9, 1.4, "serving")  # s after the process starts; the start takes ~2-4 s here
     for moment in moments:
-        port, vport = free_port(), free_port()
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--workers", "2",
-             "--data", str(tmp_path / str(moment)), "--port", str(port), "--viser-port", str(vport)],
-            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        out: list[str] = []
-
-        def read():
-            for line in proc.stdout:
-                out.append(line.rstrip("\n"))
-
-        reader = threading.Thread(target=read, daemon=True)
-        reader.start()
+        proc, _, _ = spawn_serve(tmp_path / str(moment))
+        out, reader = _lines(proc)
         try:
             if moment == "serving":
                 wait_until(lambda: any("Ctrl-C to stop" in line for line in out), 90, what="serve to be ready")
