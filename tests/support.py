@@ -150,3 +150,43 @@ def completed(client, n: int = 1, idle: tuple[str, ...] = ("paused",)) -> dict:
 
         run = wait_until(stepped, 60.0, what=f"generation {before} to complete")
     return run
+
+
+@contextmanager
+def small_lab(data, start: bool = True, **options):
+    """A Lab on the small body (smoke preset, serial backend, started paused) on a store in
+    ``data``, started unless ``start`` is false; ``options`` are further LabOptions (seed,
+    variant, ...). Shut down and its store closed on leaving."""
+    from pathlib import Path
+
+    from app.lab import Lab, LabOptions
+    from app.runs.store import Store
+    from sim.parser import load_body
+
+    small = load_body(Path(__file__).resolve().parent.parent / "bodies" / "small.body")
+    store = Store(data)
+    lab = Lab(store, LabOptions(body_name=small.name, body_text=small.source, preset="smoke", backend="serial",
+                                start_paused=True, **options))
+    try:
+        if start:
+            lab.start()
+        yield lab
+    finally:
+        lab.shutdown()
+        store.close()
+
+
+def box_corners(positions, wxyzs, sizes):
+    """(instances, 8, 3): the corners of boxes centred at ``positions`` (…, 3), turned by
+    the unit quaternions ``wxyzs`` (…, 4), of full sizes ``sizes`` (S, 3) repeated over the
+    instances (a body's segments, body after body, as the stage draws them)."""
+    import numpy as np
+
+    pos = np.asarray(positions, float).reshape(-1, 3)
+    quat = np.asarray(wxyzs, float).reshape(-1, 4)
+    half = np.tile(np.asarray(sizes, float) / 2.0, (len(pos) // len(sizes), 1))
+    signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
+    v = signs[None, :, :] * half[:, None, :]  # (I, 8, 3) in each box's frame
+    w, q = quat[:, None, :1], np.broadcast_to(quat[:, None, 1:], v.shape)
+    t = 2 * np.cross(q, v)
+    return pos[:, None, :] + v + w * t + np.cross(q, t)

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from browser_support import REPO, VIEWPORT, LabServer, dismiss_notifications, chromium, open_lab, wait_until
+from support import box_corners
 
 pytestmark = pytest.mark.browser
 
@@ -102,18 +103,6 @@ def pinhole(points, cam):
     return np.stack([width / 2 + focal * (q @ r) / z, height / 2 - focal * (q @ u) / z], axis=1)
 
 
-def box_corners(data, sizes):
-    """(instances, 8, 3) corners of every drawn box: centre, orientation (wxyz), per-axis size."""
-    pos = np.array(data["positions"]).reshape(-1, 3)
-    quat = np.array(data["wxyzs"]).reshape(-1, 4)
-    half = np.tile(sizes / 2.0, (len(pos) // len(sizes), 1))
-    signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
-    v = signs[None, :, :] * half[:, None, :]  # (I, 8, 3) in each box's frame
-    w, q = quat[:, None, :1], np.broadcast_to(quat[:, None, 1:], v.shape)
-    t = 2 * np.cross(q, v)
-    return pos[:, None, :] + v + w * t + np.cross(q, t)
-
-
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
     with LabServer(tmp_path_factory.mktemp("frame"), body="humanoid", preset="interactive",
@@ -187,14 +176,14 @@ def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page)
         for data in snaps:
             pos = np.array(data["positions"]).reshape(N, SEGMENTS, 3)
             nearest = np.minimum(nearest, np.median(np.linalg.norm(pos - start, axis=2), axis=1))
-            px = pinhole(box_corners(data, sizes).reshape(-1, 3), cam)
+            px = pinhole(box_corners(data["positions"], data["wxyzs"], sizes).reshape(-1, 3), cam)
             assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (px[:, 0].min(), px[:, 0].max())
             assert px[:, 1].min() >= 0 and px[:, 1].max() <= VIEWPORT["height"]
     # body i was seen at place i (the places are >= 0.8 m apart) in nearly its rest pose (arms swing)
     assert nearest.max() < 0.15, nearest
     # each body as it stands at the loop's start (its rest pose, as DART builds it), projected
     standing = {"positions": start.ravel().tolist(), "wxyzs": np.tile(rest[:, 3:], (N, 1)).ravel().tolist()}
-    y = pinhole(box_corners(standing, sizes).reshape(-1, 3), cam)[:, 1].reshape(N, SEGMENTS * 8)
+    y = pinhole(box_corners(standing["positions"], standing["wxyzs"], sizes).reshape(-1, 3), cam)[:, 1].reshape(N, SEGMENTS * 8)
     tallest = y.max(axis=1) - y.min(axis=1)
     print(f"projected heights (px, canvas {VIEWPORT['height']} px tall): {np.round(tallest).astype(int).tolist()}")
     assert tallest.min() >= VIEWPORT["height"] / 6, tallest

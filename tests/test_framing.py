@@ -15,6 +15,7 @@ import pytest
 from app.viewer import framing, tableaux
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings
+from support import box_corners
 
 REPO = Path(__file__).resolve().parent.parent
 W, H = 1280, 800
@@ -216,16 +217,9 @@ def test_a_showcase_of_real_motion_keeps_every_pose_in_view_and_its_captions_apa
                                 title="the bundled walker: 10.0 s upright · 5.0 m")
     pos, look = tableaux.camera_for(tab)
     sizes = np.array([np.asarray(s, float) for _, s in tab.geometry])
-    signs = np.array([[a, c, d] for a in (-1, 1) for c in (-1, 1) for d in (-1, 1)], float)
     for frames, off in zip(tab.frames, tab.offsets):
         f = np.asarray(frames, float)
-        w, q = f[..., 3:4], f[..., 4:]
-        v = np.broadcast_to(signs[None, None] * (sizes / 2)[None, :, None, :],  # (F, S, 8, 3): in each
-                            (len(f), len(sizes), 8, 3))                           # segment's own frame
-        qb = np.broadcast_to(q[:, :, None, :], v.shape)
-        t = 2 * np.cross(qb, v)
-        corners = f[:, :, None, :3] + off + v + w[:, :, None] * t + np.cross(qb, t)
-        px = pinhole(corners.reshape(-1, 3), pos, look)
+        px = pinhole(box_corners(f[..., :3] + off, f[..., 3:], sizes).reshape(-1, 3), pos, look)
         assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (px[:, 0].min(), px[:, 0].max())
         assert px[:, 1].min() >= 0 and px[:, 1].max() <= H, (px[:, 1].min(), px[:, 1].max())
     assert overlaps(label_rects(tab, pos, look)) == []
