@@ -10,11 +10,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from app.lab import Lab, LabOptions
-from app.runs.store import Store
 from app.web.app import create_app
 from sim.parser import load_body
-from support import api_client, completed
+from support import api_client, completed, small_lab
 
 REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
@@ -23,13 +21,8 @@ SMALL = load_body(REPO / "bodies" / "small.body")
 
 @pytest.fixture
 def lab(tmp_path):
-    store = Store(tmp_path)
-    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
-                                seed=7, start_paused=True))
-    lab.start()
-    yield lab
-    lab.shutdown()
-    store.close()
+    with small_lab(tmp_path, seed=7) as lab:
+        yield lab
 
 
 @pytest.fixture

@@ -5,27 +5,16 @@ its last completed generation; a refusal leaves the current run going), also as
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
-from app.lab import InvalidRequest, Lab, LabOptions, NotFound
-from app.runs.store import Store
-from sim.parser import load_body
-from support import api_client, wait_until
-
-REPO = Path(__file__).resolve().parent.parent
-SMALL = load_body(REPO / "bodies" / "small.body")
+from app.lab import InvalidRequest, Lab, NotFound
+from support import api_client, small_lab, wait_until
 
 
 @pytest.fixture
 def lab(tmp_path):
-    store = Store(tmp_path)
-    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
-                                start_paused=True))
-    yield lab
-    lab.shutdown()
-    store.close()
+    with small_lab(tmp_path, start=False) as lab:
+        yield lab
 
 
 def one_generation(lab: Lab) -> None:
