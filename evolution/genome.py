@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .settings import EvolutionSettings
+from evolution.settings import EvolutionSettings
 
 
 @dataclass(frozen=True)
@@ -24,7 +24,7 @@ class GenomeSpace:
 
     @classmethod
     def of(cls, controller, settings: EvolutionSettings) -> "GenomeSpace":
-        """The space of a controller (:mod:`evolution.controllers`) under these settings."""
+        """The space of a controller (:mod:`evolution.controllers.factory`) under these settings."""
         sigma = settings.init_sigma if settings.init_sigma is not None else controller.init_sigma
         scale = np.asarray(controller.gene_scale, dtype=float)
         return cls(controller.genome_length, float(sigma), None if np.all(scale == 1.0) else scale)

@@ -7,9 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from evolution.evaluation.fitness import Outcome
 from sim.measure import Gait
-
-from .fitness import Outcome
 
 
 @dataclass

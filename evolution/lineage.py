@@ -9,7 +9,7 @@ A head of generation g is the result of two steps (§7.1.3, §6.2):
    (or a fork's or a body edit's copy of another run's individual);
 2. the family's *rounds*: either the start individual stayed head, or one of its members
    (start + N(0, σ), §6.2) became head, possibly after mimicking the head (§6.2's
-   "successful mime", :attr:`evolution.family.Generation.learned`).
+   "successful mime", :attr:`evolution.strategies.family.Generation.learned`).
 
 :class:`Origin` records both for one head, with its parents as (generation, index)
 references to stored heads, so :func:`ancestor_tree` can walk back through the store.
@@ -109,7 +109,7 @@ def generation_origins(start_kinds: Sequence[str], start_parents: Sequence[Seque
     Per family f: ``start_kinds[f]`` and ``start_parents[f]`` (genome keys, dominant first)
     say how breeding made its start individual, ``start_keys[f]`` is that individual's key;
     ``head_keys[f]`` is the family's head after the rounds and ``learned[f]`` whether a
-    mimicking member won (:attr:`evolution.family.Generation.learned`). ``where(key)`` finds
+    mimicking member won (:attr:`evolution.strategies.family.Generation.learned`). ``where(key)`` finds
     the stored head with that genome (newest first), or None.
     """
     n = len(head_keys)

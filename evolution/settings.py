@@ -15,10 +15,10 @@ from dataclasses import asdict, dataclass, replace
 from sim.settings import settings_from_dict
 
 THESIS_VARIANTS = ("sin", "quant-vector", "qual-vector", "quant-joint", "qual-joint")  # §7.2.4
-ANIMATION_VARIANTS = ("cpg", "hybrid")  # §8.6.4's force animation, evolved (evolution.cpg)
+ANIMATION_VARIANTS = ("cpg", "hybrid")  # §8.6.4's force animation, evolved (evolution.controllers.cpg)
 VARIANTS = THESIS_VARIANTS + ANIMATION_VARIANTS
 MODELS = ("family", "ga", "cmaes")
-FITNESSES = ("thesis", "walking")  # §7.1.4, and evolution.fitness.WalkingMonitor
+FITNESSES = ("thesis", "walking")  # §7.1.4, and evolution.evaluation.fitness.WalkingMonitor
 
 
 def default_fitness(variant: str) -> str:
@@ -71,13 +71,13 @@ class EvolutionSettings:
     """The family model's parameters (§6.2, §7.1.3). ``model`` "ga" is a plain generational
     GA: ``families`` is then its population, with one member and one round, and crossover
     children are mutated by ``mutation`` (the family model mutates through its members).
-    ``model`` "cmaes" is CMA-ES (:mod:`evolution.cmaes`): ``families`` is its population
+    ``model`` "cmaes" is CMA-ES (:mod:`evolution.strategies.cmaes`): ``families`` is its population
     size λ, one member, one round; ``init_sigma`` its initial step size σ₀, and genomes
     longer than ``cma_full_max`` use the separable (diagonal) CMA-ES.
 
     ``init_sigma`` is the spread of the initial genomes (and of the fresh random ones
     bred in, §7.1.3) around 0, N(0, σ) per opinion: ``None`` is the variant's own — 1 for
-    the thesis' variants (§6.2's N(0, 1)), :data:`evolution.cpg.CPG_INIT_SIGMA` for cpg
+    the thesis' variants (§6.2's N(0, 1)), :data:`evolution.controllers.cpg.CPG_INIT_SIGMA` for cpg
     and hybrid. A small value (e.g. 0.1) starts the thesis' networks near zero output:
     near-zero desired velocities, i.e. a body that holds still and stands."""
 

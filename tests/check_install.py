@@ -58,6 +58,24 @@ def main() -> int:
         assert Path(where).is_relative_to(venv), f"app was imported from {where}, not from the install"
         print(f"check-body humanoid: {d['segments']} segments, {d['dof']} DOF (app from {where})")
 
+        # package data read by actions: the bundled walker, simulated by name and shown by the lab
+        r = subprocess.run([evolab, "simulate", "humanoid", "--genome", "walker", "--json"], cwd=elsewhere,
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, f"evolab simulate humanoid --genome walker failed:\n{r.stderr}"
+        walk = json.loads(r.stdout)
+        assert walk["upright_s"] >= 9.9 and walk["forward_m"] >= 2.0, walk
+        print(f"simulate --genome walker: {walk['upright_s']:.1f} s upright, {walk['forward_m']:.2f} m")
+        show = ("import sys\n"
+                "from app.lab.service import Lab, LabOptions\n"
+                "from app.runs.store import Store\n"
+                "lab = Lab(Store(sys.argv[1]), LabOptions())\n"
+                "r = lab.bundled_walker()\n"
+                "assert r.upright_s >= 9.9 and len(r.frames) > 100, (r.upright_s, len(r.frames))\n")
+        r = subprocess.run([str(venv / "bin" / "python"), "-c", show, str(elsewhere / "walker.sqlite")],
+                           cwd=elsewhere, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, f"the lab's show-the-bundled-walker failed:\n{r.stderr}"
+        print("the lab's bundled walker: re-simulated from the installed package data")
+
         port, vport = free_port(), free_port()
         proc = subprocess.Popen([evolab, "serve", "--body", "small", "--preset", "smoke", "--backend", "serial",
                                  "--data", str(elsewhere / "data"), "--port", str(port), "--viser-port", str(vport)],

@@ -290,7 +290,7 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
     import numpy as np
 
     from app.lab import GenerationCompleted, GenerationStats, LiveGeneration
-    from evolution.evaluate import EpisodeEvaluator, EvalContext
+    from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
     from evolution.individual import Individual
     from sim.settings import PhysicsSettings
 
@@ -328,8 +328,8 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
 def test_the_colours_cover_every_outcome_and_mark():
     from app.viewer.gui.selection_tab import MARK_BUTTONS
     from app.viewer.style import MARK_COLORS, MARK_WORDS, OUTCOME_COLORS
-    from evolution.breeding import ACTIONS, MARKS
-    from evolution.fitness import Outcome
+    from evolution.strategies.marks import ACTIONS, MARKS
+    from evolution.evaluation.fitness import Outcome
 
     assert set(OUTCOME_COLORS) == {o.value for o in Outcome}
     assert set(MARK_COLORS) == set(MARK_WORDS) == set(MARKS)

@@ -1,5 +1,5 @@
 """CMA-ES behind the strategy seam: deterministic on every backend, exact after kill -9,
-its state JSON in the checkpoint, human marks honoured (evolution.cmaes)."""
+its state JSON in the checkpoint, human marks honoured (evolution.strategies.cmaes)."""
 
 from __future__ import annotations
 
@@ -18,10 +18,10 @@ import pytest
 from app.runs.config import RunConfig
 from app.runs.runner import Runner, RunListener
 from app.runs.store import Store
-from evolution.breeding import Marks, NoPicks
-from evolution.cmaes import CmaesStrategy
+from evolution.strategies.marks import Marks, NoPicks
+from evolution.strategies.cmaes import CmaesStrategy
 from evolution.evaluation.factory import make_evaluator
-from evolution.fitness import Outcome
+from evolution.evaluation.fitness import Outcome
 from evolution.genome import GenomeSpace
 from evolution.individual import Evaluation, Individual
 from evolution.settings import EvolutionSettings

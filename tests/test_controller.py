@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evolution.controller import NeuralController
-from evolution.output import NODES_PER_JOINT
+from evolution.controllers.neural import NeuralController
+from evolution.controllers.output import NODES_PER_JOINT
 from evolution.settings import THESIS_VARIANTS as VARIANTS, ControllerSettings
 from sim.episode import Episode
 from sim.parser import load_body
@@ -136,7 +136,7 @@ def test_variant_input_parts_follow_the_body():
 
 
 def test_sin_input_table_equals_encoding_on_the_fly():
-    from evolution.encoding import encode_1d
+    from evolution.controllers.encoding import encode_1d
 
     ep = Episode(HUMANOID)
     c = NeuralController(HUMANOID, "sin")

@@ -1,4 +1,4 @@
-"""The force-animation variants (§8.6.4): cpg and hybrid (evolution.cpg)."""
+"""The force-animation variants (§8.6.4): cpg and hybrid (evolution.controllers.cpg)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import pytest
 from app.runs.config import RunConfig
 from app.runs.runner import Runner
 from app.runs.store import Store
-from evolution.controllers import make_controller
-from evolution.cpg import FEATURES, REFLEXES, CpgController, CpgLayout, HybridController
+from evolution.controllers.factory import make_controller
+from evolution.controllers.cpg import FEATURES, REFLEXES, CpgController, CpgLayout, HybridController
 from evolution.evaluation.serial import SerialEvaluator
 from evolution.settings import MODELS, VARIANTS, ControllerSettings, EvolutionSettings
 from sim.controllers import HoldController

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evolution.encoding import (
+from evolution.controllers.encoding import (
     QualEncoder,
     boundaries,
     decode_1d,
@@ -320,7 +320,7 @@ def test_encoder_humanoid_sizes_no_warnings():
 # ---- the mixed hot-path encoder (vectors and scalars in one pass) -------------------------
 @pytest.mark.parametrize("mode", ["spatial", "components"])
 def test_mixed_encoder_equals_one_encoder_per_kind_bitwise(mode):
-    from evolution.encoding import MixedQualEncoder, QualEncoder
+    from evolution.controllers.encoding import MixedQualEncoder, QualEncoder
 
     rng = np.random.default_rng(3)
     m, K, n = 7, 5, 2

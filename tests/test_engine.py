@@ -15,7 +15,7 @@ import numpy as np
 from app.runs.config import RunConfig
 from app.runs.runner import Runner
 from app.runs.store import Store
-from evolution.evaluate import EpisodeEvaluator
+from evolution.evaluation.episode import EpisodeEvaluator
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
@@ -176,7 +176,7 @@ def test_cli_errors_are_one_readable_line(tmp_path):
 
 def test_batch_retries_a_lost_task_then_records_it_failed():
     from evolution.evaluation.protocol import MAX_ATTEMPTS, Batch
-    from evolution.fitness import Outcome
+    from evolution.evaluation.fitness import Outcome
 
     seen = []
     b = Batch(2, prev_best=1.5, progress=lambda d, n: seen.append((d, n)))

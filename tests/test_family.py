@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from evolution.breeding import Marks, NoPicks, breed, breed_aesthetic, crossover, ranked_pool, shares, tickets
-from evolution.family import Generation
-from evolution.fitness import Outcome
+from evolution.strategies.marks import Marks, NoPicks
+from evolution.strategies.breeding import breed, breed_aesthetic, crossover, ranked_pool, shares, tickets
+from evolution.strategies.family import Generation
+from evolution.evaluation.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 from evolution.settings import PRESETS, EvolutionSettings
 

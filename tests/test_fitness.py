@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from evolution.fitness import FitnessMonitor, FitnessRule, Outcome
+from evolution.evaluation.fitness import FitnessMonitor, FitnessRule, Outcome
 
 
 def feed(monitor: FitnessMonitor, heights, distances=None, blown=None):

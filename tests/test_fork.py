@@ -1,11 +1,11 @@
-"""A fork's first population (issue 12 item 1, the population half): evolution/fork.py."""
+"""A fork's first population (issue 12 item 1, the population half): evolution/remap/population.py."""
 
 import numpy as np
 import pytest
 
-from evolution.controller import NeuralController
-from evolution.evaluate import EpisodeEvaluator, EvalContext
-from evolution.fork import fork_population, same_body
+from evolution.controllers.neural import NeuralController
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
+from evolution.remap.population import fork_population, same_body
 from evolution.individual import Individual
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings

@@ -197,7 +197,7 @@ def test_a_showcase_of_real_motion_keeps_every_pose_in_view_and_its_captions_apa
     of the panel (each segment's box corners as its recorded orientation turns them), and no
     two labels overlap; the titles, each row's first caption and the stop's mark stay."""
     from app.lab import Trajectory
-    from app.lab.service import BUNDLED_WALKER
+    from app.runs.bodies import BUNDLED_WALKER
     from app.runs import probe
     from app.runs.genome_file import read_genome_file
 

@@ -207,7 +207,7 @@ def test_a_null_ai_that_blows_up_is_refused_before_anything_changes(client, lab,
     """The blow-up is injected into a real probe's result (no small body is known to diverge
     with its motors off); the refusal path is the lab's own."""
     import app.lab.service as service
-    from evolution.fitness import Outcome
+    from evolution.evaluation.fitness import Outcome
 
     real = service.probe
 

@@ -116,7 +116,7 @@ def test_the_graph_sees_lazy_and_relative_imports():
     g = import_graph()
     assert "app.runs.store" in g["app.runs.runner"]  # from .store import Store
     assert "evolution.evaluation.ray" in g["evolution.evaluation.factory"]  # a function-level import
-    assert "sim.parser" in g["evolution.evaluate"]
+    assert "sim.parser" in g["evolution.evaluation.episode"]
 
 
 def test_no_import_cycle_between_modules():

@@ -230,7 +230,7 @@ def test_no_picks_is_waiting_and_other_errors_are_not_hidden(tmp_path, monkeypat
         assert not runner.paused and runner.status == "waiting for picks" and runner.in_flight is None
         assert len(store.generations(rid)) == 1
 
-        import evolution.strategy as strategy_module
+        import evolution.strategies.family as strategy_module
 
         def broken(*a, **kw):
             raise ValueError("a real bug in breeding")

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from evolution.breeding import breed
-from evolution.family import Generation
-from evolution.fitness import Outcome
+from evolution.strategies.breeding import breed
+from evolution.strategies.family import Generation
+from evolution.evaluation.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 from evolution.lineage import COPIES, ORIGINS, Origin, ancestor_tree, describe, generation_origins
 from evolution.settings import EvolutionSettings

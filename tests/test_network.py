@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evolution.network import Network, NetworkShape, forward, pack, random_genome, unpack
-from evolution.output import DIRECTIONS, OutputDecoder, joint_vectors
+from evolution.controllers.network import Network, NetworkShape, forward, pack, random_genome, unpack
+from evolution.controllers.output import DIRECTIONS, OutputDecoder, joint_vectors
 
 SETTINGS = settings(max_examples=40, deadline=None)
 shapes = st.builds(NetworkShape, st.integers(1, 40), st.integers(1, 20), st.integers(1, 60))
@@ -282,9 +282,9 @@ def test_network_to_decoder_pipeline():
 
 # ---- the fused hot-loop policy ------------------------------------------------------------
 def test_fused_policy_equals_network_then_decoder():
-    from evolution.network import Network, NetworkShape, random_genome
-    from evolution.output import OutputDecoder
-    from evolution.policy import Policy
+    from evolution.controllers.network import Network, NetworkShape, random_genome
+    from evolution.controllers.output import OutputDecoder
+    from evolution.controllers.policy import Policy
 
     dofs = [3, 3, 1, 3, 1]
     shape = NetworkShape(23, 7, 27 * len(dofs))
@@ -304,8 +304,8 @@ def test_fused_policy_equals_network_then_decoder():
 
 
 def test_fused_policy_guards_a_fully_saturated_joint():
-    from evolution.network import NetworkShape, pack
-    from evolution.policy import Policy
+    from evolution.controllers.network import NetworkShape, pack
+    from evolution.controllers.policy import Policy
 
     shape = NetworkShape(2, 2, 27)
     w1, b1 = np.zeros((2, 2)), np.zeros(2)

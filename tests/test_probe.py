@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from app.runs.probe import ProbeFailed, ProbeTimeout, probe
-from evolution.evaluate import EpisodeEvaluator, EvalContext
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
 from sim.settings import PhysicsSettings
 from support import degenerate_body
 
@@ -47,7 +47,7 @@ def test_a_genomes_replay_in_a_child_equals_the_in_process_episode():
 
     from app.runs.config import RunConfig
     from app.runs.probe import genome_replay
-    from evolution.controllers import make_controller
+    from evolution.controllers.factory import make_controller
     from sim.episode import Episode
     from sim.parser import parse_body
     from sim.rollout import run

@@ -1,4 +1,4 @@
-"""Body edits that keep what was learned (issue 12 item 2): evolution/remap.py."""
+"""Body edits that keep what was learned (issue 12 item 2): evolution/remap/network.py."""
 
 import re
 from pathlib import Path
@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evolution.controller import NeuralController
-from evolution.network import unpack
-from evolution.output import NODES_PER_JOINT
-from evolution.remap import REMAPPABLE_VARIANTS, input_elements, joint_key, plan_remap, remap_genome, remap_population
+from evolution.controllers.neural import NeuralController
+from evolution.controllers.network import unpack
+from evolution.controllers.output import NODES_PER_JOINT
+from evolution.remap.network import REMAPPABLE_VARIANTS, input_elements, joint_key, plan_remap, remap_genome, remap_population
 from evolution.settings import ANIMATION_VARIANTS, VARIANTS, ControllerSettings
-from evolution.variants import Variant
+from evolution.controllers.inputs import Variant
 from sim.episode import Episode
 from sim.parser import parse_body
 from sim.rollout import run

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from app.runs.verify import DriftReport, Verifier, eval_context, platform_fingerprint, trajectory_hash, verify_elite
-from evolution.evaluate import EpisodeEvaluator
+from evolution.evaluation.episode import EpisodeEvaluator
 from sim.settings import PhysicsSettings
 
 REPO = Path(__file__).resolve().parent.parent

@@ -13,9 +13,9 @@ import pytest
 from app.runs.config import RunConfig
 from app.runs.runner import Runner
 from app.runs.store import Store
-from evolution.evaluate import EpisodeEvaluator, EvalContext
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
 from evolution.evaluation.serial import SerialEvaluator
-from evolution.fitness import FitnessMonitor, FitnessRule, Outcome, WalkingMonitor, make_monitor
+from evolution.evaluation.fitness import FitnessMonitor, FitnessRule, Outcome, WalkingMonitor, make_monitor
 from evolution.settings import PRESETS, EvolutionSettings, default_fitness
 from sim.controllers import HoldController, NoneController
 from sim.episode import Episode
@@ -27,7 +27,7 @@ from support import evolab
 REPO = Path(__file__).resolve().parent.parent
 HUMANOID = REPO / "bodies" / "humanoid.body"
 SMALL = REPO / "bodies" / "small.body"
-WALKER = REPO / "static" / "walker.genome.json"
+WALKER = REPO / "bodies" / "walker.genome.json"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 sys.path.insert(0, str(REPO / "tests" / "benchmarks"))
 

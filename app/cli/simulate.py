@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from evolution.fitness import FitnessMonitor, FitnessRule, make_monitor
+from evolution.evaluation.fitness import FitnessMonitor, FitnessRule, make_monitor
 from sim.body import Body
 from sim.controllers import REFERENCE_CONTROLLERS
 from sim.episode import Episode
 from sim.rollout import run
 from sim.settings import PhysicsSettings
 
+from ..runs.bodies import resolve_genome
 from ..runs.genome_file import read_genome_file
 
 
@@ -49,7 +50,7 @@ def simulate(
 ) -> dict:
     from ..runs.errors import UserError
 
-    from evolution.controllers import make_controller
+    from evolution.controllers.factory import make_controller
     from evolution.settings import VARIANTS, ControllerSettings, default_fitness
 
     physics = PhysicsSettings()
@@ -60,7 +61,7 @@ def simulate(
     if genome_file is not None:
         if controller not in (None, "random"):
             raise UserError("--genome replays a neural controller; leave out --controller")
-        gf = read_genome_file(genome_file)
+        gf = read_genome_file(str(resolve_genome(genome_file)))
         physics, cs, rule, variant = gf.physics, gf.controller, gf.fitness_rule, gf.variant
         prev_best = gf.prev_best
         meta = {

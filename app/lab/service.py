@@ -34,7 +34,7 @@ from typing import Callable
 
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.protocol import Evaluator
-from evolution.fitness import Outcome
+from evolution.evaluation.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 from evolution.lineage import Origin, ancestor_tree
 from evolution.settings import preset as evolution_preset
@@ -42,6 +42,7 @@ from sim.body import Body
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings
 
+from ..runs.bodies import BUNDLED_WALKER
 from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
@@ -60,9 +61,6 @@ from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGenerati
                     RunSummary, SelectionResult, Trajectory)
 from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
-BUNDLED_WALKER = Path(__file__).resolve().parents[1] / "web" / "static" / "walker.genome.json"
-"""The best evolved walker, committed as ``static/walker.genome.json`` (package data of
-:mod:`app.web`; found by path, not by import, so the lab stays below the web layer)."""
 REPLAY_TIMEOUT = 120.0  # s for a genome's replay and the null-AI's fall (a 10 s humanoid episode takes ~4 s)
 
 STOP_TIMEOUT = 120.0  # s to wait for a replaced run's loop (the generation in flight is abandoned)
@@ -512,7 +510,7 @@ class Lab:
             raise InvalidRequest(str(e)) from None
 
     def bundled_walker(self, frame_dt: float = 0.02) -> Replay:
-        """The bundled walker (``static/walker.genome.json``) re-simulated over its whole
+        """The bundled walker (``bodies/walker.genome.json``) re-simulated over its whole
         episode next to the null-AI's fall, in a child process with a time limit."""
         if not BUNDLED_WALKER.exists():
             raise NotFound(f"no bundled walker at {BUNDLED_WALKER}")

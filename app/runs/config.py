@@ -12,7 +12,7 @@ The store keeps the identity keys as columns (they are listed and filtered) and 
 :data:`SETTINGS_KEYS`, as one JSON object (``runs.settings``). Keys missing from an older
 record take the defaults of the dataclasses; unknown keys are refused.
 
-Human actions (§8.1.1; SPEC §7) come from :mod:`evolution.breeding`; the selection modes
+Human actions (§8.1.1; SPEC §7) come from :mod:`evolution.strategies.breeding`; the selection modes
 are the runner's: ``fitness`` (the thesis' lottery, marks steering it) and ``aesthetic``
 (the person's picks are the parents).
 """
@@ -22,9 +22,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Literal
 
-from evolution.breeding import ACTIONS
-from evolution.evaluate import EvalContext
-from evolution.fitness import FitnessRule
+from evolution.strategies.marks import ACTIONS
+from evolution.evaluation.episode import EvalContext
+from evolution.evaluation.fitness import FitnessRule
 from evolution.settings import FITNESSES, VARIANTS, ControllerSettings, EvolutionSettings, default_fitness, preset
 from sim.settings import PhysicsSettings, settings_from_dict
 

@@ -1,6 +1,6 @@
 """Errors of the headless runs layer."""
 
-from evolution.breeding import NoPicks  # noqa: F401  (declared where aesthetic breeding refuses)
+from evolution.strategies.marks import NoPicks  # noqa: F401  (declared where aesthetic breeding refuses)
 
 
 class UserError(Exception):

@@ -10,7 +10,7 @@ touched.
 * A new seed (or another preset / model with the same episodes): the same population and
   evaluations, a fresh strategy state from the seed: the fork diverges.
 * Another body or variant, or other episode settings: every genome is remapped
-  (:func:`evolution.fork.fork_population`) and simulated once (the fork's generation 0 is
+  (:func:`evolution.remap.population.fork_population`) and simulated once (the fork's generation 0 is
   that evaluation: one round, no members); then evolution goes on from there.
 
 What the fork kept is stored in the run's ``fork`` column (:meth:`Forked.summary`).
@@ -23,14 +23,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from evolution.breeding import Marks
-from evolution.evaluate import EpisodeEvaluator
-from evolution.family import Generation
-from evolution.fork import fork_population
+from evolution.strategies.marks import Marks
+from evolution.evaluation.episode import EpisodeEvaluator
+from evolution.strategies.family import Generation
+from evolution.remap.population import fork_population
 from evolution.genome import GenomeSpace
 from evolution.individual import Individual
 from evolution.lineage import Origin
-from evolution.strategy import make_strategy
+from evolution.strategies.factory import make_strategy
 from sim.parser import parse_body
 
 from .config import RunConfig

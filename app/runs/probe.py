@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from evolution.evaluate import EpisodeEvaluator, EvalContext
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
 from evolution.evaluation.pool import start_with_sigint_blocked
 from evolution.individual import Evaluation
 
@@ -89,7 +89,7 @@ def _replay_main(conn, config, genome, frame_dt: float, seconds: float | None) -
     try:
         from dataclasses import replace
 
-        from evolution.controllers import make_controller
+        from evolution.controllers.factory import make_controller
         from sim.controllers import NoneController
         from sim.episode import Episode
         from sim.parser import parse_body

@@ -6,7 +6,7 @@ complete generation (RNG state included, so the resumed run produces exactly the
 statistics of an uninterrupted one).
 Per generation::
 
-    the strategy breeds or asks the generation (evolution.strategy: family model, GA or
+    the strategy breeds or asks the generation (evolution.strategies.factory: family model, GA or
     CMA-ES; human marks applied) → its ask/tell rounds on the evaluator → statistics →
     one atomic commit (stats, heads, elite trajectory, checkpoint = the strategy's state)
 
@@ -29,14 +29,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from evolution.breeding import ACTIONS, MARKS, Marks
-from evolution.evaluate import EpisodeEvaluator
+from evolution.strategies.marks import ACTIONS, MARKS, Marks
+from evolution.evaluation.episode import EpisodeEvaluator
 from evolution.evaluation.protocol import Cancelled, Evaluator
-from evolution.family import Generation
+from evolution.strategies.family import Generation
 from evolution.genome import GenomeSpace
 from evolution.individual import Evaluation, Individual
 from evolution.lineage import ORIGINS, generation_origins
-from evolution.strategy import make_strategy
+from evolution.strategies.factory import make_strategy
 
 from .config import MODES
 from .errors import AlreadyRunning, NoPicks, RunBusy, StoreWriteError

@@ -27,7 +27,7 @@ from urllib.parse import quote
 
 import numpy as np
 
-from evolution.fitness import Outcome
+from evolution.evaluation.fitness import Outcome
 from evolution.individual import Evaluation, Individual
 from sim.measure import Gait
 

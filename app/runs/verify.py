@@ -5,7 +5,7 @@ reset makes replays bit-identical), but a new DART, numpy or CPU may change the 
 of a step and, through the chaotic contacts, the whole gait. So each stored elite keeps a
 ``trajectory_hash`` (:mod:`sim.trajectory`, re-exported here) of its recorded generalised
 coordinates and the :func:`platform_fingerprint` it was simulated on; :class:`Verifier` re-simulates it with
-:class:`evolution.evaluate.EpisodeEvaluator` (the same code path as the run) and says
+:class:`evolution.evaluation.episode.EpisodeEvaluator` (the same code path as the run) and says
 whether the replay is identical and, if not, where it first differs and what fitness it
 reaches now.
 
@@ -25,8 +25,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from evolution.evaluate import EpisodeEvaluator, EvalContext
-from evolution.fitness import FitnessRule
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
+from evolution.evaluation.fitness import FitnessRule
 from evolution.individual import Evaluation
 from evolution.settings import ControllerSettings
 from sim.settings import PhysicsSettings, settings_from_dict

@@ -262,7 +262,7 @@ class ClientView:
         return message
 
     def showcase_walker(self) -> str:
-        """The bundled walker (static/walker.genome.json) over its whole episode next to the
+        """The bundled walker (bodies/walker.genome.json) over its whole episode next to the
         null-AI's fall, with filmstrips of both. Slow: call it off the GUI thread."""
         tab, message = walker_showcase(self.lab)
         with self._lock:

@@ -55,7 +55,7 @@ def elite_showcase(lab, run_id: int | None, generation: int) -> tuple[tableaux.T
 
 
 def walker_showcase(lab) -> tuple[tableaux.Tableau, str]:
-    """The bundled walker (static/walker.genome.json) over its whole episode next to the
+    """The bundled walker (bodies/walker.genome.json) over its whole episode next to the
     null-AI's fall, with filmstrips of both."""
     r = lab.bundled_walker()
     label = (f"{r.title}: {r.upright_s:.1f} s upright · {r.forward_m:.1f} m" if r.upright_s is not None

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from evolution.fitness import Outcome
+from evolution.evaluation.fitness import Outcome
 
 OUTCOME_COLORS = {  # dark enough to stay distinct under the environment lighting
     Outcome.COMPLETED.value: (30, 90, 210),
@@ -15,7 +15,7 @@ ELITE_COLOR = (245, 195, 0)
 MARK_COLORS = {"favour": (20, 150, 50), "elite": (125, 25, 170), "veto": (240, 240, 240)}
 NEUTRAL_COLOR = (120, 144, 156)
 NULL_COLOR = (150, 150, 150)
-MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.breeding.MARKS
+MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.strategies.breeding.MARKS
 LEGEND_ITEMS = (tuple(OUTCOME_COLORS.items()) + (("elite (best fitness)", ELITE_COLOR),)
                 + tuple((MARK_WORDS[m], c) for m, c in MARK_COLORS.items()))
 LEGEND = (" · ".join(f'<span style="color:rgb{c}">■</span> {name}' for name, c in LEGEND_ITEMS)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..evaluate import EvalContext
+from evolution.evaluation.episode import EvalContext
 
 BACKENDS = ("serial", "process", "ray")
 
@@ -10,15 +10,15 @@ BACKENDS = ("serial", "process", "ray")
 def make_evaluator(backend: str, ctx: EvalContext, workers: int | None = None, address: str | None = None):
     """``serial``, ``process`` (default, one worker per core) or ``ray``."""
     if backend == "serial":
-        from .serial import SerialEvaluator
+        from evolution.evaluation.serial import SerialEvaluator
 
         return SerialEvaluator(ctx)
     if backend == "process":
-        from .pool import ProcessEvaluator
+        from evolution.evaluation.pool import ProcessEvaluator
 
         return ProcessEvaluator(ctx, workers)
     if backend == "ray":
-        from .ray import RayEvaluator
+        from evolution.evaluation.ray import RayEvaluator
 
         return RayEvaluator(ctx, workers, address)
     raise ValueError(f"unknown backend {backend!r}; choose {', '.join(BACKENDS)}")

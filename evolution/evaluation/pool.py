@@ -16,8 +16,9 @@ import signal
 from multiprocessing import resource_tracker
 from multiprocessing.connection import wait
 
-from ..evaluate import EpisodeEvaluator, EvalContext
-from .protocol import Batch, Cancelled
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
+from evolution.evaluation.protocol import Batch, Cancelled
+
 
 # ---- process pool ------------------------------------------------------------------
 def start_with_sigint_blocked(proc) -> None:

@@ -12,8 +12,8 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from ..fitness import Outcome
-from ..individual import Evaluation
+from evolution.evaluation.fitness import Outcome
+from evolution.individual import Evaluation
 
 Progress = Callable[[int, int], None]  # (done, total)
 Cancel = Callable[[], bool]  # True = abandon the batch

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import os
 
-from ..evaluate import EpisodeEvaluator, EvalContext
-from .protocol import Batch, Cancelled
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
+from evolution.evaluation.protocol import Batch, Cancelled
 
 
 def _ray():

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ..evaluate import EpisodeEvaluator, EvalContext
-from .protocol import Cancelled
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
+from evolution.evaluation.protocol import Cancelled
 
 
 class SerialEvaluator:

@@ -23,12 +23,12 @@ sys.path.insert(0, str(REPO))
 
 from app.runs.config import RunConfig  # noqa: E402
 from app.runs.migrations import compress_state  # noqa: E402
-from evolution.breeding import Marks  # noqa: E402
-from evolution.evaluate import EpisodeEvaluator  # noqa: E402
-from evolution.fitness import Outcome  # noqa: E402
+from evolution.strategies.marks import Marks  # noqa: E402
+from evolution.evaluation.episode import EpisodeEvaluator  # noqa: E402
+from evolution.evaluation.fitness import Outcome  # noqa: E402
 from evolution.genome import GenomeSpace  # noqa: E402
 from evolution.individual import Evaluation, Individual  # noqa: E402
-from evolution.strategy import make_strategy  # noqa: E402
+from evolution.strategies.factory import make_strategy  # noqa: E402
 
 CASES = (("interactive", "quant-joint", None), ("interactive", "sin", "cmaes"), ("interactive", "hybrid", "cmaes"),
          ("walk", "cpg", None))

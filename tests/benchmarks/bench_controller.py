@@ -4,11 +4,11 @@ For each variant on the body (default: the humanoid), random genomes drive full 
 episodes, and every control step is timed part by part, in the episode (cold caches after
 the physics, as in evolution, not a warm micro-benchmark): the observation read (the
 episode API reading DART state), the encoding, the fused forward pass + 27-node decode
-(:mod:`evolution.policy`), and the physics (``Episode.step``: SERVO commands and
+(:mod:`evolution.controllers.policy`), and the physics (``Episode.step``: SERVO commands and
 ``substeps`` DART steps). The figure of merit is (encoding + forward + decode) / physics;
 the fraction with the read included is printed too.
 
-The force-animation variants (``cpg``, ``hybrid``: :mod:`evolution.cpg`) have no separate
+The force-animation variants (``cpg``, ``hybrid``: :mod:`evolution.controllers.cpg`) have no separate
 encoding; their whole ``act`` (reading the state the reflexes need, the targets, the servo
 law, and the hybrid's network) is timed as the controller, its reads included.
 
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution.controller import NeuralController
-from evolution.controllers import make_controller
+from evolution.controllers.neural import NeuralController
+from evolution.controllers.factory import make_controller
 from evolution.settings import THESIS_VARIANTS, VARIANTS
 from sim.episode import Episode
 from sim.parser import load_body

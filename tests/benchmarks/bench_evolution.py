@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution.evaluate import EpisodeEvaluator, EvalContext
+from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
 from evolution.evaluation.pool import ProcessEvaluator
 from sim.parser import load_body
 from sim.rollout import run
@@ -65,7 +65,7 @@ def make_batch(length: int, heads: int, members: int, seed: int) -> list[np.ndar
 
 def record_commands(ctx: EvalContext, genomes) -> list[np.ndarray]:
     """The DART generalised commands of each evaluation, as the episode sends them."""
-    from evolution.fitness import FitnessMonitor
+    from evolution.evaluation.fitness import FitnessMonitor
 
     ev = EpisodeEvaluator(ctx)
     ep = ev.episode

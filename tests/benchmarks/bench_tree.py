@@ -29,8 +29,8 @@ sys.path.insert(0, str(REPO))
 
 from app.runs.verify import Verifier, eval_context, trajectory_hash  # noqa: E402
 from app.viewer.replay_export import ReplayTrack, export_replay  # noqa: E402
-from evolution.controller import NeuralController  # noqa: E402
-from evolution.remap import REMAPPABLE_VARIANTS, plan_remap  # noqa: E402
+from evolution.controllers.neural import NeuralController  # noqa: E402
+from evolution.remap.network import REMAPPABLE_VARIANTS, plan_remap  # noqa: E402
 from sim.parser import parse_body  # noqa: E402
 from sim.world import segment_geometry  # noqa: E402
 

@@ -1,7 +1,7 @@
 """From falling to walking: configurations evolved for the same wall-clock budget, one table.
 
     python tests/benchmarks/bench_walking.py [--minutes 10] [--seeds 0 1 2] [--configs walk cpg/family ...]
-                                             [--workers 2] [--save-best static/walker.genome.json]
+                                             [--workers 2] [--save-best bodies/walker.genome.json]
                                              [--rows rows.json] [--json]
 
 Every configuration × seed is a real run (the runner, the store, a process pool of
@@ -46,7 +46,7 @@ from app.runs.export import export_genome  # noqa: E402
 from app.runs.config import RunConfig  # noqa: E402
 from app.runs.runner import Runner  # noqa: E402
 from app.runs.store import Store  # noqa: E402
-from evolution.controllers import make_controller  # noqa: E402
+from evolution.controllers.factory import make_controller  # noqa: E402
 from evolution.evaluation.factory import make_evaluator  # noqa: E402
 from evolution.settings import ANIMATION_VARIANTS, PRESETS, THESIS_VARIANTS, preset  # noqa: E402
 from sim.episode import Episode  # noqa: E402

@@ -13,7 +13,7 @@ finite) outputs (0, 0, 0), without division warnings.
 
 :func:`joint_vectors` is the allocating functional form; :class:`OutputDecoder` is the
 allocation-free form.  Both use :func:`_vectors_into`.  Controllers run the fused policy
-(:mod:`evolution.policy`); these two are its reference: the test oracles it is checked
+(:mod:`evolution.controllers.policy`); these two are its reference: the test oracles it is checked
 against (``tests/test_network.py``), used nowhere else.
 """
 
@@ -99,7 +99,7 @@ def joint_vectors(nodes, out: np.ndarray | None = None) -> np.ndarray:
 
 
 class OutputDecoder:
-    """Reference decoder, the test oracle of :mod:`evolution.policy`: network output nodes
+    """Reference decoder, the test oracle of :mod:`evolution.controllers.policy`: network output nodes
     → desired joint velocities (§7.2.3, §5.3).
 
     ``joint_dofs`` lists each joint's DOF count, 3 (ball joint) or 1 (hinge), in the
@@ -158,7 +158,7 @@ class OutputDecoder:
         nodes: ``n_nodes`` non-negative weights (1-D, e.g. the network output buffer).
         ``out``: preallocated float64 vector of length ``size`` (allocated if None).
         A joint with all-zero or NaN nodes gets zero velocities, silently.  ±inf nodes
-        (which :class:`~evolution.network.Network`'s sigmoid cannot produce) also give
+        (which :class:`~evolution.controllers.network.Network`'s sigmoid cannot produce) also give
         zeros, but numpy may warn about inf·0 in the product: the hot path skips
         ``np.errstate`` (≈1 µs); :func:`joint_vectors` does not.
         """

@@ -36,26 +36,12 @@ import math
 
 import numpy as np
 
+from evolution.controllers.encoding import MixedQualEncoder, QualEncoder
+from evolution.controllers.limits import joint_limits
+from evolution.settings import THESIS_VARIANTS, ControllerSettings
 from sim.body import Body, JointType
 from sim.episode import Episode
 from sim.settings import PhysicsSettings
-
-from .encoding import MixedQualEncoder, QualEncoder
-from .settings import THESIS_VARIANTS, ControllerSettings
-
-
-def joint_limits(body: Body) -> tuple[np.ndarray, np.ndarray]:
-    """Per-DOF limits in radians, file DOF order (first, implicit, principal / hinge axis)."""
-    lo, hi = [], []
-    for j in body.joints:
-        pairs = [j.limits[0], j.limits[0], j.limits[1]] if j.type == JointType.BALL else [j.limits[0]]
-        for a, b in pairs:
-            lo.append(math.radians(a))
-            hi.append(math.radians(b))
-    lo_a, hi_a = np.array(lo), np.array(hi)
-    locked = hi_a <= lo_a  # equal limits: give the encoder a nominal range
-    hi_a[locked] = lo_a[locked] + 1e-6
-    return lo_a, hi_a
 
 
 class Variant:

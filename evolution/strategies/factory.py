@@ -26,12 +26,12 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from .breeding import Marks, NoPicks, breed, breed_aesthetic
-from .cmaes import CmaesStrategy
-from .family import Generation
-from .genome import GenomeSpace, new_rng, rng_from
-from .individual import Individual
-from .settings import EvolutionSettings
+from evolution.genome import GenomeSpace
+from evolution.individual import Individual
+from evolution.settings import EvolutionSettings
+from evolution.strategies.cmaes import CmaesStrategy
+from evolution.strategies.family import FamilyStrategy, Generation
+from evolution.strategies.marks import Marks
 
 __all__ = ["Strategy", "FamilyStrategy", "CmaesStrategy", "GenomeSpace", "make_strategy"]
 
@@ -41,35 +41,6 @@ class Strategy(Protocol):
 
     def generation(self, state: dict, heads: list[Individual] | None, marks: Marks,
                    mode: str) -> tuple[Generation, dict]: ...
-
-
-class FamilyStrategy:
-    """The family model (§6.2, §7.1.3) and, with one member and one round, the plain GA.
-    State: the RNG alone (the heads are the store's)."""
-
-    def __init__(self, settings: EvolutionSettings, space: GenomeSpace):
-        self.settings = settings
-        self.space = space
-
-    def init(self, seed: int) -> dict:
-        return {"rng": new_rng(seed).bit_generator.state}
-
-    def generation(self, state, heads, marks, mode):
-        s = self.settings
-        rng = rng_from(state)
-        sample = None if self.space.sigma == 1.0 and self.space.scale is None else self.space.sample
-        if heads is None:
-            new = [Individual(self.space.sample(rng), None, "initial") for _ in range(s.families)]
-        elif mode == "aesthetic":
-            picks = list(marks.favour) + list(marks.elite)
-            if not picks:
-                raise NoPicks("aesthetic mode: favour (pick) at least one individual, then breed")
-            new = breed_aesthetic(picks, s, rng, self.space.length, sample)
-        else:
-            new = breed(heads, s, rng, marks, self.space.length, sample)
-        members, rounds = (1, 1) if mode == "aesthetic" else (s.members, s.rounds)
-        gen = Generation(new, s, rng, members, rounds)
-        return gen, {"rng": rng.bit_generator.state}
 
 
 def make_strategy(settings: EvolutionSettings, space: GenomeSpace) -> Strategy:

@@ -40,9 +40,8 @@ from enum import Enum
 
 import numpy as np
 
+from evolution.settings import FITNESSES
 from sim.rollout import DROP_HEIGHT
-
-from .settings import FITNESSES
 
 
 class Outcome(str, Enum):

@@ -1,7 +1,7 @@
 """The network's forward pass and the 27-node output decoding fused for the hot loop.
 
-The same mathematics as :class:`evolution.network.Network` followed by
-:class:`evolution.output.OutputDecoder` (§7.2.3–7.2.4), rearranged so that one control
+The same mathematics as :class:`evolution.controllers.network.Network` followed by
+:class:`evolution.controllers.output.OutputDecoder` (§7.2.3–7.2.4), rearranged so that one control
 step costs ten small numpy calls and no large temporaries:
 
 * the biases become an extra column of each weight matrix (the input and hidden buffers
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .network import NetworkShape, unpack
-from .output import DIRECTIONS, NODES_PER_JOINT
+from evolution.controllers.network import NetworkShape, unpack
+from evolution.controllers.output import DIRECTIONS, NODES_PER_JOINT
 
 
 class Policy:

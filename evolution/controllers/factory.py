@@ -4,18 +4,17 @@ Every controller follows the protocol of :mod:`sim.controllers` (``reset(episode
 ``act(episode)``) and carries its genome: ``genome_length``, ``set_genome(g)``,
 ``random_genome(rng)``, ``gene_scale`` (the relative initial spread of each gene) and
 ``init_sigma`` (the variant's own initial spread). The thesis' five variants are
-:class:`~evolution.controller.NeuralController` (§7.2), ``cpg`` and ``hybrid`` the
-force-animation controllers of :mod:`evolution.cpg` (§8.6.4).
+:class:`~evolution.controllers.neural.NeuralController` (§7.2), ``cpg`` and ``hybrid`` the
+force-animation controllers of :mod:`evolution.controllers.cpg` (§8.6.4).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from evolution.settings import VARIANTS, ControllerSettings
 from sim.body import Body
 from sim.settings import PhysicsSettings
-
-from .settings import VARIANTS, ControllerSettings
 
 
 def make_controller(
@@ -29,13 +28,13 @@ def make_controller(
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}")
     if variant == "cpg":
-        from .cpg import CpgController
+        from evolution.controllers.cpg import CpgController
 
         return CpgController(body, physics, settings, genome)
     if variant == "hybrid":
-        from .cpg import HybridController
+        from evolution.controllers.cpg import HybridController
 
         return HybridController(body, physics, settings, genome)
-    from .controller import NeuralController
+    from evolution.controllers.neural import NeuralController
 
     return NeuralController(body, variant, physics, settings, genome)

@@ -3,22 +3,21 @@
 Follows the small controller protocol of :mod:`sim.controllers` (``reset(episode)``,
 ``act(episode)``), so :func:`sim.rollout.run` drives it like the reference controllers.
 Deterministic; every buffer is allocated once, a new genome is copied into the policy's
-weight matrices (:mod:`evolution.policy`: the forward pass and the 27-node decoding fused).
+weight matrices (:mod:`evolution.controllers.policy`: the forward pass and the 27-node decoding fused).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from evolution.controllers.inputs import Variant
+from evolution.controllers.network import NetworkShape, random_genome
+from evolution.controllers.output import NODES_PER_JOINT
+from evolution.controllers.policy import Policy
+from evolution.settings import ControllerSettings
 from sim.body import Body
 from sim.episode import Episode
 from sim.settings import PhysicsSettings
-
-from .network import NetworkShape, random_genome
-from .output import NODES_PER_JOINT
-from .policy import Policy
-from .settings import ControllerSettings
-from .variants import Variant
 
 
 class NeuralController:

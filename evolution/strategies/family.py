@@ -23,9 +23,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .fitness import Outcome
-from .individual import Evaluation, Individual
-from .settings import EvolutionSettings
+from evolution.evaluation.fitness import Outcome
+from evolution.genome import GenomeSpace, new_rng, rng_from
+from evolution.individual import Evaluation, Individual
+from evolution.settings import EvolutionSettings
+from evolution.strategies.breeding import breed, breed_aesthetic
+from evolution.strategies.marks import NoPicks
 
 
 class Generation:
@@ -139,3 +142,32 @@ class Generation:
             "elite_forward_m": elite.forward_m,
             "elite_gait": None if elite.gait is None else elite.gait.to_dict(),
         }
+
+
+class FamilyStrategy:
+    """The family model (§6.2, §7.1.3) and, with one member and one round, the plain GA.
+    State: the RNG alone (the heads are the store's)."""
+
+    def __init__(self, settings: EvolutionSettings, space: GenomeSpace):
+        self.settings = settings
+        self.space = space
+
+    def init(self, seed: int) -> dict:
+        return {"rng": new_rng(seed).bit_generator.state}
+
+    def generation(self, state, heads, marks, mode):
+        s = self.settings
+        rng = rng_from(state)
+        sample = None if self.space.sigma == 1.0 and self.space.scale is None else self.space.sample
+        if heads is None:
+            new = [Individual(self.space.sample(rng), None, "initial") for _ in range(s.families)]
+        elif mode == "aesthetic":
+            picks = list(marks.favour) + list(marks.elite)
+            if not picks:
+                raise NoPicks("aesthetic mode: favour (pick) at least one individual, then breed")
+            new = breed_aesthetic(picks, s, rng, self.space.length, sample)
+        else:
+            new = breed(heads, s, rng, marks, self.space.length, sample)
+        members, rounds = (1, 1) if mode == "aesthetic" else (s.members, s.rounds)
+        gen = Generation(new, s, rng, members, rounds)
+        return gen, {"rng": rng.bit_generator.state}

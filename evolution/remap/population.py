@@ -4,7 +4,7 @@ into a new run unchanged or mapped onto an edited body or another variant.
 Where nothing that decides an episode changed (body, variant, controller settings), the
 heads keep their genomes *and* their evaluations (the simulation is deterministic, SPEC §6,
 so re-running them would only repeat the same numbers). Otherwise every genome is remapped
-(:mod:`evolution.remap`: the weights of shared segments and joints keep their values) and
+(:mod:`evolution.remap.network`: the weights of shared segments and joints keep their values) and
 needs a new evaluation: even a geometry-only edit, which carries every weight, changes
 the episode. Each head's :class:`~evolution.lineage.Origin` points at the parent run's head.
 
@@ -19,13 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evolution.individual import Individual
+from evolution.lineage import Origin
+from evolution.remap.network import GenomeMap, Init, normal_init, plan_remap
+from evolution.settings import ControllerSettings
 from sim.body import Body
 from sim.settings import PhysicsSettings
-
-from .individual import Individual
-from .lineage import Origin
-from .remap import GenomeMap, Init, normal_init, plan_remap
-from .settings import ControllerSettings
 
 __all__ = ["ForkStart", "fork_population", "same_body"]
 

@@ -1,6 +1,6 @@
 """Body edits that keep what was learned: map a genome from one body's network onto another's.
 
-The network (§7.2.4, :mod:`evolution.network`) is input → hidden → 27 output nodes per joint
+The network (§7.2.4, :mod:`evolution.controllers.network`) is input → hidden → 27 output nodes per joint
 (§7.2.3). Its genome is [W1 | b1 | W2 | b2]. After a body edit, each weight is either tied to
 body elements that exist in both bodies, and keeps its value, or it is new and starts from
 the usual initialisation (N(0, 1) opinions, §6.2, unless the caller passes another):
@@ -19,7 +19,7 @@ edit (dimensions, positions, axes, limits) carries every weight unchanged; remov
 segment and its joint carries every weight of what remains.
 
 Which input belongs to which element is computed here from the variant's public layout
-(:meth:`evolution.variants.Variant.describe`: the parts, their kinds and counts; the layout
+(:meth:`evolution.controllers.inputs.Variant.describe`: the parts, their kinds and counts; the layout
 is all vector parts first, then all scalar parts, each part element after element) and the
 body's ordering rules (segments in tree order without the base; a part ``… (ball joints)``
 has one element per ball joint, ``… (hinges)`` one per hinge, in joint order). The inputs of
@@ -37,19 +37,18 @@ from typing import Callable
 
 import numpy as np
 
+from evolution.controllers.inputs import Variant
+from evolution.controllers.network import NetworkShape
+from evolution.controllers.output import NODES_PER_JOINT
+from evolution.settings import THESIS_VARIANTS, ControllerSettings
 from sim.body import Body, JointType
 from sim.settings import PhysicsSettings
-
-from .network import NetworkShape
-from .output import NODES_PER_JOINT
-from .settings import THESIS_VARIANTS, ControllerSettings
-from .variants import Variant
 
 __all__ = ["REMAPPABLE_VARIANTS", "GenomeMap", "Remapped", "plan_remap", "remap_genome", "remap_population",
            "input_elements", "network_shape", "normal_init"]
 
 #: The variants whose genome is the thesis network alone (§7.2.4); ``cpg`` and ``hybrid``
-#: carry per-leg gait genes (evolution.cpg) that this module does not map.
+#: carry per-leg gait genes (evolution.controllers.cpg) that this module does not map.
 REMAPPABLE_VARIANTS = THESIS_VARIANTS
 #: Input parts that belong to no body element (the same input for every body).
 BODY_FREE_PARTS = ("sin stimulus",)
@@ -60,7 +59,7 @@ Init = Callable[[np.random.Generator, int], np.ndarray]
 
 
 def normal_init(rng: np.random.Generator, n: int) -> np.ndarray:
-    """The usual initialisation: N(0, 1) opinions (§6.2, :func:`evolution.network.random_genome`)."""
+    """The usual initialisation: N(0, 1) opinions (§6.2, :func:`evolution.controllers.network.random_genome`)."""
     return rng.standard_normal(n)
 
 
@@ -70,7 +69,7 @@ def joint_key(j) -> tuple:
 
 
 def network_shape(variant: Variant, body: Body, settings: ControllerSettings) -> NetworkShape:
-    """The network shape :class:`evolution.controller.NeuralController` builds."""
+    """The network shape :class:`evolution.controllers.neural.NeuralController` builds."""
     return NetworkShape(variant.size, settings.hidden, NODES_PER_JOINT * len(body.joints))
 
 

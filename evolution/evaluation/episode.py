@@ -15,17 +15,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from evolution.controllers.factory import make_controller
+from evolution.evaluation.fitness import FitnessRule, Outcome, make_monitor
+from evolution.individual import Evaluation
+from evolution.settings import ControllerSettings
 from sim.episode import Episode
-from sim.parser import parse_body
 from sim.measure import Tracker
+from sim.parser import parse_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
 from sim.trajectory import trajectory_hash
-
-from .controllers import make_controller
-from .fitness import FitnessRule, Outcome, make_monitor
-from .individual import Evaluation
-from .settings import ControllerSettings
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ Genome layout (the thesis' "opinions", §6.2): one flat float64 vector
 
 of length n_hidden·n_in + n_hidden + n_out·n_hidden + n_out.  :func:`unpack` returns
 views into the genome; :func:`pack` inverts it bitwise.  Controllers run the fused policy
-(:mod:`evolution.policy`); :class:`Network` and :func:`forward` are its reference: the
+(:mod:`evolution.controllers.policy`); :class:`Network` and :func:`forward` are its reference: the
 test oracles it is checked against, used nowhere else.
 """
 
@@ -111,7 +111,7 @@ def _sigmoid_inplace(z: np.ndarray) -> np.ndarray:
 
 
 class Network:
-    """The reference network for one genome (§7.2.4), the test oracle of :mod:`evolution.policy`.
+    """The reference network for one genome (§7.2.4), the test oracle of :mod:`evolution.controllers.policy`.
 
     Holds views into ``genome`` (not a copy: changing the genome changes the network)
     and preallocated hidden and output buffers.  ``forward(x)`` returns the internal

@@ -61,15 +61,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evolution.controllers.limits import joint_limits
+from evolution.settings import ControllerSettings
 from sim.body import Body
 from sim.controllers import HOLD_GAIN
 from sim.episode import Episode
 from sim.settings import PhysicsSettings
 from sim.symmetry import Symmetry, find_symmetry
 from sim.world import dof_axes
-
-from .settings import ControllerSettings
-from .variants import joint_limits
 
 CPG_INIT_SIGMA = 0.3  # initial spread of the cpg genes around 0 (hold), gene units
 OSC_UNIT = 0.1  # rad per gene unit of an oscillator's offset and coefficients
@@ -372,7 +371,7 @@ class HybridController:
         settings: ControllerSettings | None = None,
         genome: np.ndarray | None = None,
     ):
-        from .controller import NeuralController
+        from evolution.controllers.neural import NeuralController
 
         self.settings = settings or ControllerSettings()
         self.cpg = CpgController(body, physics, self.settings)

@@ -45,12 +45,11 @@ import zlib
 
 import numpy as np
 
-from .breeding import Marks, NoPicks
-from .family import Generation
-from .individual import Individual
-from .settings import EvolutionSettings
-from .genome import GenomeSpace, new_rng, rng_from
-
+from evolution.genome import GenomeSpace, new_rng, rng_from
+from evolution.individual import Individual
+from evolution.settings import EvolutionSettings
+from evolution.strategies.family import Generation
+from evolution.strategies.marks import Marks, NoPicks
 
 _WRITE_ONLY = ("ary", "_tell2_args", "pop_sorted")
 """Attributes of ``cma.CMAEvolutionStrategy`` (cma 4) that ask/tell write and neither reads

@@ -1,0 +1,56 @@
+"""Human marks pending for the next breeding, and what a person can do to an individual.
+
+Favour, elite and veto (§8.1.1 and §8.3.1 suggest human evaluation; docs/design.md §7): the
+strategies read them when they breed (:mod:`evolution.strategies.breeding` for the family model
+and the GA, :mod:`evolution.strategies.cmaes` for CMA-ES).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from evolution.individual import Individual
+
+MARKS = ("favour", "elite", "veto")
+ACTIONS = MARKS + ("clear",)  # what a person can do to an individual (SPEC §7)
+
+
+class NoPicks(Exception):
+    """Aesthetic mode (SPEC §7) with nothing picked yet: the next generation cannot be bred."""
+
+
+@dataclass
+class Marks:
+    """Human marks pending for the next breeding (each list without duplicates by key)."""
+
+    favour: list[Individual] = field(default_factory=list)
+    elite: list[Individual] = field(default_factory=list)
+    veto: list[Individual] = field(default_factory=list)
+
+    def apply(self, action: str, ind: Individual) -> None:
+        """favour / elite / veto / clear on one individual; a new mark replaces an old one."""
+        self.clear(ind)
+        if action == "favour":
+            self.favour.append(ind)
+        elif action == "elite":
+            self.elite.append(ind)
+        elif action == "veto":
+            self.veto.append(ind)
+        elif action != "clear":
+            raise ValueError(f"unknown action {action!r}; choose one of {', '.join(ACTIONS)}")
+
+    def clear(self, ind: Individual) -> None:
+        k = ind.key
+        self.favour = [i for i in self.favour if i.key != k]
+        self.elite = [i for i in self.elite if i.key != k]
+        self.veto = [i for i in self.veto if i.key != k]
+
+    def mark_of(self, ind: Individual) -> str | None:
+        k = ind.key
+        for name in MARKS:
+            if any(i.key == k for i in getattr(self, name)):
+                return name
+        return None
+
+    def __bool__(self) -> bool:
+        return bool(self.favour or self.elite or self.veto)
