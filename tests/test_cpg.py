@@ -47,11 +47,17 @@ def genes(ctl, **named) -> np.ndarray:
 
 def test_the_humanoid_cpg_genome_layout_matches_the_readme():
     lay = CpgLayout(body("humanoid"))
-    kinds = [o.kind for o in lay.oscillators]
+    kinds = {grp: [o.kind for o in lay.oscillators if o.group == grp] for grp in ("legs", "trunk", "arms")}
     # legs: hips 3 + knee 1 + ankle 3 pairs; waist -> pelvis and waist -> lower chest: pitch
     # symmetric, roll and yaw antisymmetric
-    assert kinds.count("pair") == 7 and kinds.count("symmetric") == 2 and kinds.count("antisymmetric") == 4
-    assert lay.length == 2 + 7 * 3 + 2 * 3 + 4 * 2 + len(REFLEXES) == 45
+    legs = kinds["legs"]
+    assert legs.count("pair") == 7 and legs.count("symmetric") == 2 and legs.count("antisymmetric") == 4
+    assert lay.legacy_length == 2 + 7 * 3 + 2 * 3 + 4 * 2 + len(REFLEXES) == 45
+    # trunk: lower -> upper chest, upper chest -> neck, neck -> head; arms: shoulder 3, elbow 1, wrist 3
+    assert kinds["trunk"].count("symmetric") == 3 and kinds["trunk"].count("antisymmetric") == 6
+    assert kinds["arms"] == ["pair"] * 7
+    assert lay.length == 45 + 3 * 3 + 6 * 2 + 7 * 3 + 1 == 88  # + the turn gene
+    assert lay.turn_gene == 87 and sorted(lay.turn_dofs.tolist()) == [11, 14, 33, 36]  # hip and ankle yaw
     hybrid = HybridController(body("humanoid"))
     text = (REPO / "README.md").read_text()
     rows = dict(re.findall(r"^\|\s*`(cpg|hybrid)`\s*\|\s*[^|]*\|\s*(\d+)\s*\|", text, flags=re.M))
@@ -117,7 +123,33 @@ def test_left_and_right_are_mirror_images_half_a_period_apart():
         # the left is the right's mirror image (sign -1 for hip pitch) half a period later
         assert later[12] == pytest.approx(-now[9], abs=1e-9)
         assert later[25] == pytest.approx(now[24], abs=1e-9)
-        assert now[0] == 0.0 and now[19] == 0.0  # not oscillating: held at rest
+        assert now[0] == 0.0 and now[19] == 0.0  # their genes 0: held at rest
+
+
+def test_arms_hang_and_swing_mirrored_and_the_turn_gene_is_antisymmetric():
+    b = body("humanoid")
+    ctl = CpgController(b, PHYS)
+    lay = ctl.layout
+    arm = {o.dof: o for o in lay.oscillators if o.group == "arms"}
+    shoulder = arm[19]  # the right shoulder's up/down DOF; its mirror is 22
+    assert shoulder.left == 22
+    g = genes(ctl)
+    g[shoulder.genes[0]] = -3.0  # offset: 0.9 rad down
+    g[shoulder.genes[1]] = 1.0  # and a swing
+    g[lay.turn_gene] = 2.0
+    ctl.set_genome(g)
+    ep = episode("humanoid")
+    now = targets_at(ctl, ep, 0)
+    assert now[19] == pytest.approx(-0.9) and now[22] == pytest.approx(shoulder.sign * -0.9)
+    t = 0.1
+    later = targets_at(ctl, ep, 10)
+    assert later[19] == pytest.approx(-0.9 + 0.3 * math.sin(ctl.omega * t))
+    assert later[22] == pytest.approx(shoulder.sign * (-0.9 - 0.3 * math.sin(ctl.omega * t)))
+    # the turn: the same world-yaw offset on both hips (their mirror sign is -1), 0.05 rad per unit
+    assert now[11] == pytest.approx(0.1) and now[14] == pytest.approx(0.1)
+    # the layout of the legs-only genome is this one's prefix: padded, the same motion
+    short = np.random.default_rng(0).normal(0.0, 0.3, lay.legacy_length)
+    assert np.array_equal(lay.extend(short)[:45], short) and not np.any(lay.extend(short)[45:])
 
 
 def test_central_dofs_obey_the_mirror_rule():

@@ -14,9 +14,16 @@ motion — that the AI learns to adapt. Variant ``cpg`` is that animation, evolv
   at 2f (``offset + a·sin 4πft + b·cos 4πft``), an antisymmetric one (roll, yaw, s = −1)
   only at f and about 0 (``a·sin + b·cos``, no offset). Unpaired DOFs of an asymmetric
   body get a free oscillator at f;
-* the oscillating DOFs are those of the joints on the paths from the base to the feet
-  (the legs) and the joints of the base segment itself (the humanoid's waist → pelvis
-  and waist → lower chest); every other DOF is held at rest (target 0);
+* every DOF oscillates, in three gene groups (:data:`GROUPS`): ``legs`` — the joints on
+  the paths from the base to the feet and the joints of the base segment itself (the
+  humanoid's waist → pelvis and waist → lower chest); ``trunk`` — the other DOFs on the
+  sagittal plane (chest, neck); ``arms`` — every other mirror pair (shoulders, elbows).
+  Each group has its own unit (rad per gene unit) and initial spread, so that the first
+  population holds visibly different postures and arm swings while its legs stay close to
+  a stance that stands (measured in the README);
+* one *turn* gene breaks the mirror symmetry (a symmetric gait cannot turn): it adds an
+  antisymmetric offset to the legs' yaw DOFs (rest axis within 30° of vertical), so a
+  positive value turns the walker to its left;
 * balance reflexes shift the targets of the legs' hip and ankle joints in proportion to
   eight measured features, each gain evolved: ankle pitch ← the horizontal offset and
   velocity of the centre of mass relative to the feet (forward), hip pitch ← the trunk's
@@ -29,8 +36,8 @@ motion — that the AI learns to adapt. Variant ``cpg`` is that animation, evolv
 * the targets are clipped to the joint limits and driven through the velocity servos:
   ``v = k · (target − angle)``, k the evolved servo gain.
 
-With every gene 0 (amplitudes 0, offsets at rest, no reflexes, k = 10/s) this *is* the
-``hold`` controller, bit for bit: evolution starts from a body that stands.
+With every gene 0 (amplitudes 0, offsets at rest, no reflexes, no turn, k = 10/s) this *is*
+the ``hold`` controller, bit for bit: evolution starts from a body that stands.
 
 Genome (gene units chosen so that 1 is a large but plausible value; the initial
 population spreads :data:`CPG_INIT_SIGMA` around 0):
@@ -40,11 +47,17 @@ genes                 meaning                                         1 unit
 ====================  ==============================================  ===============
 0                     frequency f = f₀ · exp(0.3 g)                   ×1.35
 1                     servo gain k = 10/s · exp(0.5 g)                ×1.65
-2 …                   oscillators: (offset, a, b) per right/central-  0.1 rad
-                      symmetric/unpaired DOF, (a, b) per central-
-                      antisymmetric DOF, in DOF order
-last 8                reflex gains, in :data:`REFLEXES` order         see the table
+2 …                   ``legs`` oscillators: (offset, a, b) per right/ 0.1 rad
+                      central-symmetric/unpaired DOF, (a, b) per
+                      central-antisymmetric DOF, in DOF order
+next 8                reflex gains, in :data:`REFLEXES` order         see the table
+then                  ``trunk`` oscillators, likewise                 0.1 rad
+then                  ``arms`` oscillators, likewise                  0.3 rad
+last                  turn: yaw offset of the legs, antisymmetric     0.05 rad
 ====================  ==============================================  ===============
+
+The genome of the layout before the trunk, arm and turn genes (legs and reflexes only) is
+this genome's prefix: :meth:`CpgLayout.extend` pads it with zeros (the same motion).
 
 Variant ``hybrid`` (:class:`HybridController`) is the same plus a network of the thesis'
 kind (§7.2; input variant ``ControllerSettings.hybrid_input``) whose output, scaled by
@@ -71,7 +84,26 @@ from sim.symmetry import Symmetry, find_symmetry
 from sim.world import dof_axes
 
 CPG_INIT_SIGMA = 0.3  # initial spread of the cpg genes around 0 (hold), gene units
-OSC_UNIT = 0.1  # rad per gene unit of an oscillator's offset and coefficients
+OSC_UNIT = 0.1  # rad per gene unit of a leg oscillator's offset and coefficients
+
+
+@dataclass(frozen=True)
+class Group:
+    """A group of oscillators: its unit and its initial spread relative to CPG_INIT_SIGMA."""
+
+    unit: float  # rad per gene unit of offset and coefficients
+    offset_scale: float  # relative initial spread of the offsets
+    swing_scale: float  # relative initial spread of the coefficients a, b
+
+
+#: the legs, reflexes, frequency and gain spread narrowly (most of generation 0 stands 3 s),
+#: trunk and arms widely (visibly different postures): measured by
+#: ``tests/benchmarks/bench_gen0_styles.py``, figures in the README
+GROUPS = {"legs": Group(OSC_UNIT, 0.35, 0.35), "trunk": Group(0.1, 1.0, 1.0), "arms": Group(0.3, 2.0, 1.5)}
+TURN_UNIT = 0.05  # rad of antisymmetric leg-yaw offset per gene unit
+TURN_SCALE = 1.0  # relative initial spread of the turn gene
+REFLEX_SCALE = 0.5  # relative initial spread of the reflex gains
+BASE_SCALE = 0.5  # relative initial spread of the frequency and servo-gain genes
 FREQ_UNIT = 0.3  # f = f0 exp(FREQ_UNIT g)
 GAIN_UNIT = 0.5  # k = HOLD_GAIN exp(GAIN_UNIT g)
 AXIS_COS = math.cos(math.radians(30.0))  # a "pitch" axis is within 30° of the lateral axis
@@ -102,6 +134,7 @@ class Oscillator:
     left: int  # the mirrored DOF of a pair, else -1
     sign: float  # the pair's sign convention (1 otherwise)
     genes: tuple[int, ...]  # (offset, a, b) or (a, b)
+    group: str = "legs"  # a key of GROUPS
 
 
 def leg_chains(body: Body) -> list[list[int]]:
@@ -127,23 +160,12 @@ class CpgLayout:
         self.symmetry = sym
         chains = leg_chains(body)
         joints = sorted({k for c in chains for k in c} | {k for k, j in enumerate(body.joints) if j.parent == body.base})
-        dofs = {i for k in joints for i in sym.joint_dofs[k]}
-        dofs |= {sym.dof_partner[i] for i in dofs if sym.dof_partner[i] >= 0}
-        lefts = {l for _, l, _ in sym.dof_pairs}
+        legs = {i for k in joints for i in sym.joint_dofs[k]}
+        legs |= {sym.dof_partner[i] for i in legs if sym.dof_partner[i] >= 0}
+        self.lefts = {l for _, l, _ in sym.dof_pairs}
         self.oscillators: list[Oscillator] = []
-        g = 2
-        for i in sorted(dofs):
-            p, s = sym.dof_partner[i], sym.dof_sign[i]
-            if i in lefts:
-                continue
-            if p == i and s < 0:
-                self.oscillators.append(Oscillator("antisymmetric", i, -1, 1.0, (g, g + 1)))
-                g += 2
-                continue
-            kind = "symmetric" if p == i else ("unpaired" if p < 0 else "pair")
-            self.oscillators.append(Oscillator(kind, i, p if kind == "pair" else -1, s if kind == "pair" else 1.0,
-                                               (g, g + 1, g + 2)))
-            g += 3
+        g = self._add_oscillators(sorted(legs), "legs", 2)
+        self.legacy_length = None  # set below: the legs-and-reflexes genome's length
         # reflexes: per leg, its hip and ankle joints' pitch / roll DOFs
         shared = {k for a, ca in enumerate(chains) for b, cb in enumerate(chains) if a != b for k in set(ca) & set(cb)}
         roles = []
@@ -153,8 +175,27 @@ class CpgLayout:
                 roles.append({"hip": unshared[0], "ankle": c[-1]})
         self.n_reflex = len(REFLEXES) if roles else 0
         self.reflex_genes = tuple(range(g, g + self.n_reflex))
-        self.length = g + self.n_reflex
+        g += self.n_reflex
+        self.legacy_length = g
+        rest = [i for i in range(body.dof) if i not in legs]
+        g = self._add_oscillators([i for i in rest if sym.dof_partner[i] == i], "trunk", g)
+        g = self._add_oscillators([i for i in rest if sym.dof_partner[i] != i], "arms", g)
+        # the turn gene: the legs' yaw DOFs (right / unpaired +1, left −s: antisymmetric)
+        yaw = {}
+        for role in roles:
+            for jrole in ("hip", "ankle"):
+                i = self.role_dof(role[jrole], "yaw")
+                if i is not None:
+                    yaw[i] = 1.0
+        for i in list(yaw):
+            if i in self.lefts:
+                yaw[i] = -sym.dof_sign[i]
+        self.turn_dofs = np.array(sorted(yaw), dtype=np.intp)
+        self.turn_signs = np.array([yaw[i] for i in sorted(yaw)])
+        self.turn_gene = g if len(yaw) else None
+        self.length = g + (1 if len(yaw) else 0)
         side = {l: s for _, l, s in sym.dof_pairs}  # a left DOF -> its pair's sign convention
+        lefts = self.lefts
         entries: dict[int, np.ndarray] = {}
         for role in roles:
             for r, (_, jrole, drole, feat, unit) in enumerate(REFLEXES):
@@ -175,10 +216,47 @@ class CpgLayout:
         self.reflex_matrix = (np.array([entries[i] for i in sorted(entries)]) if entries
                               else np.zeros((0, len(REFLEXES))))
 
+    def _add_oscillators(self, dofs: list[int], group: str, g: int) -> int:
+        """Oscillators for these DOFs (the right one of each pair), genes from g on."""
+        sym = self.symmetry
+        for i in dofs:
+            p, s = sym.dof_partner[i], sym.dof_sign[i]
+            if i in self.lefts:
+                continue
+            if p == i and s < 0:
+                self.oscillators.append(Oscillator("antisymmetric", i, -1, 1.0, (g, g + 1), group))
+                g += 2
+                continue
+            kind = "symmetric" if p == i else ("unpaired" if p < 0 else "pair")
+            self.oscillators.append(Oscillator(kind, i, p if kind == "pair" else -1, s if kind == "pair" else 1.0,
+                                               (g, g + 1, g + 2), group))
+            g += 3
+        return g
+
+    def gene_scale(self) -> np.ndarray:
+        """Relative initial spread of each gene (:data:`GROUPS`; 1 for frequency, gain, reflexes)."""
+        scale = np.ones(self.length)
+        scale[:2] = BASE_SCALE
+        scale[list(self.reflex_genes)] = REFLEX_SCALE
+        for o in self.oscillators:
+            grp = GROUPS[o.group]
+            scale[list(o.genes[-2:])] = grp.swing_scale
+            if len(o.genes) == 3:
+                scale[o.genes[0]] = grp.offset_scale
+        if self.turn_gene is not None:
+            scale[self.turn_gene] = TURN_SCALE
+        return scale
+
+    def extend(self, genome: np.ndarray) -> np.ndarray:
+        """A genome of the legs-and-reflexes layout (its prefix) padded with zeros: the same motion."""
+        if genome.shape == (self.legacy_length,) and self.legacy_length != self.length:
+            return np.concatenate([genome, np.zeros(self.length - self.legacy_length)])
+        return genome
+
     def role_dof(self, joint: int, role: str) -> int | None:
-        """The joint's DOF whose rest axis is the lateral (pitch) or forward (roll) axis."""
+        """The joint's DOF whose rest axis is the lateral (pitch), forward (roll) or vertical (yaw) axis."""
         axes = dof_axes(self.body.joints[joint])
-        comp = 1 if role == "pitch" else 0
+        comp = {"pitch": 1, "roll": 0, "yaw": 2}[role]
         best = int(np.argmax(np.abs(axes[:, comp])))
         if abs(axes[best, comp]) < AXIS_COS:
             return None
@@ -194,10 +272,13 @@ class CpgLayout:
                     "symmetric": f"DOF {o.dof} on the sagittal plane, symmetric: at 2f",
                     "antisymmetric": f"DOF {o.dof} on the sagittal plane, antisymmetric: at f about 0",
                     "unpaired": f"DOF {o.dof}, no mirror image"}[o.kind]
-            out.append({"genes": list(o.genes), "what": f"{names} ({OSC_UNIT} rad/unit): {what}"})
+            out.append({"genes": list(o.genes), "what": f"{o.group}: {names} ({GROUPS[o.group].unit} rad/unit): {what}"})
         for g, (name, *_rest, unit) in zip(self.reflex_genes, REFLEXES):
             out.append({"genes": [g], "what": f"reflex {name} ({unit}/unit)"})
-        return out
+        if self.turn_gene is not None:
+            out.append({"genes": [self.turn_gene],
+                        "what": f"turn: antisymmetric yaw offset of DOFs {self.turn_dofs.tolist()} ({TURN_UNIT} rad/unit)"})
+        return sorted(out, key=lambda d: d["genes"][0])
 
 
 class CpgController:
@@ -239,6 +320,8 @@ class CpgController:
         self._feat_index = np.array([FEATURES.index(r[3]) for r in REFLEXES], dtype=np.intp)
         self._features = np.zeros(len(FEATURES))
         self._rest = np.zeros(len(FEATURES))
+        self._tdofs = self.layout.turn_dofs
+        self._turn = np.zeros(len(self._tdofs))
         self._target = np.zeros(self.dof)
         self._q = np.zeros(self.dof)
         self._v = np.zeros(self.dof)
@@ -254,11 +337,11 @@ class CpgController:
 
     @property
     def gene_scale(self) -> np.ndarray:
-        """Relative initial spread per gene (all 1: the units are chosen for it)."""
-        return np.ones(self.genome_length)
+        """Relative initial spread per gene (:meth:`CpgLayout.gene_scale`)."""
+        return self.layout.gene_scale()
 
     def random_genome(self, rng: np.random.Generator) -> np.ndarray:
-        return rng.normal(0.0, self.init_sigma, self.genome_length)
+        return rng.normal(0.0, self.init_sigma, self.genome_length) * self.gene_scale
 
     def set_genome(self, genome: np.ndarray) -> None:
         if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.shape != (self.genome_length,):
@@ -270,9 +353,9 @@ class CpgController:
         def fill(oscs, o, a, b):
             n = len(oscs)
             for k, osc in enumerate(oscs):
-                gs = osc.genes
-                off = g[gs[0]] * OSC_UNIT if len(gs) == 3 else 0.0
-                ca, cb = g[gs[-2]] * OSC_UNIT, g[gs[-1]] * OSC_UNIT
+                gs, unit = osc.genes, GROUPS[osc.group].unit
+                off = g[gs[0]] * unit if len(gs) == 3 else 0.0
+                ca, cb = g[gs[-2]] * unit, g[gs[-1]] * unit
                 o[k], a[k], b[k] = off, ca, cb
             lefts = [osc for osc in oscs if osc.kind == "pair"]
             for m, osc in enumerate(lefts):  # the mirror image, half a period later
@@ -284,6 +367,8 @@ class CpgController:
         if self.layout.n_reflex:
             gains = g[list(self.layout.reflex_genes)]
             np.multiply(self.layout.reflex_matrix, gains, out=self._rmat)
+        tg = self.layout.turn_gene
+        self._turn = self.layout.turn_signs * (TURN_UNIT * float(g[tg])) if tg is not None else self._turn
         self.genome = genome
 
     # ---- the controller protocol ------------------------------------------------------
@@ -346,6 +431,8 @@ class CpgController:
             np.take(self._features, self._feat_index, out=feat)
             np.dot(self._rmat, feat, out=self._rbuf)
             tg[self._rdofs] += self._rbuf
+        if len(self._tdofs):
+            tg[self._tdofs] += self._turn
         np.minimum(tg, self._hi, out=tg)
         np.maximum(tg, self._lo, out=tg)
         return tg

@@ -2,7 +2,7 @@
 
     python tests/benchmarks/bench_walking.py [--minutes 10] [--seeds 0 1 2] [--configs walk cpg/family ...]
                                              [--workers 2] [--save-best bodies/walker.genome.json]
-                                             [--rows rows.json] [--json]
+                                             [--rows rows.json] [--json] [--until-walk]
 
 Every configuration × seed is a real run (the runner, the store, a process pool of
 ``--workers``) on the humanoid, stopped when its budget of ``--minutes`` of wall-clock
@@ -107,7 +107,7 @@ def config_for(spec: str, body, seed: int) -> RunConfig:
     return replace(cfg, physics=replace(cfg.physics, **walk.physics_overrides()))
 
 
-def bench(spec: str, seed: int, minutes: float, workers: int, data: Path, body) -> dict:
+def bench(spec: str, seed: int, minutes: float, workers: int, data: Path, body, until_walk: bool = False) -> dict:
     cfg = config_for(spec, body, seed)
     store = Store(data)
     run_id = store.create_run(cfg)
@@ -135,6 +135,8 @@ def bench(spec: str, seed: int, minutes: float, workers: int, data: Path, body) 
             if m.upright_s >= ENDURANCE_S - 1e-9:
                 done = sum(s.evaluations for s in store.generations(run_id))
                 walked.update(generation=g, evaluations=done, minutes=(clock.used()) / 60.0)
+                if until_walk:
+                    runner.stop()
 
         def on_progress(self, *a):
             pass
@@ -212,6 +214,7 @@ def main() -> None:
     ap.add_argument("--save-best", default=None, help="write the best walker (by forward_m) as a genome file")
     ap.add_argument("--rows", default=None, help="also write the rows as JSON to this file")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--until-walk", action="store_true", help="stop a row at its first elite that meets the target")
     args = ap.parse_args()
     body = load_body(REPO / "bodies" / "humanoid.body")
     rows = []
@@ -219,7 +222,7 @@ def main() -> None:
         for spec in expand(args.configs):
             for seed in args.seeds:
                 data = Path(tmp) / f"{spec.replace('/', '_')}-{seed}"
-                r = bench(spec, seed, args.minutes, args.workers, data, body)
+                r = bench(spec, seed, args.minutes, args.workers, data, body, args.until_walk)
                 rows.append(r)
                 print(fmt(r) if not args.json else json.dumps(r), file=sys.stderr, flush=True)
                 if args.rows:
