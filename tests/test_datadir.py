@@ -1,16 +1,23 @@
-"""Data-directory faults are one line each and lose nothing (issue: hostile pages and bad input)."""
+"""Data-directory faults are one line each and lose nothing: a file that is not a store is
+refused, read-only, and left as it was, byte for byte."""
 
 from __future__ import annotations
 
 import errno
+import hashlib
+import random
+import re
 import sqlite3
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
 from app.runs.datadir import DataDirBusy, DataDirError, DataDirLock, check_database, prepare
+
+REPO = Path(__file__).resolve().parent.parent
 
 
 def test_data_that_is_a_file(tmp_path):
@@ -47,33 +54,119 @@ def test_a_fine_directory_is_created_and_left_clean(tmp_path):
     assert d.is_dir() and list(d.iterdir()) == []
 
 
-def _real_db(path):
+def _other_db(path, wal: bool = False):
+    """Another program's SQLite database: one table of its own, 2000 rows."""
     db = sqlite3.connect(path)
+    if wal:
+        db.execute("PRAGMA journal_mode=WAL")
     db.execute("CREATE TABLE t (x INTEGER, y TEXT)")
     db.executemany("INSERT INTO t VALUES (?, ?)", [(i, "row %d" % i * 20) for i in range(2000)])
     db.commit()
     db.close()
 
 
-def test_a_good_or_missing_database_passes(tmp_path):
-    check_database(tmp_path / "missing.sqlite")
-    _real_db(tmp_path / "good.sqlite")
-    check_database(tmp_path / "good.sqlite")
+@pytest.fixture(scope="module")
+def store_bytes(tmp_path_factory):
+    """A real store (small body, smoke preset, two generations), closed: (its bytes, the
+    first page of a store whose schema is in its WAL, as SQLite leaves a new WAL database
+    before its first checkpoint: what a copy of the ``.sqlite`` alone was before stores
+    were made whole and closed checkpointed)."""
+    from app.runs.config import RunConfig
+    from app.runs.migrations import migrate
+    from app.runs.runner import Runner
+    from app.runs.store import DB_NAME, Store
+    from evolution.evaluation.serial import SerialEvaluator
+    from sim.parser import load_body
+
+    d = tmp_path_factory.mktemp("store")
+    small = load_body(REPO / "bodies" / "small.body")
+    store = Store(d)
+    cfg = RunConfig.from_preset(small.name, small.source, "smoke", "sin", 0, 2)
+    ev = SerialEvaluator(cfg.eval_context())
+    try:
+        assert Runner(store, store.create_run(cfg), ev).run() == "finished"
+    finally:
+        ev.close()
+    assert store.close()
+    assert not (d / (DB_NAME + "-wal")).exists()
+    raw = sqlite3.connect(d / "raw.sqlite", isolation_level=None)
+    raw.execute("PRAGMA journal_mode=WAL")
+    migrate(raw)
+    first_page = (d / "raw.sqlite").read_bytes()
+    raw.close()
+    assert len(first_page) == 4096
+    return (d / DB_NAME).read_bytes(), first_page
 
 
-def test_a_garbage_database_is_refused(tmp_path):
+def test_a_store_a_missing_or_an_empty_file_passes(tmp_path, store_bytes):
+    assert check_database(tmp_path / "missing.sqlite") is False
+    (tmp_path / "empty.sqlite").write_bytes(b"")
+    assert check_database(tmp_path / "empty.sqlite") is False
+    (tmp_path / "store.sqlite").write_bytes(store_bytes[0])
+    assert check_database(tmp_path / "store.sqlite") is True
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.sqlite", "store.sqlite"]  # nothing beside
+
+
+def _untouched(path, fault: str):
+    """``check_database(path)`` and ``Store`` refuse it with ``fault``; its bytes and its
+    directory's files are as they were."""
+    from app.runs.store import Store
+
+    digest, listing = hashlib.sha256(path.read_bytes()).hexdigest(), sorted(p.name for p in path.parent.iterdir())
+    with pytest.raises(DataDirError, match=f"{re.escape(str(path))} is not a usable evolab database .*{fault}"):
+        check_database(path)
+    if path.name == "evolab.sqlite":
+        with pytest.raises(DataDirError, match=fault):
+            Store(path.parent)
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == digest
+    assert sorted(p.name for p in path.parent.iterdir()) == listing
+
+
+HOSTILE = {
+    "text": (lambda s, o: b"this is not sqlite" * 100, "not an SQLite file"),
+    "random bytes": (lambda s, o: random.Random(1).randbytes(40000), "not an SQLite file"),
+    "the header cut": (lambda s, o: s[:60], "cut short: 60 bytes"),
+    "its first page": (lambda s, o: s[:4096], "cut short: 4096 of the"),
+    "cut mid-page": (lambda s, o: s[: len(s) // 2 + 1234], "cut short"),
+    "the first page, WAL gone": (lambda s, o: o, "no tables"),
+}
+
+
+@pytest.mark.parametrize("kind", list(HOSTILE))
+def test_a_file_that_is_not_a_store_is_refused_and_left_as_it_was(tmp_path, store_bytes, kind):
+    make, fault = HOSTILE[kind]
     p = tmp_path / "evolab.sqlite"
-    p.write_bytes(b"this is not sqlite" * 100)
-    with pytest.raises(DataDirError, match="not a usable evolab database"):
+    p.write_bytes(make(*store_bytes))
+    _untouched(p, fault)
+
+
+@pytest.mark.parametrize("wal", [False, True])
+def test_another_programs_database_is_refused_and_left_as_it_was(tmp_path, wal):
+    p = tmp_path / "evolab.sqlite"
+    _other_db(p, wal)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["evolab.sqlite"]
+    _untouched(p, "another program's SQLite file, with tables t")
+
+
+def test_a_store_cut_anywhere_is_refused(tmp_path, store_bytes):
+    data, _ = store_bytes
+    page = int.from_bytes(data[16:18], "big")
+    assert len(data) % page == 0 and len(data) // page > 20
+    p = tmp_path / "cut.sqlite"
+    for n in sorted({k * page + o for k in range(len(data) // page) for o in (0, 1, 100, page // 2, page - 1)} - {0}):
+        p.write_bytes(data[:n])
+        with pytest.raises(DataDirError, match="not a usable evolab database"):
+            check_database(p)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["cut.sqlite"]
+
+
+def test_a_wal_beside_a_missing_or_empty_main_file_is_refused(tmp_path, store_bytes):
+    p = tmp_path / "evolab.sqlite"
+    (tmp_path / "evolab.sqlite-wal").write_bytes(b"\x37\x7f\x06\x82" + bytes(60))
+    with pytest.raises(DataDirError, match="is missing but evolab.sqlite-wal is beside it"):
         check_database(p)
-
-
-def test_a_truncated_database_is_refused(tmp_path):
-    p = tmp_path / "evolab.sqlite"
-    _real_db(p)
-    data = p.read_bytes()
-    p.write_bytes(data[: len(data) // 2])
-    with pytest.raises(DataDirError, match="corrupt|not a usable"):
+    p.write_bytes(b"")
+    with pytest.raises(DataDirError, match="is empty but evolab.sqlite-wal is beside it"):
         check_database(p)
 
 

@@ -2,11 +2,18 @@
 
 Every fault a user can meet here is one readable line (a :class:`DataDirError`), never a
 traceback: ``--data`` that is a file, that cannot be created or written (permissions, a
-read-only file system), a database file that is corrupt or truncated (SQLite's own
-``PRAGMA integrity_check``, read-only, before the store opens it for writing), or a data
+read-only file system), a database file that is not a valid evolab store, or a data
 directory another ``evolab serve`` is using (one server per data directory: an exclusive
 ``flock`` on ``DIR/evolab.lock`` that names the holder's PID; the kernel drops it when the
 holder dies, so a killed server never leaves a stale lock).
+
+A database file is judged read-only before anything opens it for writing
+(:func:`check_database`): only a missing or an empty (0-byte) file may become a new store.
+Anything else must be an SQLite file whole to the length its header gives, pass SQLite's
+``quick_check`` and hold the store's tables at a known schema version; otherwise it is
+refused and left as it was, byte for byte, with no ``-wal``, ``-shm`` or journal created
+beside it (without a ``-wal`` it is read with ``immutable=1``, which opens no side file;
+with one it is a store in use or after a kill, read through its WAL).
 """
 
 from __future__ import annotations
@@ -15,8 +22,11 @@ import errno
 import fcntl
 import os
 import sqlite3
+from contextlib import contextmanager
 from pathlib import Path
+from urllib.parse import quote
 
+from . import migrations
 from .errors import UserError
 
 LOCK_NAME = "evolab.lock"
@@ -59,27 +69,105 @@ def prepare(data_dir: str | os.PathLike) -> Path:
     return d
 
 
-def check_database(db_path: str | os.PathLike) -> None:
-    """Refuse a database file that SQLite cannot read or that fails its integrity check
-    (opened read-only, so a broken file is never made worse). A missing file is fine."""
-    p = Path(db_path)
-    if not p.exists():
-        return
-    if p.is_dir():
-        raise DataDirError(f"{p} is a directory, not a database file")
+SQLITE_MAGIC = b"SQLite format 3\x00"
+_FRESH = "; move it away to start a fresh store"
+
+
+def side_files(db_path: Path) -> tuple[Path, Path, Path]:
+    """The ``-wal``, ``-shm`` and ``-journal`` files SQLite keeps beside a database."""
+    return tuple(db_path.with_name(db_path.name + s) for s in ("-wal", "-shm", "-journal"))
+
+
+def _header_fault(p: Path, in_use: bool) -> str | None:
+    """Why the file's first bytes are not a whole SQLite database, or None (its length is
+    compared with its header's only when no WAL is beside it: a checkpoint in progress writes
+    the header before the pages that extend the file)."""
+    size = p.stat().st_size
+    with open(p, "rb") as f:
+        head = f.read(100)
+    if not (head.startswith(SQLITE_MAGIC) or SQLITE_MAGIC.startswith(head)):
+        return "not an SQLite file"
+    if len(head) < 100:
+        return f"cut short: {size} bytes, less than the 100-byte header"
+    page = int.from_bytes(head[16:18], "big")
+    page = 65536 if page == 1 else page
+    pages = int.from_bytes(head[28:32], "big")
+    if not in_use and pages and head[24:28] == head[92:96] and size < pages * page:  # the header's size is valid
+        return f"cut short: {size} of the {pages * page} bytes its header gives"
+    return None
+
+
+def _inspect(p: Path, uri: str) -> str | None:
+    """Why the database at ``uri`` (read-only) is not a store, or None; raises StoreTooNew."""
     try:
-        db = sqlite3.connect(f"file:{p}?mode=ro", uri=True, timeout=30)
+        db = sqlite3.connect(uri, uri=True, timeout=30)
     except sqlite3.Error as e:
-        raise DataDirError(f"cannot open the database {p}: {e}") from None
+        return str(e)
     try:
-        rows = db.execute("PRAGMA integrity_check(1)").fetchall()
+        check = db.execute("PRAGMA quick_check(1)").fetchall()
+        if not check or check[0][0] != "ok":
+            return f"corrupt: SQLite quick check says {check[0][0] if check else 'nothing'}"
+        have = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        have.discard("sqlite_sequence")
+        v = db.execute("PRAGMA user_version").fetchone()[0]
     except sqlite3.DatabaseError as e:
-        raise DataDirError(f"{p} is not a usable evolab database ({e}); move it away to start a fresh store") from None
+        return str(e)
     finally:
         db.close()
-    if not rows or rows[0][0] != "ok":
-        detail = rows[0][0] if rows else "no answer"
-        raise DataDirError(f"{p} is corrupt (SQLite integrity check: {detail}); move it away to start a fresh store")
+    if not have:
+        return "it has no tables: cut short, or the first page of a store whose -wal file is gone"
+    missing = migrations.TABLES - have
+    if missing == migrations.TABLES:
+        return f"another program's SQLite file, with tables {', '.join(sorted(have)[:5])}"
+    if missing:
+        return f"tables missing: {', '.join(sorted(missing))}"
+    if v > migrations.VERSION:
+        raise migrations.StoreTooNew(f"{p} has schema version {v}; this evolab knows up to {migrations.VERSION}"
+                                     " (a newer evolab wrote it)")
+    return None
+
+
+def check_database(db_path: str | os.PathLike) -> bool:
+    """True if ``db_path`` is an evolab store, False if it may become a new one (missing or
+    0 bytes); otherwise DataDirError (StoreTooNew for a newer schema), and the file and its
+    directory are as they were."""
+    p = Path(db_path)
+    wal, shm, _ = side_files(p)
+    if p.is_dir():
+        raise DataDirError(f"{p} is a directory, not a database file")
+    if not p.exists() or p.stat().st_size == 0:
+        if wal.exists() and wal.stat().st_size > 0:
+            raise DataDirError(f"{p} is {'missing' if not p.exists() else 'empty'} but {wal.name} is beside it"
+                               f" (a store that lost its main file?); move {wal.name} away to start a fresh store")
+        return False
+    in_use = wal.exists()  # a store open elsewhere, or after a kill: read it through its WAL
+    had_shm = shm.exists()
+    try:
+        fault = _header_fault(p, in_use)
+    except OSError as e:
+        raise DataDirError(f"cannot read the database {p}: {_why(e)}") from None
+    if fault is None:
+        uri = f"file:{quote(str(p.resolve()))}?mode=ro" + ("" if in_use else "&immutable=1")
+        fault = _inspect(p, uri)
+        if fault is not None and not in_use and wal.exists():  # opened meanwhile: look again, properly
+            fault = _inspect(p, f"file:{quote(str(p.resolve()))}?mode=ro")
+        if fault is not None and in_use and not had_shm:
+            shm.unlink(missing_ok=True)  # the read-only look created it; a refused file keeps nothing new
+    if fault is not None:
+        raise DataDirError(f"{p} is not a usable evolab database ({fault}){_FRESH}")
+    return True
+
+
+@contextmanager
+def creating(data_dir: str | os.PathLike):
+    """Held while a new store is made in ``data_dir`` (an exclusive ``flock`` on the
+    directory itself), so two processes never both make one."""
+    fd = os.open(data_dir, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
 
 
 class DataDirLock:

@@ -22,9 +22,16 @@ import sqlite3
 import zlib
 from typing import Callable
 
+from .errors import UserError
 
-class StoreTooNew(RuntimeError):
+
+class StoreTooNew(UserError):
     """The database was written by a newer evolab (its schema version is unknown here)."""
+
+
+TABLES = frozenset({"runs", "generations", "genomes", "heads", "trajectories", "actions"})
+"""The tables a store has at every schema version (0 included): how a store is told from
+another program's SQLite file."""
 
 
 def columns(db: sqlite3.Connection, table: str) -> list[str]:
@@ -193,7 +200,8 @@ def migrate(db: sqlite3.Connection) -> int:
     """Bring ``db`` (autocommit connection) to :data:`VERSION`; returns the version it had."""
     start = db.execute("PRAGMA user_version").fetchone()[0]
     if start > VERSION:
-        raise StoreTooNew(f"this store has schema version {start}; this evolab knows up to {VERSION}")
+        raise StoreTooNew(f"this store has schema version {start}; this evolab knows up to {VERSION}"
+                          " (a newer evolab wrote it)")
     while True:
         db.execute("BEGIN IMMEDIATE")  # one process migrates; the others then see its version
         try:

@@ -12,6 +12,14 @@ their own read-only connection, so a query never waits behind a generation's com
 lets a reader see the last committed state while a writer commits). Rows are mapped by
 column name into the frozen records of :mod:`app.runs.records`. The schema is versioned:
 :mod:`app.runs.migrations`.
+
+The file is the store. A new one is made whole in a temporary file and moved into place, so
+``evolab.sqlite`` is never a half-made store; a file that is not a store is refused before
+anything writes to it (:func:`app.runs.datadir.check_database`). :meth:`Store.close`
+checkpoints the WAL into the database file (``wal_checkpoint(TRUNCATE)``): after a clean
+stop the ``.sqlite`` file alone holds every commit; after a kill the next open recovers the
+WAL as SQLite does. ``synchronous=FULL``: every commit is on disk (the WAL synced) when it
+returns, so a completed generation survives a power loss, not only a crash of evolab.
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ import threading
 import time
 import zlib
 from contextlib import contextmanager
+from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
@@ -32,12 +41,13 @@ from evolution.individual import Evaluation, Individual
 from sim.measure import Gait
 
 from .config import IDENTITY_KEYS, RunConfig
-from .datadir import check_database, prepare
+from .datadir import check_database, creating, prepare, side_files
 from .migrations import compress_state, migrate
 from .records import ActionRecord, GenerationStats, HeadRecord, RunRecord, RunSummary, Trajectory
 from .version import code_version, platform_fingerprint
 
 DB_NAME = "evolab.sqlite"
+SYNCHRONOUS = "FULL"
 
 
 def encode_frames(frames: np.ndarray) -> tuple[str, bytes]:
@@ -55,28 +65,80 @@ def _connect(target: str, uri: bool = False) -> sqlite3.Connection:
     return db
 
 
+def _create(path: Path) -> None:
+    """A new, empty store at ``path`` (missing or 0 bytes): the schema made in a temporary
+    file beside it, checkpointed, synced, then moved into place (callers hold
+    :func:`~app.runs.datadir.creating`, so any other temporary file there is a dead one's)."""
+    for stale in path.parent.glob(f".{path.name}.new-*"):
+        stale.unlink(missing_ok=True)
+    tmp = path.with_name(f".{path.name}.new-{os.getpid()}")
+    db = _connect(str(tmp))
+    try:
+        db.execute("PRAGMA journal_mode=WAL")
+        migrate(db)
+        db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    finally:
+        db.close()  # the last connection: SQLite removes its -wal and -shm
+    for side in side_files(tmp):
+        side.unlink(missing_ok=True)
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(tmp, path)
+    fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 class Store:
-    """Thread-safe access to one data directory's database."""
+    """Thread-safe access to one data directory's database (a context manager: closed on leaving)."""
 
     def __init__(self, data_dir: str | os.PathLike):
         self.dir = prepare(data_dir)  # a file, unwritable, read-only: DataDirError, one line
         self.path = self.dir / DB_NAME
-        check_database(self.path)  # corrupt or truncated: DataDirError, one line
+        created = False
+        if not check_database(self.path):  # not a store, or a newer one: DataDirError, one line, untouched
+            with creating(self.dir):
+                if not check_database(self.path):  # still none: another process did not make it meanwhile
+                    _create(self.path)
+                    created = True
+        self._closed = False
         self._lock = threading.RLock()  # the write connection
         self._read_lock = threading.Lock()  # the read connection
         self._db = _connect(str(self.path))
         self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
+        self._db.execute(f"PRAGMA synchronous={SYNCHRONOUS}")
         self._db.execute("PRAGMA foreign_keys=ON")
         with self._lock:
-            self.migrated_from = migrate(self._db)
+            self.migrated_from = 0 if created else migrate(self._db)
         self._reader = _connect(f"file:{quote(str(self.path.resolve()))}?mode=ro", uri=True)
 
-    def close(self) -> None:
+    def close(self) -> bool:
+        """Checkpoint the WAL into the database file and close; True if the file alone now
+        holds the whole store (False while another process keeps a read open on it: then
+        the last one to close checkpoints). Closing twice is closing once."""
         with self._read_lock:
             self._reader.close()
         with self._lock:
+            if self._closed:
+                return True
+            self._closed = True
+            try:
+                busy = self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]
+            except sqlite3.Error:  # e.g. the disk is full: the WAL stays, the next open recovers it
+                busy = 1
             self._db.close()
+        return not busy
+
+    def __enter__(self) -> "Store":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     # ---- low level ------------------------------------------------------------------
     @contextmanager
