@@ -1,8 +1,18 @@
-"""Helpers the tests share: free ports, and polling a condition with a deadline (never a fixed sleep)."""
+"""Helpers the tests share: free ports, polling a condition with a deadline (never a fixed
+sleep), and a real ``evolab serve`` in its own process group."""
 
+import json
+import os
+import signal
 import socket
-from contextlib import contextmanager
+import subprocess
+import sys
 import time
+import urllib.request
+from contextlib import contextmanager
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
 
 
 def free_port() -> int:
@@ -25,6 +35,47 @@ def wait_until(fn, timeout: float = 30.0, interval: float = 0.1, what: str = "co
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout:.0f} s waiting for {what}" + (f" (last error: {last_exc!r})"
                                                                                    if last_exc else ""))
+
+
+def get(url: str, timeout=5.0):
+    """The JSON answer of a GET."""
+    with urllib.request.urlopen(url, timeout=timeout) as r:
+        return json.loads(r.read())
+
+
+def spawn_serve(data: Path, *extra) -> tuple[subprocess.Popen, int, int]:
+    """``evolab serve`` on the small body (smoke preset, 2 workers) in its own process
+    group, not waited for: (process, API port, viser port)."""
+    port, vport = free_port(), free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--data", str(data),
+         "--port", str(port), "--viser-port", str(vport), "--workers", "2", *extra],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    return proc, port, vport
+
+
+def start_serve(data: Path, *extra) -> tuple[subprocess.Popen, str, int]:
+    """:func:`spawn_serve`, once its API answers: (process, API base URL, viser port)."""
+    proc, port, vport = spawn_serve(data, *extra)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise AssertionError(f"evolab serve exited: {proc.stdout.read()}")
+        try:
+            get(base + "/api/health", 1)
+            return proc, base, vport
+        except OSError:
+            time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("evolab serve did not come up")
+
+
+def kill_group(proc):
+    """SIGKILL a process started with ``start_new_session`` and everything in its group."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
 
 
 def degenerate_body(n: int = 63) -> str:

@@ -2,7 +2,6 @@
 and after SIGKILL in the middle of a generation a new `evolab serve` resumes the run from its
 last complete generation."""
 
-import json
 import os
 import signal
 import subprocess
@@ -15,51 +14,9 @@ from pathlib import Path
 import pytest
 
 from app.runs.store import Store
-from support import free_port, newest_run_done, wait_until
+from support import free_port, get, kill_group, newest_run_done, spawn_serve, start_serve, wait_until
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-
-
-def get(url: str, timeout=5.0):
-    with urllib.request.urlopen(url, timeout=timeout) as r:
-        return json.loads(r.read())
-
-
-def spawn_serve(data: Path, *extra) -> tuple[subprocess.Popen, int, int]:
-    """``evolab serve`` on the small body (smoke preset, 2 workers) in its own process
-    group, not waited for: (process, API port, viser port)."""
-    port, vport = free_port(), free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--data", str(data),
-         "--port", str(port), "--viser-port", str(vport), "--workers", "2", *extra],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    return proc, port, vport
-
-
-def start_serve(data: Path, *extra) -> tuple[subprocess.Popen, str, int]:
-    proc, port, vport = spawn_serve(data, *extra)
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise AssertionError(f"evolab serve exited: {proc.stdout.read()}")
-        try:
-            get(base + "/api/health", 1)
-            return proc, base, vport
-        except OSError:
-            time.sleep(0.05)
-    proc.kill()
-    raise AssertionError("evolab serve did not come up")
-
-
-
-
-def kill_group(proc):
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(10)
 
 
 def test_sigkill_during_a_generation_then_serve_again_resumes(tmp_path):

@@ -1,4 +1,6 @@
-"""CLI commands about runs: ``run`` (headless), ``resume``, ``runs`` (the list), ``export``."""
+"""CLI commands about runs: ``run`` (headless), ``resume``, ``runs`` (the list), ``export``.
+Each closes its store when it ends, however it ends (the WAL checkpointed: the ``.sqlite``
+file alone is then the store)."""
 
 from __future__ import annotations
 
@@ -60,27 +62,31 @@ def cmd_run(args) -> int:
                                     args.generations, args.model, args.fitness, args.init_sigma)
     except ValueError as e:
         raise UserError(str(e)) from None
-    store = Store(args.data)
-    run_id = store.create_run(cfg)
-    if not args.json:
-        print(f"run {run_id}: {body.name}, preset {args.preset}, variant {cfg.variant}, model"
-              f" {cfg.evolution.model}, {cfg.fitness.kind} fitness, seed {args.seed},"
-              f" {cfg.evolution.generations} generations, backend {args.backend}", file=sys.stderr)
-    return _drive(store, run_id, args, None)
+    with Store(args.data) as store:
+        run_id = store.create_run(cfg)
+        if not args.json:
+            print(f"run {run_id}: {body.name}, preset {args.preset}, variant {cfg.variant}, model"
+                  f" {cfg.evolution.model}, {cfg.fitness.kind} fitness, seed {args.seed},"
+                  f" {cfg.evolution.generations} generations, backend {args.backend}", file=sys.stderr)
+        return _drive(store, run_id, args, None)
 
 
 def cmd_resume(args) -> int:
-    store = Store(args.data)
-    if store.get_run(args.run_id) is None:
-        raise UserError(f"no run {args.run_id} in {store.path}")
-    try:
-        return _drive(store, args.run_id, args, args.generations)
-    except RunBusy as e:
-        raise UserError(str(e)) from None
+    with Store(args.data) as store:
+        if store.get_run(args.run_id) is None:
+            raise UserError(f"no run {args.run_id} in {store.path}")
+        try:
+            return _drive(store, args.run_id, args, args.generations)
+        except RunBusy as e:
+            raise UserError(str(e)) from None
 
 
 def cmd_runs(args) -> int:
-    store = Store(args.data)
+    with Store(args.data) as store:
+        return _list_runs(store, args)
+
+
+def _list_runs(store: Store, args) -> int:
     runs = store.list_runs()
     if args.json:
         print(json.dumps(plain(runs), indent=1))
@@ -97,11 +103,11 @@ def cmd_runs(args) -> int:
 
 
 def cmd_export(args) -> int:
-    store = Store(args.data)
-    try:
-        gf = export_genome(store, args.run_id, args.generation)
-    except LookupError as e:  # KeyError too: no such run
-        raise UserError(str(e).strip("'\"")) from None
+    with Store(args.data) as store:
+        try:
+            gf = export_genome(store, args.run_id, args.generation)
+        except LookupError as e:  # KeyError too: no such run
+            raise UserError(str(e).strip("'\"")) from None
     with open(args.out, "w", encoding="utf-8") as f:
         f.write(gf.to_json())
     print(f"wrote {args.out}: run {gf.run_id} generation {gf.generation} individual {gf.index},"

@@ -2,8 +2,9 @@
 background, the Viser lab and the FastAPI app, wired to one :class:`~app.lab.Lab` on one
 store. Resumes the newest unfinished run in the data directory (the one the user was last
 on: a run replaced by a restart is marked stopped and is older) or starts one on the
-defaults (humanoid, ``interactive``, ``sin``). Ctrl-C stops cleanly: everything completed
-is committed; the generation in flight is recomputed, identically, on resume.
+defaults (humanoid, ``interactive``, ``sin``). Ctrl-C or SIGTERM stops cleanly: everything
+completed is committed, the store closed with its WAL checkpointed (the ``.sqlite`` file
+alone is then the store); the generation in flight is recomputed, identically, on resume.
 
 The terminal says what it started (a new or resumed run, body, preset, variant, workers),
 the lab's URL to open and how to stop, then one line per completed generation
@@ -23,7 +24,7 @@ from evolution.settings import PRESETS, VARIANTS, preset
 
 from ..lab.access import AccessPolicy, is_loopback
 from ..runs.errors import UserError
-from .signals import deferred_interrupt
+from .signals import STOP_SIGNALS, deferred_interrupt, terminate_as_interrupt
 
 
 def _num(v: float | None) -> str:
@@ -118,7 +119,7 @@ def serve(args) -> int:
 
     # a Ctrl-C while the lab starts (modules loading, workers spawning, the run's probe) is
     # acted on once it has started: an interrupt inside those comes out as any exception
-    with deferred_interrupt("evolab: stopping once started (Ctrl-C again to quit at once)") as interrupted:
+    with deferred_interrupt("evolab: stopping once started (Ctrl-C again to quit at once)", STOP_SIGNALS) as interrupted:
         _check(args)
         body = load_body(args.body)  # a broken default body: FILE:LINE:COLUMN, exit 1
         with DataDirLock(prepare(args.data)):  # one server per data directory (names the holder's PID)
@@ -173,8 +174,9 @@ def _serve(args, body, interrupted) -> int:
     interrupted.release()  # from here on uvicorn handles Ctrl-C (and re-raises it when it has stopped)
     try:
         if not interrupted:
-            server.run()
-    except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C it handled: stopping is the normal way out
+            with terminate_as_interrupt():
+                server.run()
+    except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C (or SIGTERM) it handled: the normal way out
         pass
     finally:
         print("evolab: stopping; committed generations are safe", file=sys.stderr, flush=True)

@@ -55,10 +55,10 @@ def stop_on_signals(stop: Callable[[], None], signals=STOP_SIGNALS):
 
 
 @contextmanager
-def deferred_interrupt(note: str | None = None):
-    """Inside the block (or until :meth:`Received.release`) a first Ctrl-C is only recorded
-    (``note``, if given, is printed to stderr) and a second raises KeyboardInterrupt at
-    once; the previous handler comes back afterwards.
+def deferred_interrupt(note: str | None = None, signals=(signal.SIGINT,)):
+    """Inside the block (or until :meth:`Received.release`) a first Ctrl-C (or another of
+    ``signals``) is only recorded (``note``, if given, is printed to stderr) and a second
+    raises KeyboardInterrupt at once; the previous handlers come back afterwards.
 
     For start-up: a KeyboardInterrupt raised inside a third-party import or a pool start
     comes out as anything — pydantic-core turns it into a ``SchemaError``, a half-imported
@@ -74,5 +74,20 @@ def deferred_interrupt(note: str | None = None):
         if note:
             print(note, file=sys.stderr, flush=True)
 
-    with stop_on_signals(say, (signal.SIGINT,)) as received:
+    with stop_on_signals(say, signals) as received:
         yield received
+
+
+@contextmanager
+def terminate_as_interrupt():
+    """Inside the block SIGTERM raises KeyboardInterrupt, as Ctrl-C does: a server that
+    handles both (uvicorn re-raises the one it caught once it has stopped) then ends through
+    the caller's clean-up instead of being killed by SIGTERM's default action."""
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

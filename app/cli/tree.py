@@ -28,7 +28,11 @@ def _run_or_fail(store: Store, run_id: int):
 
 
 def cmd_fork(args) -> int:
-    store = Store(args.data)
+    with Store(args.data) as store:
+        return _fork(store, args)
+
+
+def _fork(store: Store, args) -> int:
     _run_or_fail(store, args.run_id)
     body = load_body(args.body) if args.body is not None else None
     try:
@@ -49,7 +53,11 @@ def cmd_fork(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    store = Store(args.data)
+    with Store(args.data) as store:
+        return _verify(store, args)
+
+
+def _verify(store: Store, args) -> int:
     rec = _run_or_fail(store, args.run_id)
     reports = verify_run(store, args.run_id)
     now = platform_fingerprint()
@@ -89,12 +97,12 @@ def cmd_verify(args) -> int:
 
 
 def cmd_export_replay(args) -> int:
-    store = Store(args.data)
-    _run_or_fail(store, args.run_id)
-    try:
-        src = replay_source(store, args.run_id, args.generation, args.elite, REPLAY_TIMEOUT)
-    except LabError as e:
-        raise UserError(str(e)) from None
+    with Store(args.data) as store:
+        _run_or_fail(store, args.run_id)
+        try:
+            src = replay_source(store, args.run_id, args.generation, args.elite, REPLAY_TIMEOUT)
+        except LabError as e:
+            raise UserError(str(e)) from None
     out = export_source(args.out, src)
     print(f"wrote {out.directory}: {out.frames} frames, {out.seconds:.2f} s, recording {out.recording_bytes} bytes;"
           f" serve it with `python -m http.server -d {out.directory}` and open /")
