@@ -1,10 +1,10 @@
-"""The ``evolab`` command line: check-body, simulate, run, runs, resume, export, fork, verify,
-export-replay, serve.
+"""The ``evolab`` command line: check-body, simulate, run, runs, resume, export, backup, fork,
+verify, export-replay, serve.
 
 Every user error (a broken body file, a bad option, an unknown run) is one readable line on
 stderr and exit status 1 (2 for usage errors, from argparse) — never a traceback. Each
 command module declares its arguments next to its command: :mod:`.bodies` (check-body,
-simulate), :mod:`.runs` (run, resume, runs, export), :mod:`.tree` (fork, verify, export-replay),
+simulate), :mod:`.runs` (run, resume, runs, export, backup), :mod:`.tree` (fork, verify, export-replay),
 :mod:`.serve` (serve). They are imported inside :func:`main` (DART, numpy, viser: a second
 or more) with a first Ctrl-C deferred (:func:`.signals.deferred_interrupt`), so that a
 Ctrl-C while they load is "evolab: interrupted" too, not a traceback.

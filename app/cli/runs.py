@@ -1,6 +1,6 @@
-"""CLI commands about runs: ``run`` (headless), ``resume``, ``runs`` (the list), ``export``.
-Each closes its store when it ends, however it ends (the WAL checkpointed: the ``.sqlite``
-file alone is then the store)."""
+"""CLI commands about runs: ``run`` (headless), ``resume``, ``runs`` (the list), ``export``,
+``backup``. Each closes its store when it ends, however it ends (the WAL checkpointed: the
+``.sqlite`` file alone is then the store)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import sys
 from evolution.evaluation.factory import BACKENDS, make_evaluator
 from evolution.settings import FITNESSES, MODELS, PRESETS, VARIANTS
 
+from ..runs.backup import backup
 from ..runs.bodies import load_body
 from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
@@ -115,6 +116,13 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_backup(args) -> int:
+    b = backup(args.data, args.out)
+    print(f"wrote {b.path}: {b.runs} runs, {b.generations} generations, {b.bytes / 1e6:.1f} MB in {b.seconds:.1f} s;"
+          f" `evolab runs --data {b.path.parent}` lists them")
+    return 0
+
+
 def evaluator_args(p) -> None:
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     p.add_argument("--backend", choices=BACKENDS, default="process")
@@ -163,3 +171,9 @@ def add_commands(sub) -> None:
     ex.add_argument("--data", default="runs")
     ex.add_argument("--out", required=True)
     ex.set_defaults(func=cmd_export)
+
+    bk = sub.add_parser("backup", help="a consistent copy of a data directory's store, also while it is in use")
+    bk.add_argument("--data", default="runs")
+    bk.add_argument("--out", required=True,
+                    help="a new or empty directory: the copy is OUT/evolab.sqlite, a data directory of its own")
+    bk.set_defaults(func=cmd_backup)
