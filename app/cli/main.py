@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             from sim.errors import BodyFileError
 
-            from ..runs.errors import UserError
+            from ..runs.errors import EvaluatorUnavailable, UserError
 
             args = build_parser().parse_args(argv)
         except KeyboardInterrupt:  # a second Ctrl-C
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     except BodyFileError as e:
         print(str(e), file=sys.stderr)
         return 1
-    except UserError as e:
+    except (UserError, EvaluatorUnavailable) as e:
         print(f"evolab: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

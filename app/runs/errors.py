@@ -1,5 +1,6 @@
 """Errors of the headless runs layer."""
 
+from evolution.evaluation.protocol import EvaluatorUnavailable  # noqa: F401  (declared where a backend refuses)
 from evolution.strategies.marks import NoPicks  # noqa: F401  (declared where aesthetic breeding refuses)
 
 

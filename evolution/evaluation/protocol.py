@@ -24,6 +24,11 @@ class Cancelled(Exception):
     """The batch was abandoned because ``cancel()`` said so (results are discarded)."""
 
 
+class EvaluatorUnavailable(RuntimeError):
+    """The backend cannot start (e.g. the Ray cluster refuses the connection); the message
+    is one line for the user."""
+
+
 class Evaluator(Protocol):
     workers: int
 

@@ -4,7 +4,10 @@ One actor per worker, each building its world once; one task in flight per actor
 in batch order, so statistics equal the serial and process backends for a seed. An actor
 that dies is replaced and its task sent again (three deaths: the individual is ``failed``).
 Without ``address`` a local Ray runtime is started with ``workers`` CPUs; with an address
-(``ray://host:10001`` or ``auto``) the run uses that cluster.
+(the head's ``HOST:PORT`` from ``ray start --head``, ``ray://host:10001`` or ``auto``) the
+run uses that cluster — with token authentication (Ray >= 2.61) ``RAY_AUTH_MODE=token``
+and ``RAY_AUTH_TOKEN`` set as on its nodes. A cluster that refuses or cannot be reached is
+one line (:class:`~evolution.evaluation.protocol.EvaluatorUnavailable`).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 import os
 
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
-from evolution.evaluation.protocol import Batch, Cancelled
+from evolution.evaluation.protocol import Batch, Cancelled, EvaluatorUnavailable
 
 
 def _ray():
@@ -23,6 +26,13 @@ def _ray():
     return ray
 
 
+def _refusal(address: str, e: Exception) -> str:
+    first = (str(e).strip().splitlines() or [type(e).__name__])[0].split(". ")[0]
+    hint = ("; a cluster with token authentication needs RAY_AUTH_MODE=token and its RAY_AUTH_TOKEN"
+            if "auth" in first.lower() else "")
+    return f"cannot join the Ray cluster at {address}: {first}{hint}"
+
+
 class RayEvaluator:
     def __init__(self, ctx: EvalContext, workers: int | None = None, address: str | None = None):
         ray = _ray()
@@ -31,7 +41,10 @@ class RayEvaluator:
         self._owns_runtime = False
         if not ray.is_initialized():
             if address:
-                ray.init(address=address, log_to_driver=False)
+                try:
+                    ray.init(address=address, log_to_driver=False)
+                except Exception as e:  # refused (authentication), unreachable, not a cluster
+                    raise EvaluatorUnavailable(_refusal(address, e)) from None
             else:
                 ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False,
                          configure_logging=False)
