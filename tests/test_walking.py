@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from app.runs.config import RunConfig
+from app.runs.migrations import _1_initial
 from app.runs.runner import Runner
 from app.runs.store import Store
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
@@ -132,6 +133,7 @@ def test_an_older_store_gains_the_metrics_column(tmp_path):
         CREATE TABLE genomes (key TEXT PRIMARY KEY, length INTEGER NOT NULL, data BLOB NOT NULL);
         INSERT INTO genomes VALUES ('k', 1, x'0000000000000000');
         INSERT INTO heads VALUES (1, 0, 0, 'initial', 'k', 1.5, 'completed', 10, 0.1, NULL);""")
+    _1_initial(con)  # the rest of that schema's tables (a store has them all)
     con.commit()
     con.close()
     store = Store(tmp_path)

@@ -91,6 +91,8 @@ def _header_fault(p: Path, in_use: bool) -> str | None:
         return f"cut short: {size} bytes, less than the 100-byte header"
     page = int.from_bytes(head[16:18], "big")
     page = 65536 if page == 1 else page
+    if page < 512 or page & (page - 1):
+        return f"corrupt: its header gives a page size of {page} bytes"
     pages = int.from_bytes(head[28:32], "big")
     if not in_use and pages and head[24:28] == head[92:96] and size < pages * page:  # the header's size is valid
         return f"cut short: {size} of the {pages * page} bytes its header gives"
