@@ -160,7 +160,7 @@ def test_a_file_that_is_not_a_store_is_refused_and_never_written(tmp_path, hosti
     assert sorted(p.name for p in data.iterdir()) == sorted([DB_NAME] + (["evolab.lock"] if command == "serve" else []))
 
 
-def test_a_store_of_a_newer_evolab_is_one_line_and_untouched(tmp_path, hostile):
+def test_a_store_of_a_newer_evolab_is_one_line_and_untouched(tmp_path):
     Store(tmp_path).close()
     db = sqlite3.connect(tmp_path / DB_NAME)
     db.execute(f"PRAGMA user_version = {VERSION + 1}")

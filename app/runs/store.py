@@ -119,8 +119,9 @@ class Store:
 
     def close(self) -> bool:
         """Checkpoint the WAL into the database file and close; True if the file alone now
-        holds the whole store (False while another process keeps a read open on it: then
-        the last one to close checkpoints). Closing twice is closing once."""
+        holds the whole store (False if another process kept a read open on it for longer
+        than the busy timeout, 30 s: then the last one to close checkpoints). Closing twice
+        is closing once."""
         with self._read_lock:
             self._reader.close()
         with self._lock:
