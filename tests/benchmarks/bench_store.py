@@ -25,7 +25,6 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
-from app.runs import store as store_module  # noqa: E402
 from app.runs.backup import backup  # noqa: E402
 from app.runs.bodies import BUNDLED_WALKER  # noqa: E402
 from app.runs.datadir import check_database  # noqa: E402
@@ -63,10 +62,9 @@ def main() -> int:
 
     stores = {}
     for mode in ("NORMAL", "FULL"):
-        store_module.SYNCHRONOUS = mode  # the module's setting, read when a Store opens
-        stores[mode] = Store(root / mode.lower())
+        stores[mode] = Store(root / mode.lower())  # FULL, as every store; the other one set on its connection
+        stores[mode]._db.execute(f"PRAGMA synchronous={mode}")
         assert stores[mode]._db.execute("PRAGMA synchronous").fetchone()[0] == {"NORMAL": 1, "FULL": 2}[mode]
-    store_module.SYNCHRONOUS = "FULL"
     runs = {m: s.create_run(cfg) for m, s in stores.items()}
     commit = {m: [] for m in stores}
     for g in range(args.generations):
