@@ -106,7 +106,7 @@ class Store:
                 if not check_database(self.path):  # still none: another process did not make it meanwhile
                     _create(self.path)
                     created = True
-        self._closed = False
+        self._whole: bool | None = None  # after close: whether the file alone is the store
         self._lock = threading.RLock()  # the write connection
         self._read_lock = threading.Lock()  # the read connection
         self._db = _connect(str(self.path))
@@ -125,15 +125,13 @@ class Store:
         with self._read_lock:
             self._reader.close()
         with self._lock:
-            if self._closed:
-                return True
-            self._closed = True
-            try:
-                busy = self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]
-            except sqlite3.Error:  # e.g. the disk is full: the WAL stays, the next open recovers it
-                busy = 1
-            self._db.close()
-        return not busy
+            if self._whole is None:
+                try:
+                    self._whole = not self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0]
+                except sqlite3.Error:  # e.g. the disk is full: the WAL stays, the next open recovers it
+                    self._whole = False
+                self._db.close()
+            return self._whole
 
     def __enter__(self) -> "Store":
         return self
