@@ -82,7 +82,7 @@ def test_tracker_counts_touchdowns_strides_and_flight_exactly():
         down.append((d0, d1))
         foot_x.append((0.2 * (k >= 10 + gap) + 0.3 * (k >= 30 + gap), 0.0))
     ep = FakeEpisode(heights, com_x, down, foot_x)
-    tr = Tracker(ep)
+    tr = Tracker(ep, style=False)  # a stand-in without a DART world: no style
     for k in range(n):
         ep.steps = k
         if k:
