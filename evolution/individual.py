@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from evolution.evaluation.fitness import Outcome
-from sim.measure import Gait
+from sim.measure import Gait, Style
 
 
 @dataclass
@@ -27,6 +27,7 @@ class Evaluation:
     forward_m: float = 0.0  # m the centre of mass moved forward while upright
     gait: Gait | None = None  # touchdowns, cadence, stride, airborne fraction; None without feet
     trajectory_hash: str | None = None  # of ``positions`` (sim.trajectory), kept when they are dropped
+    style: Style | None = None  # how it moved (sim.measure); None: not measured (failed, stored before)
 
     def to_dict(self) -> dict:
         return {
@@ -36,6 +37,7 @@ class Evaluation:
             "wall_seconds": self.wall_seconds,
             "prev_best": self.prev_best,
             **self.metrics(),
+            "style": None if self.style is None else self.style.to_dict(),
         }
 
     def metrics(self) -> dict:

@@ -35,12 +35,13 @@ def old_store(tmp_path) -> Path:
     return d
 
 
-WALKING_KEYS = ("best_upright_s", "best_forward_m", "elite_upright_s", "elite_forward_m", "elite_gait")
+WALKING_KEYS = ("best_upright_s", "best_forward_m", "elite_upright_s", "elite_forward_m", "elite_gait",
+                "elite_style", "upright_style")
 
 
 def without_time(gens):
-    """Statistics to compare: all but the wall time and the walking measurements, which a
-    store of 8c37aa8 never had (its generations read them back as None)."""
+    """Statistics to compare: all but the wall time and the walking and style measurements,
+    which a store of 8c37aa8 never had (its generations and heads read them back as None)."""
     return [{k: v for k, v in asdict(g).items() if k != "seconds" and k not in WALKING_KEYS} for g in gens]
 
 

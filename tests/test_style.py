@@ -1,5 +1,6 @@
-"""The style measures (sim.measure.Style) on scripted motions whose values are known, and
-the anatomy they are taken on (sim.anatomy).
+"""The style measures (sim.measure.Style) on scripted motions whose values are known, the
+anatomy they are taken on (sim.anatomy), and the style everywhere metrics go: the store
+(migration 8), ``simulate --json``, ``run --json``'s statistics and the API's individuals.
 
 The scripted motions are kinematic: before every control step the skeleton's generalised
 coordinates are set to the script's pose (velocities zero) and the motors hold still, so
@@ -11,12 +12,14 @@ from __future__ import annotations
 
 import json
 import math
+import sqlite3
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from app.runs.store import Store
 from sim.anatomy import find_anatomy
 from sim.controllers import HoldController, NoneController
 from sim.episode import Episode
@@ -24,6 +27,7 @@ from sim.measure import STYLE_KEYS, Style, mean_style
 from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
+from support import api_client, completed, evolab, small_lab
 
 REPO = Path(__file__).resolve().parent.parent
 UNIT = PhysicsSettings().unit_length  # m per body-file unit
@@ -267,3 +271,59 @@ def test_style_dicts_round_trip_and_average_per_key():
     m = mean_style([a, None, b])
     assert tuple(m) == STYLE_KEYS and m["stride_m"] == (a.stride_m + 3.0) / 2 and m["arm_hang_deg"] == a.arm_hang_deg
     assert mean_style([]) is None
+
+
+# ---- everywhere metrics go ----------------------------------------------------------------
+def test_simulate_json_reports_the_style():
+    d = json.loads(evolab("simulate", "humanoid", "--controller", "hold", "--seconds", 1, "--json").stdout)
+    assert tuple(d["style"]) == STYLE_KEYS and d["style"]["arm_hang_deg"] == pytest.approx(90.0, abs=0.01)
+
+
+def test_run_json_statistics_and_the_store_carry_every_heads_style(tmp_path):
+    out = json.loads(evolab("run", "--body", "small", "--preset", "smoke", "--variant", "cpg", "--generations", 2,
+                            "--seed", 3, "--data", tmp_path, "--backend", "serial", "--json").stdout)
+    store = Store(tmp_path)
+    try:
+        for gen in out["generations"]:
+            g = gen["generation"]
+            heads = store.heads(out["run_id"], g)
+            assert all(tuple(h.style) == STYLE_KEYS for h in heads)
+            assert gen["elite_style"] == heads[gen["elite_index"]].style
+            standing = [Style.from_dict(h.style) for h in heads if h.outcome not in ("dropped", "failed")]
+            assert gen["upright_style"] == mean_style(standing)
+            inds = store.head_individuals(out["run_id"], g)
+            assert [i.evaluation.style.to_dict() for i in inds] == [h.style for h in heads]
+        assert out["generations"][-1]["elite_style"]["arm_hang_deg"] is None  # the small body has no arms
+    finally:
+        store.close()
+
+
+def test_an_older_store_gains_the_style_column_and_reads_none(tmp_path):
+    db = tmp_path / "evolab.sqlite"
+    con = sqlite3.connect(db)
+    con.executescript("""CREATE TABLE heads (run_id INTEGER NOT NULL, generation INTEGER NOT NULL,
+        idx INTEGER NOT NULL, origin TEXT NOT NULL, genome_key TEXT NOT NULL, fitness REAL NOT NULL,
+        outcome TEXT NOT NULL, steps INTEGER NOT NULL, wall_seconds REAL NOT NULL, prev_best REAL,
+        PRIMARY KEY (run_id, generation, idx));
+        CREATE TABLE genomes (key TEXT PRIMARY KEY, length INTEGER NOT NULL, data BLOB NOT NULL);
+        INSERT INTO genomes VALUES ('k', 1, x'0000000000000000');
+        INSERT INTO heads VALUES (1, 0, 0, 'initial', 'k', 1.5, 'completed', 10, 0.1, NULL);""")
+    con.commit()
+    con.close()
+    store = Store(tmp_path)
+    try:
+        assert "style" in [r[1] for r in store._db.execute("PRAGMA table_info(heads)")]
+        assert store.heads(1, 0)[0].style is None and store.head_individuals(1, 0)[0].evaluation.style is None
+    finally:
+        store.close()
+
+
+def test_the_api_serves_every_individuals_style(tmp_path):
+    with small_lab(tmp_path, seed=7) as lab, api_client(lab) as client:
+        run_id = completed(client)["id"]
+        inds = client.get(f"/api/runs/{run_id}/generations/0/individuals").json()
+        views = lab.individuals(run_id, 0)
+        assert [i["style"] for i in inds] == [v.style for v in views]
+        for i in inds:
+            assert tuple(i["style"]) == STYLE_KEYS and i["style"]["arm_hang_deg"] is None
+            assert i["style"]["speed_mps"] == pytest.approx(i["forward_m"] / i["upright_s"])

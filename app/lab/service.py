@@ -588,7 +588,7 @@ class Lab:
                 id=f"{generation}-{h.index}", index=h.index, origin=h.origin, fitness=h.fitness, outcome=h.outcome,
                 steps=h.steps, wall_seconds=h.wall_seconds, elite=h.index == elite, mark=pending.get(h.genome_key),
                 actions=tuple(acts.get(h.index, ())), upright_s=m.get("upright_s"), forward_m=m.get("forward_m"),
-                gait=m.get("gait")))
+                gait=m.get("gait"), style=h.style))
         return out
 
     def lineage(self, run_id: int, generation: int, index: int, depth: int = 2) -> dict:

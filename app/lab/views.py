@@ -74,7 +74,8 @@ class IndividualView:
 
     ``mark`` is the mark pending for the next breeding (current run only); ``actions``
     every stored action on it. The walking measures (``upright_s``, ``forward_m``,
-    ``gait``) are None where they were not recorded."""
+    ``gait``) and ``style`` (:class:`sim.measure.Style` as a dict) are None where they were
+    not recorded."""
 
     id: str  # "GENERATION-INDEX"
     index: int
@@ -89,6 +90,7 @@ class IndividualView:
     upright_s: float | None = None
     forward_m: float | None = None
     gait: dict | None = None
+    style: dict | None = None
 
 
 @dataclass(frozen=True)

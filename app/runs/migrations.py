@@ -177,6 +177,14 @@ def _7_trajectories_hash(db: sqlite3.Connection) -> None:
         db.execute("ALTER TABLE trajectories ADD COLUMN platform TEXT")
 
 
+def _8_heads_style(db: sqlite3.Connection) -> None:
+    """How every head moved (JSON: ``sim.measure.Style.to_dict``: knee flexion, arm swing and
+    hang, stride, cadence, step width, trunk lean, foot clearance, lateral drift, heading,
+    speed); NULL for heads stored before it was measured."""
+    if "style" not in columns(db, "heads"):
+        db.execute("ALTER TABLE heads ADD COLUMN style TEXT")
+
+
 MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _1_initial,
     _2_drop_runs_note,
@@ -185,6 +193,7 @@ MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _5_heads_lineage,
     _6_strategy_states,
     _7_trajectories_hash,
+    _8_heads_style,
 )
 VERSION = len(MIGRATIONS)
 

@@ -62,8 +62,9 @@ class RunRecord:
 class GenerationStats:
     """The statistics of one completed generation (SPEC §8; Fig. 14a–d).
 
-    The walking fields (``best_upright_s`` …, ``elite_gait``) are optional: None for runs
-    that did not measure them."""
+    The walking fields (``best_upright_s`` …, ``elite_gait``) and the style (``elite_style``,
+    ``upright_style``: per key the mean over the heads that did not fall, ``sim.measure``)
+    are optional: None for runs that did not measure them."""
 
     generation: int
     best: float
@@ -85,6 +86,8 @@ class GenerationStats:
     elite_upright_s: float | None = None
     elite_forward_m: float | None = None
     elite_gait: dict | None = None
+    elite_style: dict | None = None
+    upright_style: dict | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -111,6 +114,7 @@ class HeadRecord:
     genome: np.ndarray | None = None  # float64, when asked for
     metrics: dict | None = None  # upright_s, forward_m, gait (None: stored before they were measured)
     lineage: dict | None = None  # evolution.lineage.Origin as a dict (None: not recorded)
+    style: dict | None = None  # sim.measure.Style as a dict (None: stored before it was measured, or failed)
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ import numpy as np
 
 from evolution.evaluation.fitness import Outcome
 from evolution.individual import Evaluation, Individual
-from sim.measure import Gait
+from sim.measure import Gait, Style
 
 from .config import IDENTITY_KEYS, RunConfig
 from .datadir import check_database, prepare
@@ -197,10 +197,11 @@ class Store:
                            (h.key, g.shape[0], g.tobytes()))
                 db.execute(
                     "INSERT INTO heads (run_id, generation, idx, origin, genome_key, fitness, outcome, steps,"
-                    " wall_seconds, prev_best, metrics, lineage) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+                    " wall_seconds, prev_best, metrics, lineage, style) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
                     (run_id, generation, i, h.origin, h.key, ev.fitness, ev.outcome.value, ev.steps,
                      ev.wall_seconds, ev.prev_best, json.dumps(ev.metrics()),
-                     None if lineage is None else json.dumps(lineage[i])),
+                     None if lineage is None else json.dumps(lineage[i]),
+                     None if ev.style is None else json.dumps(ev.style.to_dict())),
                 )
             db.execute("DELETE FROM trajectories WHERE run_id=? AND kind='head'", (run_id,))
             platform = json.dumps(platform_fingerprint())
@@ -243,15 +244,16 @@ class Store:
                                       (run_id,))]
 
     _HEAD_SQL = ("SELECT h.idx, h.origin, h.genome_key, h.fitness, h.outcome, h.steps, h.wall_seconds, h.prev_best,"
-                 " h.metrics, h.lineage{} FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
+                 " h.metrics, h.lineage, h.style{} FROM heads h{} WHERE h.run_id=? AND h.generation=? ORDER BY h.idx")
 
     @staticmethod
     def _head(r: sqlite3.Row, with_genome: bool) -> HeadRecord:
         genome = np.frombuffer(r["data"], dtype=np.float64).copy() if with_genome else None
         metrics = json.loads(r["metrics"]) if r["metrics"] else None
         lineage = json.loads(r["lineage"]) if r["lineage"] else None
+        style = json.loads(r["style"]) if r["style"] else None
         return HeadRecord(r["idx"], r["origin"], r["genome_key"], r["fitness"], r["outcome"], r["steps"],
-                          r["wall_seconds"], r["prev_best"], genome, metrics, lineage)
+                          r["wall_seconds"], r["prev_best"], genome, metrics, lineage, style)
 
     def find_head(self, run_id: int, genome_key: str, before: int) -> tuple[int, int] | None:
         """(generation, index) of the newest stored head of a run before generation
@@ -281,7 +283,8 @@ class Store:
             m = h.metrics or {}
             ev = Evaluation(h.fitness, Outcome(h.outcome), h.steps, h.wall_seconds, h.prev_best, fr, dt,
                             upright_s=m.get("upright_s", 0.0), forward_m=m.get("forward_m", 0.0),
-                            gait=Gait.from_dict(m.get("gait")), trajectory_hash=digest)
+                            gait=Gait.from_dict(m.get("gait")), trajectory_hash=digest,
+                            style=Style.from_dict(h.style))
             out.append(Individual(h.genome, ev, h.origin))
         return out
 

@@ -1,5 +1,5 @@
 """Evaluate one genome: run its episode under its fitness rule (§7.1.4, or the walking
-fitness) in a reusable world, and measure it (upright time, forward metres, gait).
+fitness) in a reusable world, and measure it (upright time, forward metres, gait, style).
 
 :class:`EvalContext` is everything a worker needs to build its world once (picklable:
 body text, settings, variant); :class:`EpisodeEvaluator` holds one built world and one
@@ -108,5 +108,5 @@ class EpisodeEvaluator:
 def measured(m, outcome: Outcome) -> dict:
     """The Evaluation fields of a rollout's measurements (zeros for a failed episode)."""
     if m is None or outcome == Outcome.FAILED:
-        return {"upright_s": 0.0, "forward_m": 0.0, "gait": None}
-    return {"upright_s": m.upright_s, "forward_m": m.forward_m, "gait": m.gait}
+        return {"upright_s": 0.0, "forward_m": 0.0, "gait": None, "style": None}
+    return {"upright_s": m.upright_s, "forward_m": m.forward_m, "gait": m.gait, "style": m.style}

@@ -29,6 +29,7 @@ from evolution.individual import Evaluation, Individual
 from evolution.settings import EvolutionSettings
 from evolution.strategies.breeding import breed, breed_aesthetic
 from evolution.strategies.marks import NoPicks
+from sim.measure import mean_style
 
 
 class Generation:
@@ -141,6 +142,9 @@ class Generation:
             "elite_upright_s": elite.upright_s,
             "elite_forward_m": elite.forward_m,
             "elite_gait": None if elite.gait is None else elite.gait.to_dict(),
+            # style (sim.measure): the elite's, and per key the mean over the heads that did not fall
+            "elite_style": None if elite.style is None else elite.style.to_dict(),
+            "upright_style": mean_style(e.style for e in evs if e.outcome not in (Outcome.DROPPED, Outcome.FAILED)),
         }
 
 
