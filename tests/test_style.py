@@ -262,6 +262,17 @@ def test_the_quadruped_and_the_small_body_measure_what_they_have():
         assert s.arm_hang_deg is None
 
 
+def test_the_facing_is_the_x_axis_of_darts_exponential_map_of_the_root():
+    import dartpy as dart
+
+    from sim.measure import _facing
+
+    w = np.random.default_rng(0).normal(size=(50, 3)) * 2.0
+    fx, fy = _facing(np.vstack([w, np.zeros(3)]))
+    want = np.array([dart.math.expMapRot(v)[:2, 0] for v in w] + [[1.0, 0.0]])
+    assert np.allclose(np.column_stack([fx, fy]), want, atol=1e-12)
+
+
 def test_style_dicts_round_trip_and_average_per_key():
     a = Style(*[float(i) for i in range(len(STYLE_KEYS))])
     assert Style.from_dict(json.loads(json.dumps(a.to_dict()))) == a
