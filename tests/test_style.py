@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import api_client, completed, evolab, small_lab
 
+from app.runs.migrations import _1_initial
 from app.runs.store import Store
 from sim.anatomy import find_anatomy
 from sim.controllers import HoldController, NoneController
@@ -27,7 +29,6 @@ from sim.measure import STYLE_KEYS, Style, mean_style
 from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
-from support import api_client, completed, evolab, small_lab
 
 REPO = Path(__file__).resolve().parent.parent
 UNIT = PhysicsSettings().unit_length  # m per body-file unit
@@ -319,6 +320,7 @@ def test_an_older_store_gains_the_style_column_and_reads_none(tmp_path):
         CREATE TABLE genomes (key TEXT PRIMARY KEY, length INTEGER NOT NULL, data BLOB NOT NULL);
         INSERT INTO genomes VALUES ('k', 1, x'0000000000000000');
         INSERT INTO heads VALUES (1, 0, 0, 'initial', 'k', 1.5, 'completed', 10, 0.1, NULL);""")
+    _1_initial(con)  # the rest of that schema's tables (a store has them all)
     con.commit()
     con.close()
     store = Store(tmp_path)

@@ -14,14 +14,16 @@ from .body_input import BODY_NAME, MAX_BODY_BYTES, MAX_SEGMENTS
 from .errors import Conflict, InvalidRequest, LabError, NotFound, Starting
 from .events import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
 from .service import Lab, LabOptions
-from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, LiveGeneration, Progress, RunSnapshot,
-                    Replay, RunRow, RunSummary, SelectionResult, Trajectory)
+from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, LiveGeneration, PairView,
+                    PreferenceRecord, PreferenceResult, Progress, RunSnapshot, Replay, RunRow, RunSummary,
+                    SelectionResult, Trajectory)
 from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
 __all__ = [
     "ACTIONS", "BACKENDS", "BODY_NAME", "MAX_BODY_BYTES", "MAX_SEGMENTS", "MODELS", "MODES", "PRESETS", "VARIANTS",
     "Action", "ActionRecord", "BodyView", "Conflict", "GenerationCompleted", "GenerationStats", "IndividualView",
     "InvalidRequest", "Lab", "LabError", "LabOptions", "LiveGeneration", "MarksChanged", "Mode", "NotFound",
+    "PairView", "PreferenceRecord", "PreferenceResult",
     "Progress", "ProgressMoved", "RunChanged", "RunRow", "RunSnapshot", "RunSummary", "SelectionResult", "Starting",
     "StatusChanged", "Trajectory", "Replay",
     "AncestorReplay", "Ancestors", "ForkView", "ReplaySource",

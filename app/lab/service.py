@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import sys
 import threading
-from pathlib import Path
 import traceback
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -57,8 +56,8 @@ from ..runs.version import code_version
 from .body_input import parse_body_input
 from .errors import Conflict, InvalidRequest, NotFound, Starting
 from .events import EventBus, GenerationCompleted, Listener, MarksChanged, ProgressMoved, RunChanged, StatusChanged
-from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, Progress, RunRow, RunSnapshot,
-                    RunSummary, SelectionResult, Trajectory)
+from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, PairView, PreferenceRecord,
+                    PreferenceResult, Progress, RunRow, RunSnapshot, RunSummary, SelectionResult, Trajectory)
 from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
 REPLAY_TIMEOUT = 120.0  # s for a genome's replay and the null-AI's fall (a 10 s humanoid episode takes ~4 s)
@@ -415,6 +414,49 @@ class Lab:
         return SelectionResult(done.action_id, cur.run_id, generation, index, action, pending.get(key), done.recorded,
                                done.applies_at)
 
+    # ---- the taste model (docs/design.md §10) ------------------------------------------------
+    def prefer(self, run_id: int | None, better: tuple[int, int], worse: tuple[int, int],
+               same: bool = False) -> PreferenceResult:
+        """A pairwise answer on two individuals of one completed generation of the current run;
+        the same answer on the same pair again is recorded once (``recorded`` False)."""
+        if better[0] != worse[0]:
+            raise InvalidRequest(f"compare two individuals of one generation (found generations {better[0]} and"
+                                 f" {worse[0]})")
+        with self._lifecycle:
+            cur = self._require()
+            if run_id is not None and run_id != cur.run_id:
+                raise Conflict(f"run {run_id} is not the current run ({cur.run_id}); answers act on the current run")
+            try:
+                done = cur.runner.prefer(better[0], better[1], worse[1], same)
+            except IndexError as e:
+                raise NotFound(str(e)) from None
+            except ValueError as e:
+                raise InvalidRequest(str(e)) from None
+        return PreferenceResult(done.action_id, cur.run_id, f"{better[0]}-{better[1]}", f"{worse[0]}-{worse[1]}",
+                                same, done.recorded, done.applies_at)
+
+    def next_pair(self) -> PairView:
+        """The next informative "A or B" question on the current run's last completed generation."""
+        cur = self._require()
+        pair = cur.runner.next_pair()
+        if pair is None:
+            raise NotFound("no pair to compare yet: the first generation is not complete, or it has fewer than two"
+                           " individuals")
+        g, a, b = pair
+        return PairView(cur.run_id, g, f"{g}-{a}", f"{g}-{b}")
+
+    def set_steer_weight(self, weight: float) -> None:
+        with self._lifecycle:
+            try:
+                self._require().runner.set_steer_weight(weight)
+            except ValueError as e:
+                raise InvalidRequest(str(e)) from None
+        self._push_status()
+
+    def preferences(self, run_id: int) -> list[PreferenceRecord]:
+        self.run_summary(run_id)
+        return self._store.preferences(run_id)
+
     def validate_body(self, text: str, name: str = "body") -> Body:
         """Check a body as the lab would take it; changes nothing."""
         return parse_body_input(text, name)
@@ -459,7 +501,8 @@ class Lab:
             in_flight=in_flight, pausing_after=in_flight if r.paused else None, progress=Progress(*r.progress),
             best=stats.best if stats else None, null_fitness=r.null_fitness, body=cfg.body_name,
             variant=cfg.variant, preset=cfg.preset, seed=cfg.seed, generations_target=r.target,
-            settings=cfg.settings(), parent_run=cur.parent_run, error=error)
+            settings=cfg.settings(), parent_run=cur.parent_run, error=error, steer_weight=r.steer_weight,
+            standing=tuple(r.standing()))
 
     @property
     def current_run_id(self) -> int | None:

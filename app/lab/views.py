@@ -13,9 +13,9 @@ from dataclasses import dataclass, replace
 from evolution.individual import Individual
 from sim.body import Body
 
-from ..runs.records import ActionRecord, GenerationStats, RunSummary, Trajectory
+from ..runs.records import ActionRecord, GenerationStats, PreferenceRecord, RunSummary, Trajectory
 
-__all__ = ["ActionRecord", "AncestorReplay", "Ancestors", "BodyView", "ForkView", "GenerationStats", "IndividualView",
+__all__ = ["ActionRecord", "PairView", "PreferenceRecord", "PreferenceResult", "AncestorReplay", "Ancestors", "BodyView", "ForkView", "GenerationStats", "IndividualView",
            "LiveGeneration", "Progress", "Replay", "ReplaySource", "RunRow", "RunSnapshot", "RunSummary",
            "SelectionResult", "Trajectory"]
 
@@ -50,6 +50,8 @@ class RunSnapshot:
     settings: dict | None = None
     parent_run: int | None = None
     error: str | None = None
+    steer_weight: float | None = None  # the taste model's weight against fitness (0 … 1; docs/design.md §10)
+    standing: tuple[str, ...] = ()  # "G-I" of the standing preferences (more / less like this) in force
 
     def status_line(self) -> "RunSnapshot":
         """What a status display shows (progress and the in-flight counter left out):
@@ -91,6 +93,29 @@ class IndividualView:
     forward_m: float | None = None
     gait: dict | None = None
     style: dict | None = None
+
+
+@dataclass(frozen=True)
+class PreferenceResult:
+    """A stored pairwise answer ("A or B") and the generation whose breeding takes it."""
+
+    preference_id: int
+    run_id: int
+    better: str  # "G-I"
+    worse: str
+    same: bool
+    recorded: bool = True  # False: the same answer on that pair was already pending
+    applies_at: int | None = None
+
+
+@dataclass(frozen=True)
+class PairView:
+    """The next "A or B" question: two individuals of the last completed generation."""
+
+    run_id: int
+    generation: int
+    a: str  # "G-I"
+    b: str
 
 
 @dataclass(frozen=True)

@@ -192,6 +192,25 @@ def _8_heads_style(db: sqlite3.Connection) -> None:
         db.execute("ALTER TABLE heads ADD COLUMN style TEXT")
 
 
+def _9_preferences(db: sqlite3.Connection) -> None:
+    """Pairwise answers ("A or B", docs/design.md §10): individual ``better_idx`` of ``generation``
+    judged better than ``worse_idx`` (``same`` = 1: judged alike), and the generation whose
+    breeding first took it."""
+    _script(db, """
+CREATE TABLE IF NOT EXISTS preferences (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    run_id INTEGER NOT NULL REFERENCES runs(id),
+    generation INTEGER NOT NULL,
+    better_idx INTEGER NOT NULL,
+    worse_idx INTEGER NOT NULL,
+    same INTEGER NOT NULL DEFAULT 0,
+    created REAL NOT NULL,
+    applied_generation INTEGER
+);
+CREATE INDEX IF NOT EXISTS preferences_run ON preferences (run_id, id)
+""")
+
+
 MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _1_initial,
     _2_drop_runs_note,
@@ -201,6 +220,7 @@ MIGRATIONS: tuple[Callable[[sqlite3.Connection], None], ...] = (
     _6_strategy_states,
     _7_trajectories_hash,
     _8_heads_style,
+    _9_preferences,
 )
 VERSION = len(MIGRATIONS)
 

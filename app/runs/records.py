@@ -130,6 +130,19 @@ class ActionRecord:
 
 
 @dataclass(frozen=True)
+class PreferenceRecord:
+    """A pairwise answer on two individuals of one generation (docs/design.md §10), as stored."""
+
+    id: int
+    generation: int
+    better: int
+    worse: int
+    same: bool
+    created: float
+    applied_generation: int | None
+
+
+@dataclass(frozen=True)
 class Trajectory:
     """A recorded replay: poses (F, S, 7) every ``frame_dt`` seconds of individual ``index``;
     ``hash``: of the generalised coordinates they were drawn from (drift checks), with the

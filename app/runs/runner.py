@@ -29,7 +29,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from evolution.strategies.marks import ACTIONS, MARKS, Marks
+from evolution.strategies.marks import ACTIONS, MARKS, STANDING, Marks
+from evolution.strategies.preference import Said, Taste, apply_said, features, informative_pair, steer
 from evolution.evaluation.episode import EpisodeEvaluator
 from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.strategies.family import Generation
@@ -51,6 +52,12 @@ class Marked(NamedTuple):
     action_id: int | None
     recorded: bool
     applies_at: int
+
+
+DEFAULT_STEER_WEIGHT = 0.5
+"""How much the taste model weighs against fitness when a person has said something (0 =
+fitness alone, 1 = the model alone; docs/design.md §10); a run's own weight is in its checkpoint."""
+_RUNNER_KEYS = ("prev_best", "mode", "taste", "steer_weight")  # the checkpoint's keys beside the strategy's
 
 
 class RunListener:
@@ -110,6 +117,8 @@ class Runner:
     def _load(self) -> None:
         cp = self.store.checkpoint(self.run_id)
         self.mode = "fitness"
+        self.taste = Taste()
+        self.steer_weight = DEFAULT_STEER_WEIGHT
         if cp is None:
             self.state = self.strategy.init(self.config.seed)
             self.next_generation = 0
@@ -119,17 +128,27 @@ class Runner:
             g, state = cp
             self.next_generation = g + 1
             self.heads = self.store.head_individuals(self.run_id, g)
-            self.state = {k: v for k, v in state.items() if k not in ("prev_best", "mode")}
+            self.state = {k: v for k, v in state.items() if k not in _RUNNER_KEYS}
             self.prev_best = state["prev_best"]
             self.mode = state.get("mode", "fitness")
+            self.taste = Taste.from_dict(state.get("taste"))
+            self.steer_weight = float(state.get("steer_weight", DEFAULT_STEER_WEIGHT))
             gens = self.store.generations(self.run_id)
             self.last_stats = gens[-1] if gens else None
         self.marks = Marks()
         self._pending_actions: list[int] = []
         self._last_action: dict[tuple[int, int], tuple[str, int]] = {}  # pending: (gen, index) → (action, id)
-        for a in self.store.actions(self.run_id):
-            if a.applied_generation is None:
-                self._apply_action(a.generation, a.index, a.action, a.id)
+        self._said: list[Said] = []  # pending statements for the taste model, in order
+        self._pending_prefs: list[int] = []
+        self._applied_prefs: list[int] = []  # taken by the generation in flight
+        self._last_pref: dict[tuple[int, int, int], tuple[str, int]] = {}  # pending: (gen, lo, hi) → (answer, id)
+        events = [(a.id, 0, a) for a in self.store.actions(self.run_id) if a.applied_generation is None]
+        events += [(p.id, 1, p) for p in self.store.preferences(self.run_id) if p.applied_generation is None]
+        for _, kind, e in sorted(events, key=lambda t: (t[2].created, t[1], t[0])):
+            if kind == 0:
+                self._apply_action(e.generation, e.index, e.action, e.id)
+            else:
+                self._apply_preference(e.generation, e.better, e.worse, e.same, e.id)
 
     def _individual(self, generation: int, index: int) -> Individual:
         if self.heads is not None and generation == self.next_generation - 1:
@@ -147,6 +166,26 @@ class Runner:
         self.marks.apply(action, self._individual(generation, index))
         self._pending_actions.append(action_id)
         self._last_action[(generation, index)] = (action, action_id)
+        if action in ("favour", "clear") + STANDING:
+            self._said.append(Said(action, generation, index))
+
+    def _apply_preference(self, generation: int, better: int, worse: int, same: bool, pref_id: int) -> None:
+        self._individual(generation, better), self._individual(generation, worse)  # IndexError if not there
+        self._pending_prefs.append(pref_id)
+        self._said.append(Said("same" if same else "better", generation, better, worse))
+        answer = "same" if same else f"{better}>{worse}"
+        self._last_pref[(generation, min(better, worse), max(better, worse))] = (answer, pref_id)
+
+    def _heads_of(self, generation: int) -> list[Individual]:
+        if self.heads is not None and generation == self.next_generation - 1:
+            return self.heads
+        return self.store.head_individuals(self.run_id, generation)
+
+    def _taste_now(self) -> Taste:
+        """The run's taste with the statements still pending (the next breeding's)."""
+        taste = self.taste.copy()
+        apply_said(taste, self._said, self._heads_of)
+        return taste
 
     @property
     def applies_at(self) -> int:
@@ -166,11 +205,50 @@ class Runner:
             last = self._last_action.get((generation, index))
             if last is not None and last[0] == action:
                 return Marked(last[1], False, self.applies_at)
-            if last is None and action == "clear" and self.marks.mark_of(ind) is None:
+            if (last is None and action == "clear" and self.marks.mark_of(ind) is None
+                    and f"{generation}-{index}" not in self.taste.directions):
                 return Marked(None, False, self.applies_at)  # nothing to clear
             aid = self.store.add_action(self.run_id, generation, index, action)
             self._apply_action(generation, index, action, aid)
             return Marked(aid, True, self.applies_at)
+
+    def prefer(self, generation: int, better: int, worse: int, same: bool = False) -> Marked:
+        """A pairwise answer ("A or B") on two individuals of a completed generation: stored, and
+        taken by the taste model at the next breeding. The answer already pending for that pair
+        is not stored again."""
+        if better == worse:
+            raise ValueError("a pairwise answer compares two different individuals")
+        with self._lock:
+            self._individual(generation, better), self._individual(generation, worse)
+            answer = "same" if same else f"{better}>{worse}"
+            last = self._last_pref.get((generation, min(better, worse), max(better, worse)))
+            if last is not None and last[0] == answer:
+                return Marked(last[1], False, self.applies_at)
+            pid = self.store.add_preference(self.run_id, generation, better, worse, same)
+            self._apply_preference(generation, better, worse, same, pid)
+            return Marked(pid, True, self.applies_at)
+
+    def next_pair(self) -> tuple[int, int, int] | None:
+        """An informative "A or B" question on the last completed generation: (generation, a, b)."""
+        with self._lock:
+            if self.heads is None:
+                return None
+            z, eligible = features(self.heads)
+            pair = informative_pair(z, np.array([h.fitness for h in self.heads]), eligible, self._taste_now().beta())
+            return None if pair is None else (self.next_generation - 1, *pair)
+
+    def standing(self) -> list[str]:
+        """The standing preferences ("G-I" of *more/less like this*) the next breeding keeps."""
+        with self._lock:
+            return sorted(self._taste_now().directions)
+
+    def set_steer_weight(self, weight: float) -> None:
+        """The taste model's weight against fitness (0 … 1), from the next breeding on."""
+        if not (isinstance(weight, (int, float)) and 0.0 <= float(weight) <= 1.0):
+            raise ValueError(f"the steering weight is a number from 0 (fitness only) to 1 (preferences only),"
+                             f" found {weight!r}")
+        with self._lock:
+            self.steer_weight = float(weight)
 
     def needs_picks(self) -> bool:
         """In aesthetic mode, breeding the next generation needs a favoured or elite pick."""
@@ -308,16 +386,28 @@ class Runner:
         return final
 
     def _breed(self) -> tuple[Generation, dict, list[int], str]:
-        """The next generation from the strategy (marks applied), its state after it and the
-        mode it was bred with; from here on it is in flight (marks made now wait for the next)."""
+        """The next generation from the strategy (marks and the taste model applied), its state
+        after it (the taste's included) and the mode it was bred with; from here on it is in
+        flight (marks and answers given now wait for the next)."""
         with self._lock:
             applied = list(self._pending_actions) if self.heads is not None else []
             mode = self.mode
+            taste = self.taste
+            if self.heads is not None:
+                taste = self._taste_now()
+                keyed = {h.key for h in self.heads}
+                outsiders = [[i] for i in self.marks.favour + self.marks.elite if i.key not in keyed]
+                self.marks.steer = steer([self.heads] + outsiders, taste, self.steer_weight)
             gen, state = self.strategy.generation(self.state, self.heads, self.marks, mode)
+            state = {**state, "taste": taste.to_dict(), "steer_weight": self.steer_weight}
             if self.heads is not None:
                 self.marks = Marks()
                 self._pending_actions = []
                 self._last_action = {}
+                self._said = []
+                self._applied_prefs = self._pending_prefs
+                self._pending_prefs = []
+                self._last_pref = {}
             self.in_flight = self.next_generation
             return gen, state, applied, mode
 
@@ -386,12 +476,14 @@ class Runner:
         record = GenerationStats(generation=g, **stats)
         try:
             self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied,
-                                         self._lineage(g, starts, gen))
+                                         self._lineage(g, starts, gen), self._applied_prefs)
         except sqlite3.OperationalError as e:  # disk full, read-only: rolled back, nothing half-stored
             raise StoreWriteError(f"run {self.run_id} stopped: cannot store generation {g} ({e}); the"
                                   f" {g} completed generations are safe: free some space, then resume") from None
         with self._lock:
-            self.state = state
+            self.state = {k: v for k, v in state.items() if k not in _RUNNER_KEYS}
+            self.taste = Taste.from_dict(state["taste"])
+            self._applied_prefs = []
             self.heads = heads
             self.prev_best = stats["best"]
             self.next_generation = g + 1

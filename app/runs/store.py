@@ -43,7 +43,7 @@ from sim.measure import Gait, Style
 from .config import IDENTITY_KEYS, RunConfig
 from .datadir import check_database, creating, prepare, side_files
 from .migrations import compress_state, migrate
-from .records import ActionRecord, GenerationStats, HeadRecord, RunRecord, RunSummary, Trajectory
+from .records import ActionRecord, GenerationStats, HeadRecord, PreferenceRecord, RunRecord, RunSummary, Trajectory
 from .version import code_version, platform_fingerprint
 
 DB_NAME = "evolab.sqlite"
@@ -242,6 +242,7 @@ class Store:
         checkpoint: dict,
         applied_actions: list[int] = (),
         lineage: list[dict] | None = None,
+        applied_preferences: list[int] = (),
     ) -> None:
         """Everything about one completed generation, atomically (``lineage``: each head's
         origin, :meth:`evolution.lineage.Origin.to_dict`)."""
@@ -281,6 +282,8 @@ class Store:
                        (run_id, generation, compress_state(json.dumps(checkpoint))))
             for aid in applied_actions:
                 db.execute("UPDATE actions SET applied_generation=? WHERE id=?", (generation, aid))
+            for pid in applied_preferences:
+                db.execute("UPDATE preferences SET applied_generation=? WHERE id=?", (generation, pid))
             db.execute("UPDATE runs SET generations_done=?, updated=? WHERE id=?",
                        (generation + 1, time.time(), run_id))
 
@@ -365,6 +368,18 @@ class Store:
             cur = db.execute("INSERT INTO actions (run_id, generation, idx, action, created) VALUES (?,?,?,?,?)",
                              (run_id, generation, idx, action, time.time()))
             return int(cur.lastrowid)
+
+    def add_preference(self, run_id: int, generation: int, better: int, worse: int, same: bool) -> int:
+        with self.transaction() as db:
+            cur = db.execute("INSERT INTO preferences (run_id, generation, better_idx, worse_idx, same, created)"
+                             " VALUES (?,?,?,?,?,?)", (run_id, generation, better, worse, int(same), time.time()))
+            return int(cur.lastrowid)
+
+    def preferences(self, run_id: int) -> list[PreferenceRecord]:
+        rows = self._q("SELECT id, generation, better_idx, worse_idx, same, created, applied_generation"
+                       " FROM preferences WHERE run_id=? ORDER BY id", (run_id,))
+        return [PreferenceRecord(r["id"], r["generation"], r["better_idx"], r["worse_idx"], bool(r["same"]),
+                                 r["created"], r["applied_generation"]) for r in rows]
 
     def actions(self, run_id: int) -> list[ActionRecord]:
         rows = self._q("SELECT id, generation, idx, action, created, applied_generation FROM actions"

@@ -24,7 +24,7 @@ from ..lab import Lab
 from ..lab.access import AccessPolicy
 from . import errors
 from .guard import AccessGuard
-from .routers import body, health, run, runs, selection
+from .routers import body, health, preference, run, runs, selection
 
 STATIC = Path(str(files(__package__) / "static"))
 MAX_REQUEST_BYTES = 256 * 1024  # a body file is at most 64 KiB; JSON-escaped it stays well below
@@ -41,7 +41,7 @@ def create_app(lab: Lab, token: str | None = None, viser_url: str | None = None,
     app.state.lab = lab
     app.state.policy = policy
     app.state.viser_url = viser_url
-    for r in (health, run, runs, body, selection):
+    for r in (health, run, runs, body, selection, preference):
         app.include_router(r.router)
     errors.install(app)
     app.add_middleware(AccessGuard, policy=policy, max_body=MAX_REQUEST_BYTES)

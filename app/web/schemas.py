@@ -13,15 +13,17 @@ from fastapi import Path
 from pydantic import BaseModel, Field, StrictInt
 
 from ..lab import (ACTIONS, MODELS, PRESETS, VARIANTS, Action, ActionRecord, BodyView, ForkView, GenerationStats,
-                   IndividualView, Mode, RunSnapshot, RunSummary, SelectionResult)
+                   IndividualView, Mode, PairView, PreferenceRecord, PreferenceResult, RunSnapshot, RunSummary,
+                   SelectionResult)
 
 Preset = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 Variant = Literal[VARIANTS]  # type: ignore[valid-type]
 Model = Literal[MODELS]  # type: ignore[valid-type]
 
 __all__ = ["ACTIONS", "Ack", "ActionRecord", "BodyText", "BodyView", "ForkRequest", "ForkView", "GenerationStats",
-           "Health", "IndividualView", "ModeRequest", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest",
-           "SelectionResult"]
+           "Health", "IndividualView", "ModeRequest", "PairView", "PreferenceRecord", "PreferenceRequest",
+           "PreferenceResult", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest", "SelectionResult",
+           "SteeringRequest"]
 
 
 # ---- numbers a client sends: strict, and within SQLite's 64-bit range (else 422, never 500) -----
@@ -95,3 +97,14 @@ class ForkRequest(BaseModel):
 
 class ModeRequest(BaseModel):
     mode: Mode
+
+
+class PreferenceRequest(BaseModel):
+    better: str = Field(description="'GENERATION-INDEX' of the better one, e.g. '3-5'")
+    worse: str = Field(description="'GENERATION-INDEX' of the other one (same generation)")
+    same: bool = Field(False, description="judged alike: neither is better")
+    run_id: Count | None = None
+
+
+class SteeringRequest(BaseModel):
+    weight: float = Field(ge=0.0, le=1.0, description="0 = fitness only, 1 = preferences only")

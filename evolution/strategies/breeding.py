@@ -66,7 +66,8 @@ def tickets(n: int) -> np.ndarray:
 
 def ranked_pool(heads: list[Individual], marks: Marks | None) -> list[Individual]:
     """Pool for the lottery, worst first: heads (+ marked outsiders) minus vetoed, favoured
-    individuals moved to the top ranks; order by fitness, ties keep their order."""
+    individuals moved to the top ranks; order by fitness (or the taste model's blended score,
+    :meth:`Marks.score`), ties keep their order."""
     marks = marks or Marks()
     veto = {i.key for i in marks.veto}
     pool: list[Individual] = []
@@ -78,7 +79,7 @@ def ranked_pool(heads: list[Individual], marks: Marks | None) -> list[Individual
         pool.append(ind)
     fav = {i.key for i in marks.favour}
     # stable sort, best first, then reverse to worst first
-    order = sorted(range(len(pool)), key=lambda i: (pool[i].key in fav, pool[i].fitness), reverse=True)
+    order = sorted(range(len(pool)), key=lambda i: (pool[i].key in fav, marks.score(pool[i])), reverse=True)
     return [pool[i] for i in reversed(order)]
 
 

@@ -182,7 +182,7 @@ class CmaesStrategy:
 
         def order(i: Individual):
             cls = 0 if i.key in fav else (2 if i.key in veto else 1)
-            return cls, -i.fitness
+            return cls, -marks.score(i)
 
         pop = sorted(heads, key=order)  # stable: ties keep the population's order
         outsiders = [i for i in marks.favour if i.key not in keyed and i.key not in veto][:lam // 2]

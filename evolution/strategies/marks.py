@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from evolution.individual import Individual
 
 MARKS = ("favour", "elite", "veto")
-ACTIONS = MARKS + ("clear",)  # what a person can do to an individual (SPEC §7)
+STANDING = ("more", "less")  # more / less like this: a direction the taste model keeps (preference.py)
+ACTIONS = MARKS + STANDING + ("clear",)  # what a person can do to an individual (docs/design.md §7)
 
 
 class NoPicks(Exception):
@@ -26,17 +27,22 @@ class Marks:
     favour: list[Individual] = field(default_factory=list)
     elite: list[Individual] = field(default_factory=list)
     veto: list[Individual] = field(default_factory=list)
+    steer: dict[str, float] = field(default_factory=dict)
+    """The taste model's blended score per genome key (:func:`evolution.strategies.preference.steer`),
+    higher better: when set, the strategies rank by it instead of by fitness alone."""
 
     def apply(self, action: str, ind: Individual) -> None:
-        """favour / elite / veto / clear on one individual; a new mark replaces an old one."""
+        """favour / elite / veto / clear on one individual; a new mark replaces an old one.
+        *More like this* is a favour now (its direction stays in the taste model); *less like
+        this* marks nothing here (the model alone takes it)."""
         self.clear(ind)
-        if action == "favour":
+        if action in ("favour", "more"):
             self.favour.append(ind)
         elif action == "elite":
             self.elite.append(ind)
         elif action == "veto":
             self.veto.append(ind)
-        elif action != "clear":
+        elif action not in ("clear", "less"):
             raise ValueError(f"unknown action {action!r}; choose one of {', '.join(ACTIONS)}")
 
     def clear(self, ind: Individual) -> None:
@@ -51,6 +57,10 @@ class Marks:
             if any(i.key == k for i in getattr(self, name)):
                 return name
         return None
+
+    def score(self, ind: Individual) -> float:
+        """What ranks ``ind`` among the unmarked: the steering score if set, else its fitness."""
+        return self.steer.get(ind.key, ind.fitness) if self.steer else ind.fitness
 
     def __bool__(self) -> bool:
         return bool(self.favour or self.elite or self.veto)

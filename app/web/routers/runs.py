@@ -7,7 +7,7 @@ from fastapi.responses import Response
 from ...lab import Lab
 from ..deps import CHANGES, get_lab
 from ..schemas import (SQLITE_MAX, Ack, ActionRecord, ForkRequest, ForkView, GenerationNo, GenerationStats, IndividualView,
-                       RunId, RunSummary)
+                       PreferenceRecord, RunId, RunSummary)
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
@@ -44,6 +44,12 @@ def lineage(run_id: RunId, individual: str = Path(pattern=r"^[0-9]{1,18}-[0-9]{1
 def actions(run_id: RunId, lab: Lab = Depends(get_lab)):
     """Every human action on the run (SPEC §7)."""
     return lab.actions(run_id)
+
+
+@router.get("/{run_id}/preferences", response_model=list[PreferenceRecord])
+def preferences(run_id: RunId, lab: Lab = Depends(get_lab)):
+    """Every pairwise answer on the run (docs/design.md §10)."""
+    return lab.preferences(run_id)
 
 
 @router.get("/{run_id}/export")

@@ -1,0 +1,270 @@
+"""A model of a person's taste in gaits, and the ranking it gives a generation (docs/design.md §10).
+
+The thesis twice saw its fitness discard individuals a person judged better (§8.1.1, §8.3.1)
+and proposed human evaluation. A pick that only re-orders one generation moves little: with
+λ = 16 samples a favour is one vote among sixteen and is forgotten at the next breeding. Here
+a person's actions train a *model* of their taste on the style measures of the episodes
+(:data:`STYLE_KEYS`, :mod:`sim.measure`), and the model ranks every later generation:
+
+* **features** — each generation's style measures standardised within that generation
+  (z-scores over its eligible heads; a missing measure is 0, the generation's mean), so a
+  preference says "more knee than the others", wherever the population has got to;
+* **comparisons** — a pairwise answer "A better than B" (``same``: half a win each way); a
+  favour of A is A better than every other eligible head of its generation;
+* **Bradley–Terry** — P(A ≻ B) = σ(β·(z_A − z_B)); β maximises the comparisons' weighted
+  log-likelihood with a Gaussian prior (L2, :data:`PRIOR`) by Newton's method (a dozen
+  11 × 11 solves: hand-written, no optimiser library needed for a convex problem this small,
+  and bit-reproducible for the checkpoint);
+* **standing preferences** — *more like this* on A adds A's direction ẑ_A (unit length)
+  × :data:`STANDING` to β until cleared, *less like this* subtracts it: a person states a
+  direction once instead of re-picking every generation;
+* **the blend** — a head's score is (1 − w)·fitness rank + w·utility rank (ranks as
+  fractions in [0, 1]); w = 0 is fitness alone, w = 1 the model alone. A head that is not
+  *eligible* (it fell: its style describes a fall, not a gait) has the lowest utility rank.
+
+:func:`informative_pair` chooses the next "A or B" question: before any answer the two heads
+farthest apart in style among the fitter half; afterwards the pair the model finds closest in
+utility relative to their distance in style.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from evolution.evaluation.fitness import Outcome
+from evolution.individual import Individual
+
+from sim.measure import STYLE_KEYS, Style
+
+PRIOR = 1.0  # L2 precision of β's Gaussian prior (per standardised style unit)
+STANDING = 2.0  # utility per standardised unit along a standing preference's direction
+NEWTON_STEPS = 25
+
+
+def style_matrix(styles: list[Style | dict | None]) -> np.ndarray:
+    """(n, k) raw style values, NaN where missing (no style, or a measure the body lacks)."""
+    out = np.full((len(styles), len(STYLE_KEYS)), np.nan)
+    for i, s in enumerate(styles):
+        if isinstance(s, Style):
+            s = s.to_dict()
+        if s:
+            for k, key in enumerate(STYLE_KEYS):
+                v = s.get(key)
+                if v is not None and math.isfinite(v):
+                    out[i, k] = float(v)
+    return out
+
+
+def standardise(raw: np.ndarray, eligible: np.ndarray) -> np.ndarray:
+    """z-scores per measure over the eligible rows (all rows get them; NaN and a constant
+    measure give 0)."""
+    z = np.zeros_like(raw)
+    rows = raw[eligible] if eligible.any() else raw
+    for k in range(raw.shape[1]):
+        col = rows[:, k]
+        col = col[np.isfinite(col)]
+        if len(col) < 2:
+            continue
+        mu, sd = float(col.mean()), float(col.std())
+        if sd <= 1e-12:
+            continue
+        zk = (raw[:, k] - mu) / sd
+        z[:, k] = np.where(np.isfinite(zk), zk, 0.0)
+    return z
+
+
+def fit_bradley_terry(diffs: np.ndarray, weights: np.ndarray, prior: float = PRIOR) -> np.ndarray:
+    """β maximising Σ wᵢ log σ(β·dᵢ) − prior/2 |β|² (dᵢ = z_better − z_worse)."""
+    k = diffs.shape[1] if diffs.ndim == 2 else len(STYLE_KEYS)
+    beta = np.zeros(k)
+    if len(diffs) == 0:
+        return beta
+    for _ in range(NEWTON_STEPS):
+        m = diffs @ beta
+        p = 0.5 * (1.0 + np.tanh(0.5 * m))  # σ(m), overflow-free
+        grad = diffs.T @ (weights * (1.0 - p)) - prior * beta
+        hess = (diffs * (weights * p * (1.0 - p))[:, None]).T @ diffs + prior * np.eye(k)
+        step = np.linalg.solve(hess, grad)
+        beta = beta + step
+        if float(np.max(np.abs(step))) < 1e-10:
+            break
+    return beta
+
+
+@dataclass
+class Taste:
+    """What a person has said, in standardised style space: comparisons and standing
+    directions (by label, e.g. "4-3" for individual 3 of generation 4, so a clear removes one).
+    Its dict form is part of the run's checkpoint (the model's state)."""
+
+    diffs: list[np.ndarray] = field(default_factory=list)
+    weights: list[float] = field(default_factory=list)
+    directions: dict[str, np.ndarray] = field(default_factory=dict)  # label -> signed unit vector
+
+    def compare(self, z_better: np.ndarray, z_worse: np.ndarray, same: bool = False) -> None:
+        d = np.asarray(z_better, float) - np.asarray(z_worse, float)
+        if same:  # a tie: half a win each way (its only effect is to pull β towards 0 along d)
+            self.diffs += [d, -d]
+            self.weights += [0.5, 0.5]
+        else:
+            self.diffs.append(d)
+            self.weights.append(1.0)
+
+    def favour(self, z: np.ndarray, index: int, eligible: np.ndarray) -> None:
+        """Individual ``index`` better than every other eligible head of its generation."""
+        for j in np.flatnonzero(eligible):
+            if j != index:
+                self.compare(z[index], z[j])
+
+    def stand(self, label: str, z_of: np.ndarray, sign: float) -> None:
+        """A standing preference along this head's standardised style (sign +1 more, −1 less)."""
+        n = float(np.linalg.norm(z_of))
+        if n > 1e-12:
+            self.directions[label] = sign * np.asarray(z_of, float) / n
+
+    def unstand(self, label: str) -> bool:
+        return self.directions.pop(label, None) is not None
+
+    def __bool__(self) -> bool:
+        return bool(self.diffs or self.directions)
+
+    def beta(self) -> np.ndarray:
+        """The utility weights: the Bradley–Terry fit plus the standing directions."""
+        k = len(STYLE_KEYS)
+        b = fit_bradley_terry(np.array(self.diffs).reshape(-1, k), np.array(self.weights))
+        for label in sorted(self.directions):
+            b = b + STANDING * self.directions[label]
+        return b
+
+    def copy(self) -> "Taste":
+        return Taste(list(self.diffs), list(self.weights), dict(self.directions))
+
+    def to_dict(self) -> dict:
+        return {"keys": list(STYLE_KEYS), "diffs": [d.tolist() for d in self.diffs], "weights": list(self.weights),
+                "directions": {k: v.tolist() for k, v in self.directions.items()}}
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "Taste":
+        if not d:
+            return cls()
+        return cls([np.array(x, float) for x in d["diffs"]], [float(w) for w in d["weights"]],
+                   {k: np.array(v, float) for k, v in d["directions"].items()})
+
+
+def rank_fraction(values: np.ndarray, tiebreak: np.ndarray) -> np.ndarray:
+    """Each value's rank as a fraction in [0, 1] (1 = the largest); ties by ``tiebreak``."""
+    n = len(values)
+    if n <= 1:
+        return np.ones(n)
+    order = np.lexsort((tiebreak, values))  # ascending: values first, then tiebreak
+    r = np.empty(n)
+    r[order] = np.arange(n) / (n - 1)
+    return r
+
+
+def blended_scores(fitness: np.ndarray, utility: np.ndarray, eligible: np.ndarray, weight: float) -> np.ndarray:
+    """(1 − w)·fitness rank + w·utility rank, ineligible heads last in utility."""
+    fitness = np.asarray(fitness, float)
+    u = np.array(utility, float)
+    if eligible.any():
+        u[~eligible] = u[eligible].min() - 1.0
+    rf = rank_fraction(fitness, np.zeros(len(fitness)))
+    ru = rank_fraction(u, fitness)
+    return (1.0 - weight) * rf + weight * ru
+
+
+def informative_pair(z: np.ndarray, fitness: np.ndarray, eligible: np.ndarray,
+                     beta: np.ndarray) -> tuple[int, int] | None:
+    """The next "A or B" question among the eligible heads (fitter half first), or None."""
+    idx = np.flatnonzero(eligible)
+    if len(idx) < 2:
+        idx = np.argsort(-np.asarray(fitness, float), kind="stable")[:max(2, len(fitness))]
+        if len(idx) < 2:
+            return None
+    idx = idx[np.argsort(-np.asarray(fitness, float)[idx], kind="stable")]
+    pool = idx[: max(2, (len(idx) + 1) // 2)] if len(idx) > 3 else idx
+    u = z @ beta
+    best, pair = None, None
+    for a_pos, a in enumerate(pool):
+        for b in pool[a_pos + 1:]:
+            dist = float(np.linalg.norm(z[a] - z[b]))
+            if not np.any(beta):
+                key = -dist  # no answer yet: the most different pair
+            else:
+                key = abs(float(u[a] - u[b])) / (dist + 1e-9)  # the model undecided, the styles apart
+            if best is None or key < best:
+                best, pair = key, (int(a), int(b))
+    return pair
+
+
+# ---- from what a person said about stored individuals to a ranking --------------------------
+SAID = ("favour", "more", "less", "clear", "better", "same")
+
+
+@dataclass(frozen=True)
+class Said:
+    """One thing a person said: a mark (favour, more, less) on individual ``index`` of
+    ``generation``, or a pairwise answer on it and ``other`` (better: it beat ``other``)."""
+
+    kind: str
+    generation: int
+    index: int
+    other: int = -1
+
+
+def features(inds: list[Individual]) -> tuple[np.ndarray, np.ndarray]:
+    """A generation's standardised style (n, k) and which heads are eligible (did not fall)."""
+    eligible = np.array([i.evaluation is not None and i.evaluation.outcome == Outcome.COMPLETED for i in inds],
+                        dtype=bool)
+    raw = style_matrix([i.evaluation.style if i.evaluation is not None else None for i in inds])
+    return standardise(raw, eligible), eligible
+
+
+def apply_said(taste: Taste, said: list[Said], heads_of: Callable[[int], list[Individual]]) -> None:
+    """Add these statements (in order) to ``taste``, reading each generation's heads once.
+    A ``clear`` removes the standing preference of that individual, if it has one."""
+    seen: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def gen(g: int):
+        if g not in seen:
+            seen[g] = features(heads_of(g))
+        return seen[g]
+
+    for s in said:
+        label = f"{s.generation}-{s.index}"
+        if s.kind == "clear":
+            taste.unstand(label)
+            continue
+        z, eligible = gen(s.generation)
+        if not 0 <= s.index < len(z) or (s.other >= 0 and not s.other < len(z)):
+            continue
+        if s.kind in ("favour", "more"):
+            taste.favour(z, s.index, eligible)
+        if s.kind in ("more", "less"):
+            taste.stand(label, z[s.index], 1.0 if s.kind == "more" else -1.0)
+        elif s.kind in ("better", "same"):
+            taste.compare(z[s.index], z[s.other], same=s.kind == "same")
+
+
+def steer(groups: list[list[Individual]], taste: Taste, weight: float) -> dict[str, float]:
+    """The blended score (:func:`blended_scores`) of every individual of ``groups`` (each group
+    one generation's individuals, standardised together), ranked jointly; {} without a taste."""
+    if not taste or weight <= 0.0:
+        return {}
+    beta = taste.beta()
+    inds, zs, els = [], [], []
+    for group in groups:
+        if group:
+            z, eligible = features(group)
+            inds += group
+            zs.append(z)
+            els.append(eligible)
+    if not inds:
+        return {}
+    z, eligible = np.concatenate(zs), np.concatenate(els)
+    scores = blended_scores(np.array([i.fitness for i in inds]), z @ beta, eligible, weight)
+    return {i.key: float(s) for i, s in zip(inds, scores)}

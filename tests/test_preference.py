@@ -1,0 +1,111 @@
+"""The taste model: Bradley–Terry on standardised style measures, standing preferences, the blend."""
+
+import numpy as np
+import pytest
+
+from evolution.strategies.preference import (STYLE_KEYS, Taste, blended_scores, fit_bradley_terry, informative_pair,
+                                             rank_fraction, standardise, style_matrix)
+
+K = len(STYLE_KEYS)
+
+
+def cosine(a, b):
+    return float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+
+
+def test_it_learns_a_hidden_taste_from_simulated_answers():
+    rng = np.random.default_rng(1)
+    hidden = np.zeros(K)
+    hidden[STYLE_KEYS.index("knee_flexion_deg")] = 2.0
+    hidden[STYLE_KEYS.index("arm_hang_deg")] = -1.0
+    taste = Taste()
+    for _ in range(40):  # 40 answers, each from the hidden Bradley–Terry model (with its noise)
+        a, b = rng.standard_normal(K), rng.standard_normal(K)
+        p = 1.0 / (1.0 + np.exp(-(hidden @ (a - b))))
+        taste.compare(a, b) if rng.random() < p else taste.compare(b, a)
+    beta = taste.beta()
+    assert cosine(beta, hidden) > 0.9
+    # and it ranks a fresh population the way the hidden taste does
+    z = rng.standard_normal((16, K))
+    agree = np.corrcoef(z @ beta, z @ hidden)[0, 1]
+    assert agree > 0.9
+
+
+def test_a_favour_points_the_model_at_the_favoured_individuals_style():
+    rng = np.random.default_rng(2)
+    raw = rng.standard_normal((16, K))
+    raw[5, STYLE_KEYS.index("stride_m")] = 4.0  # the favoured one stands out by its stride
+    eligible = np.ones(16, bool)
+    z = standardise(raw, eligible)
+    taste = Taste()
+    taste.favour(z, 5, eligible)
+    beta = taste.beta()
+    assert int(np.argmax(beta)) == STYLE_KEYS.index("stride_m")
+    assert int(np.argmax(z @ beta)) == 5
+
+
+def test_no_answers_no_preference_and_ties_pull_towards_zero():
+    assert not np.any(Taste().beta())
+    assert not Taste()
+    d = np.eye(K)[0]
+    one = fit_bradley_terry(d[None, :], np.ones(1))
+    assert one[0] > 0 and np.allclose(one[1:], 0)
+    t = Taste()
+    t.compare(d, np.zeros(K))
+    t.compare(d, np.zeros(K), same=True)
+    assert 0 < t.beta()[0] < one[0]
+
+
+def test_a_standing_preference_adds_its_direction_until_cleared():
+    z = np.zeros(K)
+    z[STYLE_KEYS.index("heading_deg")] = 3.0
+    more, less = Taste(), Taste()
+    more.stand("4-3", z, +1)
+    less.stand("4-3", z, -1)
+    h = STYLE_KEYS.index("heading_deg")
+    assert more.beta()[h] > 0 > less.beta()[h]
+    assert np.allclose(more.beta(), -less.beta())
+    again = Taste.from_dict(more.to_dict())  # the checkpoint's form
+    assert np.array_equal(again.beta(), more.beta())
+    assert again.unstand("4-3") and not again and not again.unstand("4-3")
+
+
+def test_standardise_per_generation_ignores_missing_and_ineligible():
+    raw = style_matrix([{"knee_flexion_deg": 10.0}, {"knee_flexion_deg": 20.0}, None,
+                        {"knee_flexion_deg": 1000.0}])
+    eligible = np.array([True, True, True, False])
+    z = standardise(raw, eligible)
+    k = STYLE_KEYS.index("knee_flexion_deg")
+    assert z[0, k] == pytest.approx(-1.0) and z[1, k] == pytest.approx(1.0)
+    assert z[2, k] == 0.0  # no style: the generation's mean
+    assert np.all(z[:, STYLE_KEYS.index("stride_m")] == 0.0)  # measured nowhere
+
+
+def test_the_blend_goes_from_fitness_alone_to_the_model_alone():
+    fitness = np.array([5.0, 4.0, 3.0, 2.0])
+    utility = np.array([0.0, 1.0, 2.0, 3.0])
+    eligible = np.array([True, True, True, False])
+    f_only = blended_scores(fitness, utility, eligible, 0.0)
+    m_only = blended_scores(fitness, utility, eligible, 1.0)
+    assert list(np.argsort(-f_only)) == [0, 1, 2, 3]
+    assert list(np.argsort(-m_only)) == [2, 1, 0, 3]  # the one that fell is last whatever its style
+    half = blended_scores(fitness, utility, eligible, 0.5)
+    assert half[3] == min(half)
+    assert np.allclose(rank_fraction(np.array([3.0, 1.0, 2.0]), np.zeros(3)), [1.0, 0.0, 0.5])
+
+
+def test_pairs_are_informative():
+    rng = np.random.default_rng(3)
+    z = rng.standard_normal((8, K))
+    fitness = np.arange(8, 0, -1).astype(float)
+    eligible = np.ones(8, bool)
+    a, b = informative_pair(z, fitness, eligible, np.zeros(K))
+    pool = range(4)  # the fitter half
+    dists = {(i, j): np.linalg.norm(z[i] - z[j]) for i in pool for j in pool if i < j}
+    assert (a, b) == max(dists, key=dists.get)  # no answer yet: the most different pair
+    beta = rng.standard_normal(K)
+    a, b = informative_pair(z, fitness, eligible, beta)
+    u = z @ beta
+    ratio = {(i, j): abs(u[i] - u[j]) / np.linalg.norm(z[i] - z[j]) for (i, j) in dists}
+    assert (a, b) == min(ratio, key=ratio.get)
+    assert informative_pair(z[:1], fitness[:1], eligible[:1], beta) is None
