@@ -3,11 +3,13 @@
 :class:`Lab` holds the current run and its loop (:mod:`.service`); queries return the
 frozen records of :mod:`.views`; listeners get the events of :mod:`.events` on their own
 thread; refusals are the domain errors of :mod:`.errors`. The choice lists the UIs offer
-are re-exported from where they are defined.
+are re-exported from where they are defined (``STYLE_KEYS``: the style measures of
+:mod:`sim.measure` an individual's ``style`` holds, README *Style*).
 """
 
 from evolution.evaluation.factory import BACKENDS
 from evolution.settings import MODELS, PRESETS, VARIANTS
+from sim.measure import STYLE_KEYS
 
 from ..runs.config import ACTIONS, MODES, Action, Mode
 from .body_input import BODY_NAME, MAX_BODY_BYTES, MAX_SEGMENTS
@@ -20,7 +22,7 @@ from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, Liv
 from .views import AncestorReplay, Ancestors, ForkView, ReplaySource
 
 __all__ = [
-    "ACTIONS", "BACKENDS", "BODY_NAME", "MAX_BODY_BYTES", "MAX_SEGMENTS", "MODELS", "MODES", "PRESETS", "VARIANTS",
+    "ACTIONS", "BACKENDS", "BODY_NAME", "MAX_BODY_BYTES", "MAX_SEGMENTS", "MODELS", "MODES", "PRESETS", "STYLE_KEYS", "VARIANTS",
     "Action", "ActionRecord", "BodyView", "Conflict", "GenerationCompleted", "GenerationStats", "IndividualView",
     "InvalidRequest", "Lab", "LabError", "LabOptions", "LiveGeneration", "MarksChanged", "Mode", "NotFound",
     "PairView", "PreferenceRecord", "PreferenceResult",

@@ -411,6 +411,7 @@ class Lab:
                     live = None
         if done.recorded:
             self._events.publish(MarksChanged(live, generation, index, action))
+            self._push_status()  # more / less / clear change the standing preferences in the status line
         return SelectionResult(done.action_id, cur.run_id, generation, index, action, pending.get(key), done.recorded,
                                done.applies_at)
 
