@@ -3,9 +3,10 @@
 A :class:`ClientView` is made by the hub (:class:`~app.viewer.view.LabView`) when a browser
 connects: its :class:`~app.viewer.stage.Stage` draws on ``client.scene``, its
 :class:`~app.viewer.gui.LabGui` on ``client.gui``. What it holds is this viewer's alone —
-the selection, the view mode (population | showcase | preview | ancestors | waiting), the
-run it opened (None: follow the current run), whether the user moved the camera, its
-messages — so a preview, a showcase or a selection in one tab never changes another.
+the selection, the view mode (population | showcase | preview | ancestors | pair | waiting),
+the "A or B" question it is answering (docs/design.md §10), the run it opened (None: follow
+the current run), whether the user moved the camera, its messages — so a preview, a
+showcase, a question or a selection in one tab never changes another.
 What it shows of the run (the population, marks, mode, status, progress) comes from the
 hub's events, the same for every tab.
 
@@ -24,10 +25,12 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ..lab import LabError
 from . import tableaux
+from .pairwise import NAMES, pair_tableau
 from .showcase import elite_showcase, walker_showcase
 from .stage import Stage
-from .style import MARK_WORDS
+from .style import MARK_WORDS, STANDING_WORDS
 
 CAMERA_SETTLE = 0.75  # s after a camera move of ours during which the browser's reports are echoes
 CAMERA_TOLERANCE = 0.02  # m: a reported camera this close to ours is ours
@@ -35,8 +38,9 @@ CAMERA_TOLERANCE = 0.02  # m: a reported camera this close to ours is ours
 
 class ClientView:
     """Attributes tests and tools may read: ``selected`` (index in the shown generation, or
-    None), ``selected_generation``, ``view``, ``opened``, ``camera_moved``, ``stage`` (its
-    ``tableau`` and ``instances``), ``gui`` (the :class:`~app.viewer.gui.LabGui` panels)."""
+    None), ``selected_generation``, ``view``, ``pair`` (the question shown, a PairView, or
+    None), ``opened``, ``camera_moved``, ``stage`` (its ``tableau`` and ``instances``),
+    ``gui`` (the :class:`~app.viewer.gui.LabGui` panels)."""
 
     def __init__(self, hub, client):
         from .gui import LabGui
@@ -48,6 +52,7 @@ class ClientView:
         self.selected: int | None = None
         self.selected_generation: int | None = None
         self.view = "waiting"
+        self.pair = None  # the "A or B" question on screen (view "pair")
         self.opened: int | None = None
         self.camera_moved = False
         self.closed = False
@@ -89,11 +94,14 @@ class ClientView:
                 self._show(tab, frame=True)
 
     def on_run(self, run_id: int, tab) -> None:
-        """A new (or resumed) run: a preview or a population gives way to its body at rest
-        (a showcase stays: it names its run); the selection goes."""
+        """A new (or resumed) run: a preview, a population or an "A or B" question (answers act
+        on the current run) gives way to its body at rest (a showcase stays: it names its
+        run); the selection goes."""
         with self._lock:
             self.selected = self.selected_generation = None
-            if self.view in ("population", "waiting", "preview"):
+            if self.view == "pair":
+                self.pair = None
+            if self.view in ("population", "waiting", "preview", "pair"):
                 self.view = "waiting"
                 if tab is not None:
                     self._show(tab, frame=True)
@@ -103,7 +111,8 @@ class ClientView:
 
     def on_generation(self, live, tab) -> None:
         """A new generation: its population replaces the old one (framed unless this viewer
-        moved the camera); the selection, which named the old generation, goes."""
+        moved the camera); the selection, which named the old generation, goes. An "A or B"
+        question stays until it is answered or left: it names stored individuals."""
         with self._lock:
             self.selected = self.selected_generation = None
             if self.view in ("population", "waiting"):
@@ -214,7 +223,8 @@ class ClientView:
         self.gui.show_selected()
 
     def mark_selected(self, action: str) -> str:
-        """Apply a human action (favour / elite / veto / clear) to the selected individual."""
+        """Apply a human action (favour / elite / veto / more / less / clear, docs/design.md
+        §7) to the selected individual."""
         with self._lock:
             live, index, gen = self.hub.live, self.selected, self.selected_generation
         if live is None or index is None or gen != live.generation:
@@ -222,15 +232,65 @@ class ClientView:
         r = self.lab.mark(live.run_id, live.generation, index, action)
         what = f"#{index} of generation {live.generation}"
         if not r.recorded:
+            if action in STANDING_WORDS:
+                return f"{what} is already marked {STANDING_WORDS[action]} this: nothing new recorded"
             return (f"{what} has no mark: nothing to clear" if action == "clear" and r.mark is None else
                     f"{what} is already {MARK_WORDS.get(action, 'cleared')}: nothing new recorded")
         if action == "clear":
             return f"cleared the mark of {what}"
+        if action in STANDING_WORDS:
+            kept = "favoured, and kept" if action == "more" else "kept"
+            return (f"{STANDING_WORDS[action]} {what} ({kept} as a standing preference until cleared);"
+                    f" applies when generation {r.applies_at} is bred")
         return f"{MARK_WORDS[action]} {what}; applies when generation {r.applies_at} is bred"
+
+    # ---- "A or B" (docs/design.md §10) --------------------------------------------------------
+    def compare(self) -> str:
+        """Show the lab's next "A or B" question in this tab alone: its two individuals side
+        by side, large, replaying in sync (:func:`app.viewer.pairwise.pair_tableau`). Returns
+        the question, or why there is none (never raises a lab error)."""
+        try:
+            pair = self.lab.next_pair()
+        except LabError as e:  # NotFound before the first generation, Starting ...
+            return str(e)
+        live = next((lv for lv in (self.lab.live(), self.hub.live) if lv is not None and lv.run_id == pair.run_id
+                     and lv.generation == pair.generation), None)
+        if live is None:  # the generation it names has just been replaced
+            return "the run has just moved on to a new generation: ask again"
+        a, b = pair_indices(pair)
+        tab = pair_tableau(live, a, b, self.lab.physics())
+        with self._lock:
+            again = self.view == "pair" and self.pair == pair
+            self.pair = pair
+            self.view = "pair"
+            self._show(tab, frame=True)
+        ha, hb = live.heads[a], live.heads[b]
+        return (f"generation {pair.generation}: {NAMES[0]} = #{a} (fitness {ha.fitness:.3f}), {NAMES[1]} = #{b}"
+                f" (fitness {hb.fitness:.3f}). Which moves the way you like?"
+                + (" (The same two again: the model has no other question on this generation.)" if again else ""))
+
+    def answer(self, choice: str) -> str:
+        """Answer the question on screen: ``choice`` "A", "B" (that one is better) or "same";
+        stored by the lab (:meth:`app.lab.Lab.prefer` on the question's run), then the next
+        question is shown. Returns what was stored, when it applies, and the next question."""
+        with self._lock:
+            pair = self.pair if self.view == "pair" else None
+        if pair is None:
+            return "nothing to answer: *compare two (A or B)* first"
+        g = pair.generation
+        a, b = pair_indices(pair)
+        better, worse = (b, a) if choice == "B" else (a, b)
+        r = self.lab.prefer(pair.run_id, (g, better), (g, worse), same=choice == "same")
+        said = (f"A (#{a}) and B (#{b}) alike" if choice == "same" else
+                f"{choice} (#{better}) better than {'B' if choice == 'A' else 'A'} (#{worse})")
+        said += (f": applies when generation {r.applies_at} is bred" if r.recorded
+                 else ": already answered so, nothing new recorded")
+        return f"{said}. Next: {self.compare()}"
 
     # ---- views ---------------------------------------------------------------------------------------
     def back_to_population(self) -> None:
         with self._lock:
+            self.pair = None
             tab = self.hub.population
             self.view = "waiting" if tab is None or tab.kind == "waiting" else "population"
             if tab is not None:
@@ -298,3 +358,8 @@ class ClientView:
     def say(self, text: str) -> None:
         """A message to this viewer alone (it expires)."""
         self.gui.say(text)
+
+
+def pair_indices(pair) -> tuple[int, int]:
+    """The indices of a PairView's "G-I" ids."""
+    return int(pair.a.rsplit("-", 1)[1]), int(pair.b.rsplit("-", 1)[1])

@@ -38,6 +38,7 @@ class Stage:
         self._lock = threading.RLock()
         self._meshes: list[tuple[ShapeGroup, object]] = []
         self._labels: list = []
+        self._label_scale = LABEL_SCALE  # viser's font_screen_scale of the tableau's labels
         self._sig = None
         self._pos: list[np.ndarray] = []
         self._quat: list[np.ndarray] = []
@@ -107,6 +108,7 @@ class Stage:
             self.tableau = tab
             self.instances = n * sum(len(g.segments) for g in groups)
             self._set_colors(tab.colors if colors is None else colors)
+            self._label_scale = float(tab.info.get("label_scale", LABEL_SCALE))
             self._set_labels(tab.labels if labels is None else labels)
             lo, hi = tab.bounds
             c = (lo + hi) / 2.0
@@ -129,11 +131,14 @@ class Stage:
         for i, (text, pos) in enumerate(labels):
             p = tuple(float(v) for v in pos)
             if i < len(self._labels):
-                self._labels[i].text = text
-                self._labels[i].position = p
+                h = self._labels[i]
+                h.text = text
+                h.position = p
+                if h.font_screen_scale != self._label_scale:
+                    h.font_screen_scale = self._label_scale
             else:
-                self._labels.append(self.scene.add_label(f"/lab/labels/{i}", text, position=p,
-                                                                anchor="bottom-center", font_screen_scale=LABEL_SCALE))
+                self._labels.append(self.scene.add_label(f"/lab/labels/{i}", text, position=p, anchor="bottom-center",
+                                                         font_screen_scale=self._label_scale))
 
     def set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
         with self._lock:

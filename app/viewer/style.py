@@ -16,6 +16,8 @@ MARK_COLORS = {"favour": (20, 150, 50), "elite": (125, 25, 170), "veto": (240, 2
 NEUTRAL_COLOR = (120, 144, 156)
 NULL_COLOR = (150, 150, 150)
 MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.strategies.breeding.MARKS
+STANDING_WORDS = {"more": "more like", "less": "less like"}  # the standing preferences (docs/design.md §7, §10)
+PAIR_COLORS = ((40, 110, 220), (200, 60, 150))  # "A" (blue) and "B" (magenta) of a pairwise question
 LEGEND_ITEMS = (tuple(OUTCOME_COLORS.items()) + (("elite (best fitness)", ELITE_COLOR),)
                 + tuple((MARK_WORDS[m], c) for m, c in MARK_COLORS.items()))
 LEGEND = (" · ".join(f'<span style="color:rgb{c}">■</span> {name}' for name, c in LEGEND_ITEMS)

@@ -44,7 +44,7 @@ class Tableau:
     ``frames[i]`` is track i's recorded poses (F_i, S, 7) (a single-frame track stands
     still), drawn translated by ``offsets[i]``."""
 
-    kind: str  # population | showcase | preview | waiting
+    kind: str  # population | showcase | preview | waiting | ancestors | pair
     geometry: list
     frames: list[np.ndarray]
     offsets: np.ndarray
@@ -54,7 +54,7 @@ class Tableau:
     bounds: tuple[np.ndarray, np.ndarray]  # (lo, hi) xyz of the whole layout, for grid and camera
     run_id: int | None = None
     generation: int | None = None
-    info: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)  # e.g. "elevation" of its camera, "label_scale" of its labels
     boxes: np.ndarray | None = None  # (B, 2, 3) the rest box (lo, hi) of each body shown, where it stands: the camera frames them
 
 
@@ -330,5 +330,5 @@ def camera_for(tab: Tableau, aspect: float = framing.DEFAULT_ASPECT, fov: float 
         points = framing.box_corners(*tab.bounds)
     if tab.labels:
         points = np.concatenate([points, np.array([p for _, p in tab.labels], float)])
-    return framing.fit(points, aspect, fov, panel, tab.info.get("elevation", framing.ELEVATION),
-                       top_px=1.6 * framing.LABEL_EM)
+    em = framing.LABEL_EM * tab.info.get("label_scale", framing.LABEL_SCALE) / framing.LABEL_SCALE
+    return framing.fit(points, aspect, fov, panel, tab.info.get("elevation", framing.ELEVATION), top_px=1.6 * em)

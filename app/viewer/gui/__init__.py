@@ -166,6 +166,8 @@ class LabGui:
         err = f"\n\nerror: {info.error}" if info.error else ""
         self.status.content = " · ".join(parts) + "  \n" + tail + err
         self.selection.show_mode(info.mode)
+        self.selection.follow_steering(info.steer_weight)
+        self.selection.show_standing(info.standing)
         self.runs.follow()  # the run browser: on RunChanged, GenerationCompleted, StatusChanged
 
     def show_progress(self, generation: int, done: int, total: int, elapsed: float) -> None:
@@ -187,6 +189,7 @@ class LabGui:
 
     def show_view(self, view: str) -> None:
         self.back.visible = view not in ("population", "waiting")
+        self.selection.show_pair(view == "pair")
 
     def show_selected(self) -> None:
         self.selection.show_selected()

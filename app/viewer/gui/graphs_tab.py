@@ -3,7 +3,8 @@ line (Fig. 14a, Fig. 25); dropped and rejected fractions (Fig. 14b); the fractio
 families that learned by mimicking (Fig. 14c); seconds per generation (Fig. 14d); several
 runs' best fitness on one graph (Fig. 25, the runs ticked in the Runs tab); and, beyond the
 thesis, how long the best individual stayed upright and how far it went (the walking
-measures).
+measures) and how it moved: one style measure (README *Style*, docs/design.md §10) per
+generation, the elite's value and the range over the heads that stayed upright.
 
 Readable by construction (issue 11 item 6): generation ticks are whole numbers (uPlot's
 ``incrs``), every axis has a title with its unit and room for its values (``size``), the
@@ -20,7 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...lab import NotFound
+from ...lab import STYLE_KEYS, NotFound
+from . import style_measures as sm
 from .common import series
 
 MAX_COMPARE = 8
@@ -159,6 +161,44 @@ def run_charts(gens, null_fitness: float | None = None) -> dict[str, Chart]:
     }
 
 
+@dataclass(frozen=True)
+class StyleSpan:
+    """One generation's style as the style graph draws it: the elite's measures and, per key,
+    the (min, max) over the heads that stayed upright (None: none has it)."""
+
+    generation: int
+    elite: dict | None
+    ranges: dict
+
+
+def style_span(generation: int, individuals) -> StyleSpan:
+    """A :class:`StyleSpan` from a generation's :class:`app.lab.IndividualView` list."""
+    elite = next((v.style for v in individuals if v.elite), None)
+    return StyleSpan(generation, elite, sm.upright_range((v.style, v.outcome) for v in individuals))
+
+
+def style_chart(key: str, spans) -> Chart:
+    """Style measure ``key`` by generation: the elite's value and the min and max over the
+    upright heads as dashed lines (``spans``: StyleSpans, oldest first); a generation without
+    it is a gap. (No uPlot band between min and max: across a gap it fills a false wedge.)"""
+    if spans:
+        x = np.array([s.generation for s in spans], float)
+        elite = np.array([np.nan if (v := sm.value(key, s.elite)) is None else v for s in spans], float)
+        rng = [s.ranges.get(key) for s in spans]
+        lo = np.array([np.nan if r is None else r[0] for r in rng], float)
+        hi = np.array([np.nan if r is None else r[1] for r in rng], float)
+    else:
+        x, elite, lo, hi = np.zeros(1), np.full(1, np.nan), np.full(1, np.nan), np.full(1, np.nan)
+    _, unit, digits = sm.WORDS[key]
+    return Chart(
+        (x, elite, lo, hi),
+        ({"label": "generation"}, series(legend_label("elite", elite, digits, unit), "#1f77b4"),
+         series(legend_label("upright min", lo, digits, unit), "#7f7f7f", (4, 3), 1.5),
+         series(legend_label("upright max", hi, digits, unit), "#7f7f7f", (4, 3), 1.5)),
+        {"x": _x_scale(x if spans else ()), "y": {"auto": False, "range": value_range(elite, lo, hi)}},
+        (generation_axis(), value_axis(f"{sm.name(key)} ({sm.unit(key)})")))
+
+
 def comparison_chart(runs) -> Chart:
     """Best fitness by generation of several runs on one graph (Fig. 25): ``runs`` is a list
     of (RunSummary, [best of generation 0, 1, …]); shorter runs end in a gap."""
@@ -205,6 +245,17 @@ class GraphsTab:
             c = empty[key]
             self.charts[key] = gui.add_uplot(c.data, c.series, title=title, scales=c.scales, axes=c.axes,
                                              legend=LEGEND, padding=PADDING, aspect=ASPECT)
+        self.style_key = STYLE_KEYS[0]
+        self.style_measure = gui.add_dropdown("style measure", tuple(sm.SORT_LABELS),
+                                              initial_value=sm.sort_label(self.style_key),
+                                              hint="the style graph's measure (follows the Selection tab's sort by"
+                                                   " a style measure)")
+        self.style_measure.on_update(lambda e: self._style_chosen())
+        c = style_chart(self.style_key, [])
+        self.style_chart = gui.add_uplot(c.data, c.series, title="style: the elite and the upright heads' range",
+                                         scales=c.scales, axes=c.axes, legend=LEGEND,
+                                         padding=PADDING, aspect=ASPECT)
+        self._spans: dict[int, dict[int, StyleSpan]] = {}  # run -> generation -> its style (read once)
         gui.add_divider()
         self.comparison_info = gui.add_markdown("comparison (Fig. 25): tick runs in the Runs tab")
         self.comparison_folder = gui.add_folder("comparison (Fig. 25)")
@@ -233,9 +284,38 @@ class GraphsTab:
         null = rec.null_fitness if rec is not None else None
         for key, c in run_charts(gens, null).items():
             _update(self.charts[key], c)
+        self._draw_style(run_id, len(gens))
         which = "current run" if run_id == lab.current_run_id else "opened read-only; the current run goes on"
         self.heading.content = (f"**run {run_id}** ({which}) · {len(gens)} complete generation"
                                 f"{'' if len(gens) == 1 else 's'}" + (f" · {rec.body} · {rec.variant}" if rec else ""))
+
+    # ---- the style graph ----------------------------------------------------------------------
+    def spans(self, run_id: int, n: int) -> list[StyleSpan]:
+        """The style of generations 0 … n−1 of ``run_id``: each read from the lab once
+        (:meth:`app.lab.Lab.individuals`), then kept for this tab."""
+        cache = self._spans.setdefault(run_id, {})
+        for g in range(n):
+            if g not in cache:
+                try:
+                    cache[g] = style_span(g, self.panel.lab.individuals(run_id, g))
+                except NotFound:
+                    break
+        return [cache[g] for g in range(n) if g in cache]
+
+    def _draw_style(self, run_id: int, n: int) -> None:
+        _update(self.style_chart, style_chart(self.style_key, self.spans(run_id, n)))
+
+    def _style_chosen(self) -> None:
+        key = sm.SORT_LABELS.get(self.style_measure.value)
+        if key is None or key == self.style_key:
+            return
+        self.style_key = key
+        if self.shown is not None:
+            self._draw_style(self.shown, len(self._spans.get(self.shown, {})))
+
+    def show_style(self, key: str) -> None:
+        """Draw style measure ``key`` (the Selection tab's sort by it)."""
+        self.style_measure.value = sm.sort_label(key)  # its update draws it
 
     def follow(self, run_id: int) -> None:
         """A generation of ``run_id`` completed: redraw the comparison if it holds that run."""

@@ -1,37 +1,78 @@
-"""The Selection tab (SPEC §7): the list of the current generation's individuals (issue 11
-item 2), marking the selected one, the selection mode, breeding from the picks, the legend
-and the history of every human action.
+"""The Selection tab (SPEC §7; docs/design.md §7, §10): the list of the current generation's
+individuals (issue 11 item 2) with their style, marking the selected one (favour, elite, veto,
+*more / less like this*, clear), the standing preferences in force, the steering weight
+(fitness against the taste model), the "A or B" questions, the selection mode, breeding from
+the picks, the legend and the history of every human action.
 
 viser 1.1.1 has no table widget: the list is one button per row (its label is the row:
-index, family, fitness, outcome, origin, mark), sortable by index or fitness; a click on a
-row selects that body in this tab's scene, a click on a body or on empty ground selects the
-row or none. The list and the selection are this tab's own; marks and the mode are the
-run's, shared by every tab.
+index, family, fitness, the style measure sorted by, outcome, origin, mark), sortable by
+index, fitness or any style measure; a click on a row selects that body in this tab's scene,
+a click on a body or on empty ground selects the row or none. The list, the selection and
+the question on screen are this tab's own; marks, standing preferences, the steering weight
+and the mode are the run's, shared by every tab.
 """
 
 from __future__ import annotations
 
-from ...lab import MODES, InvalidRequest
-from ..style import LEGEND, MARK_WORDS
+from ...lab import MODES, InvalidRequest, LabError
+from ..style import LEGEND, MARK_WORDS, STANDING_WORDS
+from . import style_measures as sm
 
 MARK_BUTTONS = (("favour", "favour", "heart", "green"), ("make elite", "elite", "crown", "violet"),
-                ("veto", "veto", "ban", "gray"), ("clear mark", "clear", "eraser", None))
-SORTS = ("index", "fitness")
+                ("veto", "veto", "ban", "gray"), ("more like this", "more", "thumb-up", "teal"),
+                ("less like this", "less", "thumb-down", "orange"), ("clear mark", "clear", "eraser", None))
+SORTS = ("index", "fitness") + tuple(sm.SORT_LABELS)  # the style measures as "knee flexion (°)"
+STEERING = "steering: fitness ↔ your taste"
+ANSWERS = (("A is better", "A"), ("B is better", "B"), ("same", "same"))
 ROW_COLOR, ROW_PLAIN = "blue", "gray"  # the selected row, the others
 
 
-def row_text(i: int, head, mark: str | None, elite: bool) -> str:
-    """One row of the list (also the button's label, which tests click by)."""
+def row_text(i: int, head, mark: str | None, elite: bool, sort: str = "index", standing: str | None = None) -> str:
+    """One row of the list (also the button's label, which tests click by); sorted by a style
+    measure, the row shows its value after the fitness; ``standing``: "more" / "less" like it."""
     ev = head.evaluation
     outcome = ev.outcome.value if ev is not None else "failed"
-    return (f"#{i} · family {i} · {head.fitness:.3f} · {outcome} · {head.origin}"
-            + (" · elite" if elite else "") + f" · {MARK_WORDS.get(mark, 'no mark') if mark else 'no mark'}")
+    key = sm.SORT_LABELS.get(sort)
+    shown = "" if key is None else f" · {sm.text(key, sm.as_dict(ev.style) if ev is not None else None)}"
+    return (f"#{i} · family {i} · {head.fitness:.3f}{shown} · {outcome} · {head.origin}"
+            + (" · elite" if elite else "") + f" · {MARK_WORDS.get(mark, 'no mark') if mark else 'no mark'}"
+            + (f" · {STANDING_WORDS[standing]} this" if standing in STANDING_WORDS else ""))
 
 
 def row_order(heads, sort: str) -> list[int]:
-    """Row order: by index, or by fitness (best first, ties by index)."""
+    """Row order: by index, by fitness (best first), or by a style measure (largest first,
+    not measured last); ties by index."""
     idx = list(range(len(heads)))
-    return sorted(idx, key=lambda i: (-heads[i].fitness, i)) if sort == "fitness" else idx
+    if sort == "fitness":
+        return sorted(idx, key=lambda i: (-heads[i].fitness, i))
+    key = sm.SORT_LABELS.get(sort)
+    if key is None:
+        return idx
+
+    def measure(i):
+        ev = heads[i].evaluation
+        v = sm.value(key, sm.as_dict(ev.style) if ev is not None else None)
+        return (1, 0.0, i) if v is None else (0, -v, i)
+
+    return sorted(idx, key=measure)
+
+
+def standing_kinds(standing, actions) -> dict[str, str]:
+    """"G-I" → "more" / "less" of the standing preferences in force (``standing``, the run
+    snapshot's), each the last of those two actions stored on that individual."""
+    last = {}
+    for a in actions:
+        if a.action in STANDING_WORDS:
+            last[f"{a.generation}-{a.index}"] = a.action
+    return {label: last.get(label, "more") for label in standing}
+
+
+def standing_text(kinds: dict[str, str]) -> str:
+    """"standing: more like 3-4 · clear it to stop" (the line under the mark buttons)."""
+    if not kinds:
+        return "standing: none (*more / less like this* keeps a direction in the taste model until cleared)"
+    said = ", ".join(f"{STANDING_WORDS[k]} {label}" for label, k in kinds.items())
+    return f"standing: {said} · clear {'it' if len(kinds) == 1 else 'them'} to stop"
 
 
 class SelectionTab:
@@ -46,6 +87,29 @@ class SelectionTab:
             b.on_click(panel.control(lambda e, a=action: self._note(view.mark_selected(a))))
             self.buttons[action] = b
         self.note = gui.add_markdown("")
+        self.standing_folder = gui.add_folder("standing preferences")
+        with self.standing_folder:
+            self.standing = gui.add_markdown(standing_text({}))
+        self.stops: dict[str, object] = {}  # "G-I" -> its *stop* button
+        self.kinds: dict[str, str] = {}  # the standing preferences shown: "G-I" -> "more" / "less"
+        snap = panel.lab.snapshot()
+        self.steer = gui.add_slider(STEERING, min=0.0, max=1.0, step=0.05,
+                                    initial_value=float(snap.steer_weight if snap.steer_weight is not None else 0.5),
+                                    hint="0: fitness alone selects; 1: the model of your taste (favours, more / less"
+                                         " like this, A-or-B answers) alone; from the next breeding on")
+        self.steer.on_update(self._steer)
+        with gui.add_folder("style of the selected individual"):
+            self.style = gui.add_markdown("select an individual to see how it moved")
+        gui.add_divider()
+        self.compare = gui.add_button("compare two (A or B)", icon="arrows-left-right")
+        self.compare.on_click(lambda e: panel.guard(lambda: self._note(view.compare(), self.pair_note))())
+        self.answers = {}
+        for label, choice in ANSWERS:
+            b = gui.add_button(label, visible=False)
+            b.on_click(panel.control(lambda e, c=choice: self._note(view.answer(c), self.pair_note)))
+            self.answers[choice] = b
+        self.pair_note = gui.add_markdown("two individuals side by side in this tab: say which moves the way you"
+                                          " like (it trains the taste model)")
         gui.add_divider()
         self.mode = gui.add_dropdown("selection mode", MODES, initial_value=MODES[0],
                                      hint="aesthetic: fitness is shown but does not select; favour = pick a"
@@ -56,7 +120,7 @@ class SelectionTab:
         self.breed_note = gui.add_markdown("")
         gui.add_markdown(LEGEND)
         self.sort = gui.add_dropdown("sort by", SORTS, initial_value=SORTS[0])
-        self.sort.on_update(lambda e: self.show_list())
+        self.sort.on_update(self._sorted)
         self.list_folder = gui.add_folder("individuals")
         with self.list_folder:
             self.list_head = gui.add_markdown("no generation complete yet")
@@ -66,7 +130,74 @@ class SelectionTab:
 
     def _note(self, text: str | None, where=None) -> None:
         if text:
-            self.panel.say(text, where if where is not None else self.note, expires=True)
+            self.panel.say(text, where if where is not None else self.note, expires=where is not self.pair_note)
+
+    def _sorted(self, event) -> None:
+        self.show_list()
+        key = sm.SORT_LABELS.get(self.sort.value)
+        if key is not None:  # the Graphs tab's style graph follows a sort by a style measure
+            self.panel.graphs.show_style(key)
+
+    # ---- steering (docs/design.md §10) -------------------------------------------------------
+    def _steer(self, event) -> None:
+        """The slider: the taste model's weight against fitness (token-gated; the server's own
+        updates, which follow the run, pass through)."""
+        if event.client is None:
+            return
+        p, lab = self.panel, self.panel.lab
+        if not p.view.allowed():
+            p.refuse(event)
+            self.follow_steering(lab.snapshot().steer_weight)
+            return
+        w = round(min(1.0, max(0.0, float(self.steer.value))), 2)
+        try:
+            lab.set_steer_weight(w)
+        except LabError as e:
+            p.say(f"refused: {e}")
+            return
+        p.say(f"steering {w:.2f}: {100 * (1 - w):.0f} % fitness, {100 * w:.0f} % your taste, from the next"
+              " breeding on")
+
+    def follow_steering(self, weight: float | None) -> None:
+        """Show the run's steering weight (every tab)."""
+        if weight is not None and abs(float(self.steer.value) - float(weight)) > 1e-9:
+            self.steer.value = float(weight)
+
+    def show_standing(self, standing, actions=None) -> None:
+        """The standing preferences in force (the run snapshot's ``standing``; more or less
+        like it from the run's ``actions``), with a *stop* button for each: it clears that
+        individual's, whatever generation is shown. On status events and on marks (a *less*
+        after a *more* on one individual leaves the snapshot's labels as they were)."""
+        lab = self.panel.lab
+        run_id = lab.current_run_id
+        if standing and run_id is not None and actions is None:
+            actions = lab.actions(run_id)
+        kinds = standing_kinds(standing, actions) if standing and run_id is not None else {}
+        self.standing.content = standing_text(kinds)
+        if kinds == self.kinds:
+            return
+        self.kinds = kinds
+        for b in self.stops.values():
+            b.remove()
+        self.stops = {}
+        with self.standing_folder:
+            for label, k in kinds.items():
+                b = self.gui.add_button(f"stop {STANDING_WORDS[k]} {label}", icon="x")
+                b.on_click(self.panel.control(lambda e, lb=label: self._stop(lb)))
+                self.stops[label] = b
+        self.show_selected()  # the rows and the panel say which are standing
+
+    def _stop(self, label: str) -> str:
+        g, i = (int(v) for v in label.split("-"))
+        self.panel.lab.mark(None, g, i, "clear")
+        return f"stopped the standing preference of {label} (cleared it)"
+
+    # ---- "A or B" ------------------------------------------------------------------------------
+    def show_pair(self, on: bool) -> None:
+        """The answer buttons show while this tab shows a question."""
+        for b in self.answers.values():
+            if b.visible != on:
+                b.visible = on
 
     def _breed(self, event) -> None:
         """Breed the next generation from the picks (in fitness mode: one generation);
@@ -122,12 +253,15 @@ class SelectionTab:
         if live is None:
             self.list_head.content = "no generation complete yet"
             return
+        key = sm.SORT_LABELS.get(self.sort.value)
         self.list_head.content = (f"generation {live.generation}: {len(heads)} individuals (the head of family i"
-                                  " is #i) · fitness · outcome · origin · mark")
+                                  " is #i) · fitness" + (f" · {sm.name(key)}" if key else "")
+                                  + " · outcome · origin · mark")
         elite = live.elite_index
+        sort = self.sort.value
         for b, i in zip(self.rows, self.order):
             mark = live.marks[i] if i < len(live.marks) else None
-            b.label = row_text(i, heads[i], mark, i == elite)
+            b.label = row_text(i, heads[i], mark, i == elite, sort, self.kinds.get(f"{live.generation}-{i}"))
         self._color_rows()
 
     def _color_rows(self) -> None:
@@ -145,15 +279,21 @@ class SelectionTab:
         self.show_list()
         if live is None or i is None or v.selected_generation != live.generation:
             self.selected.content = "nothing selected: click a body in the scene or a row of the list"
+            self.style.content = "select an individual to see how it moved"
             return
         h = live.heads[i]
         ev = h.evaluation
         mark = live.marks[i] if i < len(live.marks) else None
         elite = live.elite_index == i
+        standing = self.kinds.get(f"{live.generation}-{i}")
+        style = sm.as_dict(ev.style) if ev is not None else None
+        self.style.content = "\n".join(sm.panel_table(style, sm.upright_range(sm.head_rows(live.heads)),
+                                                       live.generation, i))
         self.selected.content = (
             f"selected: **#{i}** of generation {live.generation}" + (" (elite)" if elite else "") + "  \n"
             f"fitness {h.fitness:.4f} · {ev.outcome.value if ev else '?'} · {ev.steps if ev else '?'} steps ·"
-            f" origin {h.origin} · mark: {MARK_WORDS.get(mark, 'none') if mark else 'none'}")
+            f" origin {h.origin} · mark: {MARK_WORDS.get(mark, 'none') if mark else 'none'}"
+            + (f" · {STANDING_WORDS[standing]} this" if standing else ""))
 
     def show_history(self) -> None:
         lab = self.panel.lab
@@ -161,6 +301,7 @@ class SelectionTab:
         if run_id is None:
             return
         acts = lab.actions(run_id)
+        self.show_standing(lab.snapshot().standing, acts)
         if not acts:
             self.history.content = "no human actions yet"
             return
