@@ -81,11 +81,14 @@ def test_shared_inputs_change_with_the_token(view):
     assert not view.allowed()
 
 
-@pytest.mark.parametrize("button", ["restart", "apply & restart", "pause", "favour", "breed from picks"])
+@pytest.mark.parametrize("button", ["restart", "apply & restart", "pause", "favour", "more like this",
+                                    "less like this", "A is better", "same", "breed from picks"])
 def test_run_changing_controls_need_the_token(view, button):
     g = view.gui
+    s = g.selection
     handle = {"restart": g.run.restart, "apply & restart": g.body.apply, "pause": g.run.pause,
-              "favour": g.selection.buttons["favour"], "breed from picks": g.selection.breed}[button]
+              "favour": s.buttons["favour"], "more like this": s.buttons["more"], "less like this": s.buttons["less"],
+              "A is better": s.answers["A"], "same": s.answers["same"], "breed from picks": s.breed}[button]
     lab = view.lab
     before = (lab.current_run_id, lab.snapshot().paused, len(lab.runs()))
     client = client_sets(handle, handle.value)
