@@ -1,4 +1,4 @@
-"""Lineage: where every head came from, and its ancestor tree (issue 12 item 3).
+"""Lineage: where every head came from, and its ancestor tree.
 
 A head of generation g is the result of two steps (§7.1.3, §6.2):
 

@@ -1,4 +1,4 @@
-"""Settings of evolution and of the controllers, and the preset table (SPEC §6, §9).
+"""Settings of evolution and of the controllers, and the preset table (docs/design.md §6, §9).
 
 The preset table is the one place that says how big a run is. ``thesis`` is §7.1.3/§7.1.5:
 δ = 100 families of γ = 10 members, 3 rounds (simulate, mimic, simulate, mimic, simulate),

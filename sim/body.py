@@ -5,7 +5,7 @@ never tokens or text. All vectors are in the body file's own frame and units: x 
 body's right, y = up, z = forward (left-handed, as in the thesis' DirectX code); the
 reflection into DART's z-up world lives in :mod:`sim.frames`.
 
-Geometry rules (SPEC §2, verified against Appendix B's numbers):
+Geometry rules (docs/design.md §2, verified against Appendix B's numbers):
 
 * ``half_extents`` are half the box size along x, y, z;
 * a joint's ``position`` is the vector from the parent's centre of mass (COM) to the joint;

@@ -1,4 +1,4 @@
-"""Reference controllers: the baselines of the UI and the tests (SPEC §3).
+"""Reference controllers: the baselines of the UI and the tests (docs/design.md §3).
 
 A controller has the small protocol ``reset(episode)`` / ``act(episode) -> velocities``;
 ``act`` returns desired joint velocities in the file's DOF order, or ``None`` for

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 class BodyFileError(ValueError):
-    """A syntax or semantic error in a body file (SPEC §2).
+    """A syntax or semantic error in a body file (docs/design.md §2).
 
     ``line`` and ``column`` are 1-based and point at the offending token (or just past
     the end of the line when something is missing). ``message`` names what was expected

@@ -1,4 +1,4 @@
-"""The body file's frame and DART's world frame (SPEC §2).
+"""The body file's frame and DART's world frame (docs/design.md §2).
 
 The file frame is x = the body's right, y = up, z = forward: left-handed (the thesis'
 DirectX convention). DART's world is right-handed and z-up. The map is a reflection,

@@ -1,4 +1,4 @@
-"""The body-file parser: tokens -> :class:`sim.body.Body` (thesis §5.2, App. B; SPEC §2).
+"""The body-file parser: tokens -> :class:`sim.body.Body` (thesis §5.2, App. B; docs/design.md §2).
 
 A recursive-descent parser over :func:`sim.scanner.scan`, one small method per rule of
 §5.2's EBNF (with App. B.3's ``;`` separators)::

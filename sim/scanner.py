@@ -1,6 +1,6 @@
 """The body-file scanner: text -> tokens, one statement per line (thesis §5.2, App. B.2).
 
-Lexical rules (SPEC §2):
+Lexical rules (docs/design.md §2):
 
 * Lines end with ``\\n`` (a ``\\r`` before it, i.e. CRLF, is whitespace). Whitespace is
   ASCII space, tab, ``\\r``, ``\\f`` and ``\\v``; every other character is part of a token.

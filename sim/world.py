@@ -1,4 +1,4 @@
-"""Build a DART world from a body description exactly as SPEC §2–3 says (§4, §5.3, §7.1.1).
+"""Build a DART world from a body description exactly as docs/design.md §2–3 says (§4, §5.3, §7.1.1).
 
 * one skeleton, a free root joint on the base segment; body nodes in tree order, each
   body node's frame at its segment's COM and axis-aligned with the world at rest;
@@ -176,7 +176,7 @@ def _iso(rot: np.ndarray, trans: np.ndarray):
 
 
 def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorld:
-    """A DART world holding the body standing at rest on a flat ground (SPEC §2–3)."""
+    """A DART world holding the body standing at rest on a flat ground (docs/design.md §2–3)."""
     s = settings or PhysicsSettings()
     unit = s.unit_length
     skel = dart.dynamics.Skeleton(body.name or "body")

@@ -1,5 +1,5 @@
 """The lab's doors: Host and Origin checks on the HTTP API and the Viser websocket, body
-size limits, tokens compared as bytes (issue: hostile pages and bad input)."""
+size limits, tokens compared as bytes."""
 
 from __future__ import annotations
 

@@ -53,7 +53,7 @@ def test_runs_and_generations_and_individuals(client):
     assert len(inds) == 4 and sum(i["elite"] for i in inds) == 1
     assert inds[0]["id"] == "0-0" and inds[0]["outcome"] in ("completed", "dropped", "rejected", "stopped-late",
                                                               "failed")
-    # the walking measures of every head and the generation's best and elite (issue 8)
+    # the walking measures of every head and the generation's best and elite
     for i in inds:
         assert 0.0 < i["upright_s"] <= 2.0 and isinstance(i["forward_m"], float)
         assert set(i["gait"]) == {"touchdowns", "cadence_hz", "mean_stride_m", "airborne_fraction"}

@@ -1,4 +1,4 @@
-"""The body editor (issue 11 item 7): a numbered excerpt around the first error with the
+"""The body editor: a numbered excerpt around the first error with the
 line marked and the message beside it, a tall editor, download of the current body file.
 The Body tab runs on a real viser GUI with a stand-in for the panel it lives in."""
 

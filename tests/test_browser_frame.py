@@ -1,4 +1,4 @@
-"""Framing in a real browser (issue 11 item 3): a real ``evolab serve`` with twelve humanoids
+"""Framing in a real browser: a real ``evolab serve`` with twelve humanoids
 (the ``interactive`` preset: 12 families), Debian's headless Chromium at 1280×800. The
 page's own camera (three.js: position, view direction, fov, aspect; in viser's z-up world)
 and the bodies' boxes as drawn (every instance's position, orientation and size) are read
@@ -270,7 +270,7 @@ def test_screenshot_of_the_lab(lab, page, tmp_path):
     _settle(page)
     _shot(page, "lab.png", tmp_path)
     names = page.get_by_role("tab").all_inner_texts()
-    if any(n.strip() == "Runs" for n in names):  # the run browser (issue 11 item 1), where this branch has it
+    if any(n.strip() == "Runs" for n in names):  # the run browser, where this branch has it
         open_tab(page, "Runs")
         _settle(page)
         _shot(page, "runs.png", tmp_path)

@@ -1,4 +1,4 @@
-"""End-to-end, the run browser and the readable graphs (issue 11 items 1 and 6): a real
+"""End-to-end, the run browser and the readable graphs: a real
 ``evolab serve`` (smoke preset, small body) whose store holds three runs, driven through
 Debian's headless Chromium. The Runs tab lists the store's runs newest first; ticking runs
 adds their curves to the comparison graph; opening a run shows its graphs while the

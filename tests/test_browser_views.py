@@ -1,4 +1,4 @@
-"""Issue 11 items 2, 4, 5 end to end: a real ``evolab serve`` (smoke preset, small body) and
+"""The viewer's per-tab views and the selection list end to end: a real ``evolab serve`` (smoke preset, small body) and
 two browser tabs (Debian's headless Chromium through Playwright). A row of the list of
 individuals selects its body, a click on a body on the canvas selects its row and a click
 on empty ground deselects; a preview in tab A leaves tab B's scene as it was; the

@@ -1,4 +1,4 @@
-"""Runs as a tree through the CLI (issue 12): ``evolab fork``, ``verify``, ``export-replay``
+"""Runs as a tree through the CLI: ``evolab fork``, ``verify``, ``export-replay``
 and the parent in ``evolab runs --json``, on real smoke runs of bodies/small.body."""
 
 import json

@@ -1,4 +1,4 @@
-"""Issue 11 items 2, 4, 5 and the camera rule of 3, in process (no browser): every browser
+"""The viewer's per-tab views, the selection list and the camera rule, in process (no browser): every browser
 tab's view is its own (selection, preview, camera, messages) while the run's state reaches
 every tab; marks are idempotent in the runner, the lab and the API; "applies when
 generation N is bred" follows the runner's real schedule; breed-from-picks without a pick

@@ -1,4 +1,4 @@
-"""The neural controller and the thesis' five variants on the humanoid (§7.2.4, SPEC §4)."""
+"""The neural controller and the thesis' five variants on the humanoid (§7.2.4, docs/design.md §4)."""
 
 import json
 import re
@@ -38,7 +38,7 @@ def test_input_sizes_and_genome_lengths_match_the_readme():
 
 
 def expected_input_size(body, variant: str, cs: ControllerSettings) -> int:
-    """Input sizes from the body's structure (§7.2.4; SPEC §4), independent of the code that
+    """Input sizes from the body's structure (§7.2.4; docs/design.md §4), independent of the code that
     builds the inputs: S − 1 segments relative to the base, 3 numbers per position and per
     velocity; one number per DOF for angles, velocities and the previous output; the
     weighted qualitative encodings use (n + 1)³ cells for a 3-vector or a ball joint's

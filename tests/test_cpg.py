@@ -47,11 +47,12 @@ def genes(ctl, **named) -> np.ndarray:
 
 def test_the_humanoid_cpg_genome_layout_matches_the_readme():
     lay = CpgLayout(body("humanoid"))
-    kinds = {grp: [o.kind for o in lay.oscillators if o.group == grp] for grp in ("legs", "trunk", "arms")}
-    # legs: hips 3 + knee 1 + ankle 3 pairs; waist -> pelvis and waist -> lower chest: pitch
-    # symmetric, roll and yaw antisymmetric
+    kinds = {grp: [o.kind for o in lay.oscillators if o.group == grp] for grp in ("legs", "knees", "trunk", "arms")}
+    # legs: hips 3 + ankle 3 pairs; waist -> pelvis and waist -> lower chest: pitch
+    # symmetric, roll and yaw antisymmetric; the knees a group of their own
     legs = kinds["legs"]
-    assert legs.count("pair") == 7 and legs.count("symmetric") == 2 and legs.count("antisymmetric") == 4
+    assert legs.count("pair") == 6 and legs.count("symmetric") == 2 and legs.count("antisymmetric") == 4
+    assert kinds["knees"] == ["pair"] and [o.dof for o in lay.oscillators if o.group == "knees"] == [24]
     assert lay.legacy_length == 2 + 7 * 3 + 2 * 3 + 4 * 2 + len(REFLEXES) == 45
     # trunk: lower -> upper chest, upper chest -> neck, neck -> head; arms: shoulder 3, elbow 1, wrist 3
     assert kinds["trunk"].count("symmetric") == 3 and kinds["trunk"].count("antisymmetric") == 6
@@ -110,7 +111,7 @@ def test_left_and_right_are_mirror_images_half_a_period_apart():
     g = genes(ctl)
     g[0] = math.log(1.25 / ctl.settings.cpg_frequency) / 0.3  # f = 1.25 Hz: half a period is 40 steps
     g[list(hip.genes)] = (0.5, 1.0, -0.4)
-    g[list(knee.genes)] = (2.0, 0.8, 0.3)
+    g[list(knee.genes)] = (0.4, 0.16, 0.06)  # knees: 0.5 rad per unit
     ctl.set_genome(g)
     ep = episode("humanoid")
     half = 40
@@ -134,8 +135,8 @@ def test_arms_hang_and_swing_mirrored_and_the_turn_gene_is_antisymmetric():
     shoulder = arm[19]  # the right shoulder's up/down DOF; its mirror is 22
     assert shoulder.left == 22
     g = genes(ctl)
-    g[shoulder.genes[0]] = -3.0  # offset: 0.9 rad down
-    g[shoulder.genes[1]] = 1.0  # and a swing
+    g[shoulder.genes[0]] = -2.25  # offset: 0.9 rad down (arms: 0.4 rad per unit)
+    g[shoulder.genes[1]] = 0.75  # and a swing of 0.3 rad
     g[lay.turn_gene] = 2.0
     ctl.set_genome(g)
     ep = episode("humanoid")
@@ -147,9 +148,13 @@ def test_arms_hang_and_swing_mirrored_and_the_turn_gene_is_antisymmetric():
     assert later[22] == pytest.approx(shoulder.sign * (-0.9 - 0.3 * math.sin(ctl.omega * t)))
     # the turn: the same world-yaw offset on both hips (their mirror sign is -1), 0.05 rad per unit
     assert now[11] == pytest.approx(0.1) and now[14] == pytest.approx(0.1)
-    # the layout of the legs-only genome is this one's prefix: padded, the same motion
+    # the layout of the legs-only genome is this one's prefix: padded, knee genes rescaled, the same motion
     short = np.random.default_rng(0).normal(0.0, 0.3, lay.legacy_length)
-    assert np.array_equal(lay.extend(short)[:45], short) and not np.any(lay.extend(short)[45:])
+    long = lay.extend(short)
+    knee = [k for o in lay.oscillators if o.group == "knees" for k in o.genes]
+    rest = [k for k in range(45) if k not in knee]
+    assert np.array_equal(long[rest], short[rest]) and not np.any(long[45:])
+    assert np.array_equal(long[knee] * 0.5, short[knee] * 0.1)  # bit for bit the same targets
 
 
 def test_central_dofs_obey_the_mirror_rule():

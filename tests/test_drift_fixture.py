@@ -1,4 +1,4 @@
-"""The drift check on a stored fixture run (issue 12 item 5: "CI runs it on a small stored
+"""The drift check on a stored fixture run ("CI runs it on a small stored
 fixture run committed to the repository"): every elite of tests/fixtures/drift_small.json
 (a real smoke run, made by tests/fixtures/make_drift_fixture.py) must replay bit for bit.
 

@@ -1,4 +1,4 @@
-"""Weighted qualitative encoding (thesis §7.2.1, §7.2.2; SPEC §4)."""
+"""Weighted qualitative encoding (thesis §7.2.1, §7.2.2; docs/design.md §4)."""
 
 import itertools
 

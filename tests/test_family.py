@@ -1,4 +1,4 @@
-"""The family model (§6.2, §7.1.3) and human selection (SPEC §7), pinned with small hand-made cases."""
+"""The family model (§6.2, §7.1.3) and human selection (docs/design.md §7), pinned with small hand-made cases."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""The fitness function and its early-outs, pinned with hand-made cases (§7.1.4, SPEC §5)."""
+"""The fitness function and its early-outs, pinned with hand-made cases (§7.1.4, docs/design.md §5)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""A fork's first population (issue 12 item 1, the population half): evolution/remap/population.py."""
+"""A fork's first population (the population half): evolution/remap/population.py."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Forking a stored run (issue 12 item 1): app/runs/fork.py on real smoke runs of the small body."""
+"""Forking a stored run: app/runs/fork.py on real smoke runs of the small body."""
 
 from pathlib import Path
 

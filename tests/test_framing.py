@@ -1,4 +1,4 @@
-"""Framing (issue 11 item 3): a population of any size in a grid that fills the canvas, a
+"""Framing: a population of any size in a grid that fills the canvas, a
 camera that shows every body large enough, short labels that never overlap. Checked with
 this file's own pinhole projection (position, look_at, vertical fov, aspect; z up), the
 way three.js projects viser's scene, not with the code under test."""

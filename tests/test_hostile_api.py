@@ -1,4 +1,4 @@
-"""Issue 10 on the API of a real lab (TestClient): validation = what runs (no orphan runs),
+"""Hostile input on the API of a real lab (TestClient): validation = what runs (no orphan runs),
 strict ids and integers (422, never 500), non-ASCII tokens, request size limits (413),
 offline /docs, and a hypothesis test that sends generated JSON and path parameters to
 every endpoint of the OpenAPI and gets 2xx/4xx only."""

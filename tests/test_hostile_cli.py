@@ -1,4 +1,4 @@
-"""Issue 10 at the command line and in the store: limits at every door (one line, exit 1),
+"""Hostile input at the command line and in the store: limits at every door (one line, exit 1),
 data directory faults (one line), disk full during a commit (the run stops, what was
 committed stays readable), SIGINT on a backgrounded `evolab run` (SIGINT ignored by the
 shell) stops it and `evolab resume` ends at the uninterrupted statistics."""

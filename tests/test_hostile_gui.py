@@ -1,7 +1,7 @@
-"""Issue 10 item 4 in the viewer: with a token, every shared control needs it — a shared
+"""Hostile input in the viewer: with a token, every shared control needs it — a shared
 input (the run's settings) changed by a client without the token is refused and reverted,
 and the controls that change the run (restart, apply, pause, marks) do nothing for it. Since
-issue 11 item 4 every browser tab has its own view, so the buttons that change only what
+every browser tab has its own view (docs/design.md §8), the buttons that change only what
 that tab shows (validate, preview, upload, showcase) work without the token and change no
 other tab. Non-ASCII tokens work. In process: viser's callbacks are called as viser calls
 them for a client's message (the value is already set, then every callback runs)."""

@@ -1,4 +1,4 @@
-"""Issue 10 on a real `evolab serve`: foreign Origin / Host on both ports (403), the
+"""Hostile input on a real `evolab serve`: foreign Origin / Host on both ports (403), the
 degenerate body applied while /api/health keeps answering, one server per data directory,
 a stored run that cannot be resumed is skipped with one line."""
 

@@ -1,4 +1,4 @@
-"""Lineage (issue 12 item 3): evolution/lineage.py — origins of heads and their ancestor tree."""
+"""Lineage: evolution/lineage.py — origins of heads and their ancestor tree."""
 
 import numpy as np
 import pytest

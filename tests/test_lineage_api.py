@@ -1,4 +1,4 @@
-"""Lineage recorded by real runs (issue 12 item 3): every head stores where it came from, and
+"""Lineage recorded by real runs: every head stores where it came from, and
 ``GET /api/runs/{id}/individuals/{g-i}/lineage`` returns its ancestor tree."""
 
 from pathlib import Path

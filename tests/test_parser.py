@@ -1,4 +1,4 @@
-"""The body-file scanner and parser (thesis §5.2, App. B; SPEC §2)."""
+"""The body-file scanner and parser (thesis §5.2, App. B; docs/design.md §2)."""
 
 from __future__ import annotations
 

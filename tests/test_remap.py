@@ -1,4 +1,4 @@
-"""Body edits that keep what was learned (issue 12 item 2): evolution/remap/network.py."""
+"""Body edits that keep what was learned: evolution/remap/network.py."""
 
 import re
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""Shareable replays (issue 12 item 4): app/viewer/replay_export.py writes a directory that
+"""Shareable replays: app/viewer/replay_export.py writes a directory that
 plays a real DART recording in a browser from a plain static file server."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Runs as a tree in the lab (issue 12): Lab.fork / POST /api/runs/{id}/fork, apply & restart
+"""Runs as a tree in the lab: Lab.fork / POST /api/runs/{id}/fork, apply & restart
 keeping the population (remapped), download replay's source and zip, the ancestors'
 replays. A real lab on the small body (smoke preset), started paused and driven by
 ``/api/run/step`` as in tests/test_api.py."""

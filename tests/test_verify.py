@@ -1,4 +1,4 @@
-"""Drift checks (issue 12 item 5): app/runs/verify.py re-simulates a stored elite."""
+"""Drift checks: app/runs/verify.py re-simulates a stored elite."""
 
 from dataclasses import asdict
 from pathlib import Path

@@ -1,5 +1,5 @@
 """The DART world built from body files, the episode API and the reference controllers
-(SPEC §2–3; thesis §4, §5.3, §7.1.1, App. B).
+(docs/design.md §2–3; thesis §4, §5.3, §7.1.1, App. B).
 
 Fast: every episode here is at most 5 s of simulated time, and the slow parts (the
 limit sweep, the reference controllers) run each DOF or body once.

@@ -1,4 +1,4 @@
-"""CLI commands for runs as a tree (issue 12): ``fork`` (a new run from generation G of a
+"""CLI commands for runs as a tree: ``fork`` (a new run from generation G of a
 stored run), ``verify`` (drift check of every stored elite), ``export-replay`` (a replay
 that plays in a browser from a static file server)."""
 

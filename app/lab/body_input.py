@@ -1,4 +1,4 @@
-"""Body files typed or uploaded into the lab: the limits, then the parser (SPEC §2).
+"""Body files typed or uploaded into the lab: the limits, then the parser (docs/design.md §2).
 
 This is where a body enters from either UI, so it is checked here, once: the name, the
 size, then the grammar and semantics (``BodyFileError`` with ``FILE:LINE:COLUMN``).

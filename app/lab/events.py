@@ -50,7 +50,7 @@ class GenerationCompleted:
 
 @dataclass(frozen=True)
 class MarksChanged:
-    """A human action (SPEC §7); ``live`` is the shown generation with its marks, if current."""
+    """A human action (docs/design.md §7); ``live`` is the shown generation with its marks, if current."""
 
     live: LiveGeneration | None
     generation: int

@@ -389,7 +389,7 @@ class Lab:
         self._push_status()
 
     def mark(self, run_id: int | None, generation: int, index: int, action: str) -> SelectionResult:
-        """A human action on an individual of the current run (SPEC §7); the same action
+        """A human action on an individual of the current run (docs/design.md §7); the same action
         again on the same individual and generation is recorded once (``recorded`` False)."""
         with self._lifecycle:
             cur = self._require()
@@ -636,7 +636,7 @@ class Lab:
         return out
 
     def lineage(self, run_id: int, generation: int, index: int, depth: int = 2) -> dict:
-        """The ancestor tree of head ``generation-index`` (issue 12 item 3): its origin and
+        """The ancestor tree of head ``generation-index``: its origin and
         its parents', ``depth`` generations deep (:func:`evolution.lineage.ancestor_tree`)."""
         self.individuals(run_id, generation)  # NotFound for an unknown run or generation
         cache: dict[int, list] = {}
@@ -667,7 +667,7 @@ class Lab:
             raise NotFound(str(e).strip("'\"")) from None
 
 
-    # ---- runs as a tree (issue 12) -------------------------------------------------------
+    # ---- runs as a tree -------------------------------------------------------
     def fork(self, run_id: int, generation: int, seed: int | None = None, variant: str | None = None,
              body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
              model: str | None = None, generations: int | None = None) -> ForkView:

@@ -22,7 +22,7 @@ __all__ = ["ActionRecord", "PairView", "PreferenceRecord", "PreferenceResult", "
 
 @dataclass(frozen=True)
 class Progress:
-    """Evaluations done / expected in the generation in flight (SPEC §8)."""
+    """Evaluations done / expected in the generation in flight (docs/design.md §8)."""
 
     done: int
     total: int
@@ -72,7 +72,7 @@ class RunRow:
 
 @dataclass(frozen=True)
 class IndividualView:
-    """A family head of a completed generation (§7.1.4) with its human marks (SPEC §7).
+    """A family head of a completed generation (§7.1.4) with its human marks (docs/design.md §7).
 
     ``mark`` is the mark pending for the next breeding (current run only); ``actions``
     every stored action on it. The walking measures (``upright_s``, ``forward_m``,
@@ -185,7 +185,7 @@ class Replay:
     stopped_at: float | None = None  # s: where the stored fitness evaluation stopped (§7.1.4), if it did
 
 
-# ---- runs as a tree (issue 12) ------------------------------------------------------------
+# ---- runs as a tree ------------------------------------------------------------
 @dataclass(frozen=True)
 class ForkView:
     """A fork made in the lab (:meth:`app.lab.Lab.fork`): the new run (now the current one),

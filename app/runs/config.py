@@ -12,7 +12,7 @@ The store keeps the identity keys as columns (they are listed and filtered) and 
 :data:`SETTINGS_KEYS`, as one JSON object (``runs.settings``). Keys missing from an older
 record take the defaults of the dataclasses; unknown keys are refused.
 
-Human actions (§8.1.1; SPEC §7) come from :mod:`evolution.strategies.breeding`; the selection modes
+Human actions (§8.1.1; docs/design.md §7) come from :mod:`evolution.strategies.breeding`; the selection modes
 are the runner's: ``fitness`` (the thesis' lottery, marks steering it) and ``aesthetic``
 (the person's picks are the parents).
 """
@@ -62,7 +62,7 @@ class RunConfig:
     def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str | None = None,
                     seed: int = 0, generations: int | None = None, model: str | None = None,
                     fitness: str | None = None, init_sigma: float | None = None) -> "RunConfig":
-        """A run of a named size (SPEC §9). ``None`` takes the preset's own choice (variant:
+        """A run of a named size (docs/design.md §9). ``None`` takes the preset's own choice (variant:
         else "sin"; model: the preset's; fitness: else the variant's default — §7.1.4 for the
         thesis' variants, walking for cpg and hybrid); ``model`` "ga" and "cmaes" on a family
         preset get its evaluation budget per generation."""

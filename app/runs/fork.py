@@ -1,4 +1,4 @@
-"""Fork a run from any stored generation (issue 12 item 1): a new run whose generation 0 is
+"""Fork a run from any stored generation: a new run whose generation 0 is
 generation G of the parent, stored with its parent ``(run, generation)``; the parent is not
 touched.
 

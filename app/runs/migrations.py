@@ -132,7 +132,7 @@ def _3_heads_metrics(db: sqlite3.Connection) -> None:
 
 
 def _4_runs_fork(db: sqlite3.Connection) -> None:
-    """Runs as a tree (issue 12): a fork's origin, the parent's generation it started from
+    """Runs as a tree: a fork's origin, the parent's generation it started from
     (``parent_run`` is migration 1's) and what it kept (JSON: ``reused_evaluations``,
     ``continues_checkpoint``, ``remap``), NULL for runs that are not forks; and the platform
     a run was created on (JSON: dartpy, numpy, python, OS, machine), NULL before."""
@@ -146,7 +146,7 @@ def _4_runs_fork(db: sqlite3.Connection) -> None:
 
 
 def _5_heads_lineage(db: sqlite3.Connection) -> None:
-    """Where every head came from (issue 12 item 3; JSON: ``evolution.lineage.Origin.to_dict``);
+    """Where every head came from (JSON: ``evolution.lineage.Origin.to_dict``);
     NULL for heads stored before, and for strategies without parents (CMA-ES)."""
     if "lineage" not in columns(db, "heads"):
         db.execute("ALTER TABLE heads ADD COLUMN lineage TEXT")
@@ -158,7 +158,7 @@ def compress_state(text: str) -> bytes:
 
 
 def _6_strategy_states(db: sqlite3.Connection) -> None:
-    """A checkpoint per completed generation (issue 12: fork from any generation and
+    """A checkpoint per completed generation (to fork from any generation and
     reproduce the parent's later ones): ``strategy_states`` keeps the strategy state (RNG
     included, JSON, zlib-compressed) of every generation; it replaces ``checkpoints``, which
     kept the latest one only (copied over)."""
@@ -173,7 +173,7 @@ def _6_strategy_states(db: sqlite3.Connection) -> None:
 
 
 def _7_trajectories_hash(db: sqlite3.Connection) -> None:
-    """Drift checks (issue 12 item 5): every stored trajectory keeps the hash of the
+    """Drift checks: every stored trajectory keeps the hash of the
     generalised coordinates it was drawn from (:func:`sim.trajectory.trajectory_hash`) and
     the platform of the process that stored it (JSON,
     :func:`app.runs.version.platform_fingerprint`: DART version, numpy, OS, CPU); NULL before."""

@@ -60,7 +60,7 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class GenerationStats:
-    """The statistics of one completed generation (SPEC §8; Fig. 14a–d).
+    """The statistics of one completed generation (docs/design.md §8; Fig. 14a–d).
 
     The walking fields (``best_upright_s`` …, ``elite_gait``) and the style (``elite_style``,
     ``upright_style``: per key the mean over the heads that did not fall, ``sim.measure``)
@@ -119,7 +119,7 @@ class HeadRecord:
 
 @dataclass(frozen=True)
 class ActionRecord:
-    """A human action on an individual (SPEC §7), as stored with the run."""
+    """A human action on an individual (docs/design.md §7), as stored with the run."""
 
     id: int
     generation: int

@@ -196,7 +196,7 @@ class Runner:
 
     def mark(self, generation: int, index: int, action: str) -> Marked:
         """A human action on an individual of a completed generation; stored, and applied
-        when the next generation is bred (SPEC §7). Idempotent: the action that is already
+        when the next generation is bred (docs/design.md §7). Idempotent: the action that is already
         the pending one of that individual and generation is not stored again."""
         if action not in ACTIONS:
             raise ValueError(f"unknown action {action!r}; choose one of {', '.join(ACTIONS)}")
@@ -412,7 +412,7 @@ class Runner:
             return gen, state, applied, mode
 
     def _lineage(self, g: int, starts: list[Individual], gen: Generation) -> list[dict] | None:
-        """Each head's origin (issue 12 item 3) with its parents as stored heads; None for a
+        """Each head's origin with its parents as stored heads; None for a
         strategy whose individuals are not bred from parents (CMA-ES samples)."""
         if any(s.origin not in ORIGINS for s in starts):
             return None

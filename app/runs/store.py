@@ -169,7 +169,7 @@ class Store:
     def create_run(self, config: RunConfig, parent_run: int | None = None, parent_generation: int | None = None,
                    fork: dict | None = None) -> int:
         """A new run (status ``created``), stored with the code version that creates it; a
-        fork (issue 12) also with the parent's generation and what it kept."""
+        fork also with the parent's generation and what it kept."""
         d = config.to_dict()
         ident = [d[k] for k in IDENTITY_KEYS]
         now = time.time()

@@ -1,6 +1,6 @@
-"""Drift checks: does a stored elite still replay the same way? (issue 12 item 5)
+"""Drift checks: does a stored elite still replay the same way?
 
-The simulation is deterministic on one machine (SPEC §6; a fresh collision detector per
+The simulation is deterministic on one machine (docs/design.md §6; a fresh collision detector per
 reset makes replays bit-identical), but a new DART, numpy or CPU may change the last bits
 of a step and, through the chaotic contacts, the whole gait. So each stored elite keeps a
 ``trajectory_hash`` (:mod:`sim.trajectory`, re-exported here) of its recorded generalised

@@ -1,7 +1,7 @@
 """The code version stored with every run: the package version and, when running from a git
 checkout, the commit (with ``+dirty`` when the tree has uncommitted changes). An installed
 package (no ``.git`` beside it) reports its version alone. Also stored: the platform a run
-was simulated on (:func:`platform_fingerprint`, what drift checks compare, issue 12)."""
+was simulated on (:func:`platform_fingerprint`, what drift checks compare)."""
 
 from __future__ import annotations
 

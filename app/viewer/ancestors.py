@@ -1,4 +1,4 @@
-"""The ancestors view (issue 12 item 3): the selected individual replaying in front, its
+"""The ancestors view: the selected individual replaying in front, its
 parents in a row behind it and its grandparents behind them, each labelled with who it is
 to the selected one, its id, fitness and how it came to be (:meth:`app.lab.Lab.ancestors`
 gives the replays: stored, or re-simulated in a child process)."""

@@ -1,4 +1,4 @@
-"""One browser tab's own view of the lab (issue 11 item 4; viser's per-client scene and GUI).
+"""One browser tab's own view of the lab (viser's per-client scene and GUI).
 
 A :class:`ClientView` is made by the hub (:class:`~app.viewer.view.LabView`) when a browser
 connects: its :class:`~app.viewer.stage.Stage` draws on ``client.scene``, its
@@ -10,7 +10,7 @@ showcase, a question or a selection in one tab never changes another.
 What it shows of the run (the population, marks, mode, status, progress) comes from the
 hub's events, the same for every tab.
 
-Camera rule (issue 11 item 3): the camera frames the population when a new generation
+Camera rule: the camera frames the population when a new generation
 arrives unless this viewer moved it; a new layout (a new run, the showcase, the preview,
 *back to the population*) is always framed. A move is the user's when a camera report
 from the browser differs from where this view last put the camera, once the browser has

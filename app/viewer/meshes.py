@@ -1,7 +1,7 @@
 """Triangle meshes for the lab's skeletons, and the grouping of a body's segments into
 batched meshes (one draw call per group, whatever the number of individuals).
 
-The segment types of the body language (SPEC §2, App. B.3): 0 cuboid (the thesis),
+The segment types of the body language (docs/design.md §2, App. B.3): 0 cuboid (the thesis),
 1 sphere and 2 capped cylinder (the thesis' "not implemented" types). Sizes come from
 :func:`sim.world.segment_geometry`: full extents along the segment's own axes, in metres,
 centred on the segment's COM, which is the origin of its recorded pose.

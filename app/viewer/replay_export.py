@@ -1,4 +1,4 @@
-"""Shareable replays (issue 12 item 4): recorded DART episodes as a directory that plays in
+"""Shareable replays: recorded DART episodes as a directory that plays in
 a browser from any static file server — no evolab, no Python state.
 
 The scene is built the way the lab draws it (:mod:`app.viewer.meshes`: one batched mesh per

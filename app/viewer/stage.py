@@ -7,7 +7,7 @@ are precomputed into arrays (F_max, N·S_group, 3|4), so an animation tick is on
 assignment per batched mesh. Clicking a body reports it (viser 1.1.1 gives the batched
 mesh's ``instance_index``; instance // segments-in-that-mesh is the track).
 
-Each browser tab has its own stage on its own ``client.scene`` (issue 11 item 4): the
+Each browser tab has its own stage on its own ``client.scene``: the
 tableau it shows is shared (built once per generation), its colours and labels (the
 selection) are the stage's own. :meth:`Stage.hit` tells which track a ray from the camera
 meets, so a click on empty ground can be told from a click on a body.

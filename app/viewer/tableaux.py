@@ -1,4 +1,4 @@
-"""What the stage shows (SPEC §8), built from real DART output, never faked.
+"""What the stage shows (docs/design.md §8), built from real DART output, never faked.
 
 A :class:`Tableau` is a set of tracks (recorded poses of one body) with their offsets,
 colours and labels. The builders here are pure: they take what the lab returned and give

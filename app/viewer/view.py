@@ -1,4 +1,4 @@
-"""The Viser lab (SPEC §8) on a :class:`~app.lab.Lab`: the shared hub of every browser tab.
+"""The Viser lab (docs/design.md §8) on a :class:`~app.lab.Lab`: the shared hub of every browser tab.
 
 :class:`LabView` is what ``evolab serve`` builds: ``LabView(server, lab, policy=...)``
 (the lab's :class:`~app.lab.access.AccessPolicy`, whose token the GUI's changes need). It
@@ -7,7 +7,7 @@ generation and its population tableau (built once per generation, :mod:`app.view
 Everything a person looks at — the selection, the preview, the showcase, the opened run,
 the camera, the messages — belongs to one browser tab: a :class:`~app.viewer.client.ClientView`
 created in ``server.on_client_connect`` on that client's own ``client.scene`` and
-``client.gui`` (issue 11 item 4), dropped on disconnect. Every lab event is forwarded to
+``client.gui``, dropped on disconnect. Every lab event is forwarded to
 every ClientView, so the run, its marks, mode, status and progress update everyone.
 
 Threads: lab events arrive on the lab's event thread (never the evolution thread), where

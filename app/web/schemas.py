@@ -83,7 +83,7 @@ class RestartRequest(BaseModel):
 
 
 class ForkRequest(BaseModel):
-    """*Fork from here* (issue 12): what to change; nothing = reproduce the parent."""
+    """*Fork from here*: what to change; nothing = reproduce the parent."""
 
     generation: Count
     seed: Count | None = None

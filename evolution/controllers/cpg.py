@@ -76,7 +76,7 @@ import numpy as np
 
 from evolution.controllers.limits import joint_limits
 from evolution.settings import ControllerSettings
-from sim.body import Body
+from sim.body import Body, JointType
 from sim.controllers import HOLD_GAIN
 from sim.episode import Episode
 from sim.settings import PhysicsSettings
@@ -99,7 +99,8 @@ class Group:
 #: the legs, reflexes, frequency and gain spread narrowly (most of generation 0 stands 3 s),
 #: trunk and arms widely (visibly different postures): measured by
 #: ``tests/benchmarks/bench_gen0_styles.py``, figures in the README
-GROUPS = {"legs": Group(OSC_UNIT, 0.35, 0.35), "trunk": Group(0.1, 1.0, 1.0), "arms": Group(0.3, 2.0, 1.5)}
+GROUPS = {"legs": Group(OSC_UNIT, 0.35, 0.35), "knees": Group(0.5, 0.2, 0.2), "trunk": Group(0.1, 1.0, 1.0),
+          "arms": Group(0.4, 1.5, 1.2)}
 TURN_UNIT = 0.05  # rad of antisymmetric leg-yaw offset per gene unit
 TURN_SCALE = 1.0  # relative initial spread of the turn gene
 REFLEX_SCALE = 0.5  # relative initial spread of the reflex gains
@@ -164,7 +165,8 @@ class CpgLayout:
         legs |= {sym.dof_partner[i] for i in legs if sym.dof_partner[i] >= 0}
         self.lefts = {l for _, l, _ in sym.dof_pairs}
         self.oscillators: list[Oscillator] = []
-        g = self._add_oscillators(sorted(legs), "legs", 2)
+        knees = {i for k in joints if body.joints[k].type == JointType.HINGE for i in sym.joint_dofs[k]}
+        g = self._add_oscillators(sorted(legs), "legs", 2, knees)
         self.legacy_length = None  # set below: the legs-and-reflexes genome's length
         # reflexes: per leg, its hip and ankle joints' pitch / roll DOFs
         shared = {k for a, ca in enumerate(chains) for b, cb in enumerate(chains) if a != b for k in set(ca) & set(cb)}
@@ -216,20 +218,22 @@ class CpgLayout:
         self.reflex_matrix = (np.array([entries[i] for i in sorted(entries)]) if entries
                               else np.zeros((0, len(REFLEXES))))
 
-    def _add_oscillators(self, dofs: list[int], group: str, g: int) -> int:
-        """Oscillators for these DOFs (the right one of each pair), genes from g on."""
+    def _add_oscillators(self, dofs: list[int], group: str, g: int, knees: set[int] = frozenset()) -> int:
+        """Oscillators for these DOFs (the right one of each pair), genes from g on; the
+        ``knees`` among them (the legs' hinges) in their own group."""
         sym = self.symmetry
         for i in dofs:
             p, s = sym.dof_partner[i], sym.dof_sign[i]
             if i in self.lefts:
                 continue
+            grp = "knees" if i in knees else group
             if p == i and s < 0:
-                self.oscillators.append(Oscillator("antisymmetric", i, -1, 1.0, (g, g + 1), group))
+                self.oscillators.append(Oscillator("antisymmetric", i, -1, 1.0, (g, g + 1), grp))
                 g += 2
                 continue
             kind = "symmetric" if p == i else ("unpaired" if p < 0 else "pair")
             self.oscillators.append(Oscillator(kind, i, p if kind == "pair" else -1, s if kind == "pair" else 1.0,
-                                               (g, g + 1, g + 2), group))
+                                               (g, g + 1, g + 2), grp))
             g += 3
         return g
 
@@ -248,10 +252,16 @@ class CpgLayout:
         return scale
 
     def extend(self, genome: np.ndarray) -> np.ndarray:
-        """A genome of the legs-and-reflexes layout (its prefix) padded with zeros: the same motion."""
-        if genome.shape == (self.legacy_length,) and self.legacy_length != self.length:
-            return np.concatenate([genome, np.zeros(self.length - self.legacy_length)])
-        return genome
+        """A genome of the legs-and-reflexes layout (its prefix, knees in leg units) padded with
+        zeros and its knee genes rescaled to their unit: the same motion, bit for bit (the unit
+        ratio 0.1/0.5 = 0.2 is exact up to a power of two)."""
+        if genome.shape != (self.legacy_length,) or self.legacy_length == self.length:
+            return genome
+        out = np.concatenate([genome, np.zeros(self.length - self.legacy_length)])
+        for o in self.oscillators:
+            if o.group == "knees":
+                out[list(o.genes)] *= OSC_UNIT / GROUPS["knees"].unit
+        return out
 
     def role_dof(self, joint: int, role: str) -> int | None:
         """The joint's DOF whose rest axis is the lateral (pitch), forward (roll) or vertical (yaw) axis."""

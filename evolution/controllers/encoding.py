@@ -1,4 +1,4 @@
-"""Weighted qualitative encoding of network inputs (thesis §7.2.1, §7.2.2; SPEC §4).
+"""Weighted qualitative encoding of network inputs (thesis §7.2.1, §7.2.2; docs/design.md §4).
 
 A value x in [α, β] with n subdivisions is encoded as n + 1 weights.  With
 ρ = (β − α)/n and boundaries b_i = α + ρ(i − 0.5), i = 0..n+1 (§7.2.1), weight w_i

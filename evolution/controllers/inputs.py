@@ -1,4 +1,4 @@
-"""The five AI variants: what the network sees (§7.2.4, SPEC §4).
+"""The five AI variants: what the network sees (§7.2.4, docs/design.md §4).
 
 =============  ==============================================================  =========
 id             input                                                           recurrent
@@ -45,7 +45,7 @@ from sim.settings import PhysicsSettings
 
 
 class Variant:
-    """Builds the network input of one variant for one body (SPEC §4)."""
+    """Builds the network input of one variant for one body (docs/design.md §4)."""
 
     def __init__(
         self,

@@ -1,4 +1,4 @@
-"""Three-layer controller network and its genome (thesis §7.2.4, §6.2; SPEC §4).
+"""Three-layer controller network and its genome (thesis §7.2.4, §6.2; docs/design.md §4).
 
 input x (n_in) → hidden h = tanh(W1 x + b1) (n_hidden) → output
 y = σ(W2 h + b2) (n_out), σ the logistic sigmoid.  Outputs lie in [0, 1], so each

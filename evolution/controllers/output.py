@@ -1,4 +1,4 @@
-"""The probabilistic 27-node output per joint (thesis §7.2.3; SPEC §4).
+"""The probabilistic 27-node output per joint (thesis §7.2.3; docs/design.md §4).
 
 Each joint owns 27 non-negative output nodes read as a 3×3×3 partition.  Node k is
 cell (k//9, (k//3)%3, k%3) and carries the direction d_k = cell − 1 ∈ {−1, 0, 1}³, in
@@ -106,7 +106,7 @@ class OutputDecoder:
     order of the network's 27-node blocks.  :meth:`decode` writes, per joint,
 
     * 3-DOF: the three components of output_j × max_speed (component 0, 1, 2 = the
-      joint's first, implicit and principal axis, SPEC §3);
+      joint's first, implicit and principal axis, docs/design.md §3);
     * 1-DOF hinge: component 2 × max_speed.  Component 2 is the one that drives a ball
       joint's principal axis, so a hinge is treated as a ball joint reduced to its
       principal axis (the thesis only says a hinge "uses one component").

@@ -1,4 +1,4 @@
-"""The thesis' fitness function and its early-outs (§7.1.4, SPEC §5).
+"""The thesis' fitness function and its early-outs (§7.1.4, docs/design.md §5).
 
 Every control step, with h the reference segment's normalised height and h_prior the
 minimum so far::

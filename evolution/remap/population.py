@@ -1,8 +1,8 @@
-"""The first population of a fork (issue 12 item 1): generation G of a parent run, carried
+"""The first population of a fork: generation G of a parent run, carried
 into a new run unchanged or mapped onto an edited body or another variant.
 
 Where nothing that decides an episode changed (body, variant, controller settings), the
-heads keep their genomes *and* their evaluations (the simulation is deterministic, SPEC §6,
+heads keep their genomes *and* their evaluations (the simulation is deterministic, docs/design.md §6,
 so re-running them would only repeat the same numbers). Otherwise every genome is remapped
 (:mod:`evolution.remap.network`: the weights of shared segments and joints keep their values) and
 needs a new evaluation: even a geometry-only edit, which carries every weight, changes

@@ -1,4 +1,4 @@
-"""The next generation of heads (§7.1.3) and the human marks that steer it (SPEC §7).
+"""The next generation of heads (§7.1.3) and the human marks that steer it (docs/design.md §7).
 
 Fitness selection: rank the pool; tickets 1 (worst) … N (best); then
 

@@ -22,7 +22,7 @@ people reading the store. The pickle is written and read only by this program, f
 its own store; it carries no sampler state (that is the JSON RNG), so a resumed run
 continues bit for bit.
 
-Human marks (SPEC §7) in CMA-ES terms:
+Human marks (docs/design.md §7) in CMA-ES terms:
 
 * ``favour`` — ranked above every unmarked individual in the tell (the largest
   recombination weights: CMA-ES moves towards it); a favoured individual of an earlier

@@ -12,7 +12,7 @@ included), which the runner stores as the checkpoint of every completed generati
     gen.heads, gen.stats()                    # commit them with state_after
 
 ``previous_heads`` are the evaluated heads of the last completed generation (``None``
-before the first), ``marks`` the human marks to honour (SPEC §7), ``mode`` "fitness" or
+before the first), ``marks`` the human marks to honour (docs/design.md §7), ``mode`` "fitness" or
 "aesthetic". A generation that is abandoned half-way leaves the last committed state
 untouched, so it is recomputed identically. Three strategies:
 

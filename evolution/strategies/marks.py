@@ -17,7 +17,7 @@ ACTIONS = MARKS + STANDING + ("clear",)  # what a person can do to an individual
 
 
 class NoPicks(Exception):
-    """Aesthetic mode (SPEC §7) with nothing picked yet: the next generation cannot be bred."""
+    """Aesthetic mode (docs/design.md §7) with nothing picked yet: the next generation cannot be bred."""
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Stored checkpoint size per generation on the humanoid (issue 12: every generation's
+"""Stored checkpoint size per generation on the humanoid (every generation's
 strategy state is kept, zlib-compressed, migration 6).
 
     python tests/benchmarks/bench_checkpoint.py

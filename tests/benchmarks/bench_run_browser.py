@@ -1,4 +1,4 @@
-"""The run browser's rows on a large store (issue 11 item 1: every tab redraws them on each
+"""The run browser's rows on a large store (every tab redraws them on each
 run, generation and status event).
 
     python tests/benchmarks/bench_run_browser.py [--runs 200] [--generations 100]

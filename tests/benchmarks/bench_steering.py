@@ -11,7 +11,8 @@ generation by generation with ``POST /api/run/step`` (lock-step: the picker sees
 generation before the next is bred) and judged only through the HTTP API, as a person's
 script would. A taste is a hidden score on the style measures of
 ``GET /api/runs/{id}/generations/{g}/individuals`` (higher is better); the picker looks only
-at the upright heads (outcome ``completed``):
+at the upright heads (outcome ``completed``) that walk at least half as far as the
+generation's farthest (a person who wants a walker with a style):
 
 * ``favour`` — favours the two heads its taste likes best, every generation;
 * ``more`` — *more like this* on the head it likes best in generation 0, renewed (cleared and
@@ -137,8 +138,16 @@ def taste_of(name: str, ind: dict) -> float:
     return TASTES[name][0](s)
 
 
+def walkers(inds: list[dict]) -> list[dict]:
+    """The upright heads that walk at least half as far as the generation's farthest: what a
+    person who wants a walker *with* a style picks from."""
+    ups = upright(inds)
+    far = max((i["forward_m"] for i in ups), default=0.0)
+    return [i for i in ups if i["forward_m"] >= 0.5 * far]
+
+
 def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dict) -> None:
-    ups = sorted(upright(inds), key=lambda i: -taste_of(taste, i))
+    ups = sorted(walkers(inds), key=lambda i: -taste_of(taste, i))
     if not ups:
         return
     if method == "favour":
@@ -159,7 +168,11 @@ def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dic
             a, b = by_id[p["a"]], by_id[p["b"]]
             if not (a.get("style") and b.get("style")):
                 return
-            better, worse = (a, b) if taste_of(taste, a) >= taste_of(taste, b) else (b, a)
+            ok = {i["id"] for i in ups}
+            if (a["id"] in ok) != (b["id"] in ok):  # one of them hardly walks: the walker is better
+                better, worse = (a, b) if a["id"] in ok else (b, a)
+            else:
+                better, worse = (a, b) if taste_of(taste, a) >= taste_of(taste, b) else (b, a)
             before = lab.actions
             lab.prefer(better["id"], worse["id"])
             if lab.actions == before:  # the same question again: the model has nothing new to ask

@@ -1,4 +1,4 @@
-"""Costs of the run-tree pieces (issue 12): remapping a population onto an edited body,
+"""Costs of the run-tree pieces: remapping a population onto an edited body,
 re-simulating an elite for a drift check, exporting a shareable replay.
 
     python tests/benchmarks/bench_tree.py [--families 100] [--json]

@@ -1,4 +1,4 @@
-"""A fork tree on the humanoid (issue 12's closing note): a run, a fork with another variant
+"""A fork tree on the humanoid: a run, a fork with another variant
 and a fork with an edited body (a shorter neck), with their best-fitness curves.
 
     python tests/benchmarks/fork_tree.py [--data DIR] [--preset interactive] [--before 4] [--after 4]

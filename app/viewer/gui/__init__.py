@@ -1,8 +1,8 @@
-"""The lab's GUI panels (SPEC §7, §8): a header (status, progress, messages) and one module
+"""The lab's GUI panels (docs/design.md §7, §8): a header (status, progress, messages) and one module
 per tab — Run, Selection, Graphs, Runs, Body, Showcase, Tree.
 
 :class:`LabGui` is built once per browser tab on that tab's ``client.gui`` for its
-:class:`~app.viewer.client.ClientView` (issue 11 item 4), so what a control shows
+:class:`~app.viewer.client.ClientView`, so what a control shows
 (validate, preview, showcase, compare, the list of individuals) changes that tab alone and
 needs no token: such a control calls its handler directly. Every control that changes the lab goes through
 :meth:`LabGui.control`: it checks the token (when the server has one; each tab types it

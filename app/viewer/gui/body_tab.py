@@ -1,4 +1,4 @@
-"""The Body tab (SPEC §1, §2): the body file in a tall editor; validate (the first error's
+"""The Body tab (docs/design.md §1, §2): the body file in a tall editor; validate (the first error's
 LINE:COLUMN and a numbered excerpt around it with the line marked, nothing changes),
 preview (the edited body at rest next to the current one, DART output), apply & restart
 (a new run with it), upload a ``.body`` file, download the current run's body file."""
@@ -107,7 +107,7 @@ class BodyTab:
         old = lab.current_run_id
         run_id = lab.restart(body_text=text, body_name=name, keep_population=self.keep.value)
         self._loaded = text
-        if self.keep.value:  # how many weights were carried (issue 12)
+        if self.keep.value:  # how many weights were carried
             self._say(f"applied: {lab.fork_message(run_id)}")
             return lab.fork_message(run_id)
         self._say(f"applied: run {run_id} with body {name}")

@@ -6,7 +6,7 @@ thesis, how long the best individual stayed upright and how far it went (the wal
 measures) and how it moved: one style measure (README *Style*, docs/design.md §10) per
 generation, the elite's value and the range over the heads that stayed upright.
 
-Readable by construction (issue 11 item 6): generation ticks are whole numbers (uPlot's
+Readable by construction: generation ticks are whole numbers (uPlot's
 ``incrs``), every axis has a title with its unit and room for its values (``size``), the
 legend shows each series' latest value in its label (uPlot's live legend shows "--"
 until the pointer is over the plot, so it is off), and the ranges are set from the data,

@@ -1,4 +1,4 @@
-"""The Runs tab, the run browser (issue 11 item 1): every run in the store, newest first
+"""The Runs tab, the run browser: every run in the store, newest first
 (id; body, preset, variant, model and seed as its setup; status, generations, best
 fitness, parent run), and per
 run *open* (its graphs, generations and elites in this viewer, read-only, while the current

@@ -1,5 +1,5 @@
-"""The Selection tab (SPEC §7; docs/design.md §7, §10): the list of the current generation's
-individuals (issue 11 item 2) with their style, marking the selected one (favour, elite, veto,
+"""The Selection tab (docs/design.md §7, §10): the list of the current generation's
+individuals with their style, marking the selected one (favour, elite, veto,
 *more / less like this*, clear), the standing preferences in force, the steering weight
 (fitness against the taste model), the "A or B" questions, the selection mode, breeding from
 the picks, the legend and the history of every human action.

@@ -1,6 +1,5 @@
 """The Showcase tab: the elite of a past generation alone, next to the null-AI's fall, with
-filmstrips every 0.8 s (Fig. 12/13); or, on demand, the bundled walker (issue 8's best
-evolved walker, ``bodies/walker.genome.json``). It shows in this browser tab only."""
+filmstrips every 0.8 s (Fig. 12/13); or, on demand, the bundled walker. It shows in this browser tab only."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Tree tab (issue 12): *fork from here* (a new current run from generation G of the run
+"""The Tree tab: *fork from here* (a new current run from generation G of the run
 this browser shows, optionally with a new seed), *download replay* (generation G's replay
 loop or its elite's showcase as a zip that plays from any static file server), and the
 *ancestors* of the selected individual replaying next to it."""

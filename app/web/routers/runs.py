@@ -42,7 +42,7 @@ def lineage(run_id: RunId, individual: str = Path(pattern=r"^[0-9]{1,18}-[0-9]{1
 
 @router.get("/{run_id}/actions", response_model=list[ActionRecord])
 def actions(run_id: RunId, lab: Lab = Depends(get_lab)):
-    """Every human action on the run (SPEC §7)."""
+    """Every human action on the run (docs/design.md §7)."""
     return lab.actions(run_id)
 
 

@@ -1,4 +1,4 @@
-"""Human selection (SPEC §7): favour, elite, veto or clear an individual of the current run."""
+"""Human selection (docs/design.md §7): favour, elite, veto or clear an individual of the current run."""
 
 from fastapi import APIRouter, Depends, HTTPException
 
