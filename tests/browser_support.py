@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-REPO = Path(__file__).resolve().parent.parent
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
     "--no-sandbox",
@@ -35,7 +34,7 @@ CHROMIUM_ARGS = [
 ]
 VIEWPORT = {"width": 1280, "height": 800}
 
-from support import free_port, wait_until  # noqa: E402,F401  (re-exported for the browser tests)
+from support import REPO, free_port, scaled, slowdown, wait_until  # noqa: E402,F401  (re-exported for the browser tests)
 
 
 class LabServer:
@@ -219,6 +218,8 @@ def open_lab(browser, url: str, timeout_ms: int = 30_000):
     """A new page at ``url`` (the lab's viewer) in the tests' viewport, waited for until its
     canvas is there and viser says *Connected*; ``page.errors`` collects its page errors."""
     pg = browser.new_page(viewport=VIEWPORT)
+    pg.set_default_timeout(scaled(30.0) * 1000)  # Playwright's 30 s, on this machine
+    timeout_ms = int(timeout_ms * slowdown())
     pg.errors = []
     pg.on("pageerror", lambda e: pg.errors.append(str(e)))
     pg.goto(url)

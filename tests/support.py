@@ -1,5 +1,6 @@
 """Helpers the tests share: free ports, polling a condition with a deadline (never a fixed
-sleep), and a real ``evolab serve`` in its own process group."""
+sleep) scaled by the machine's measured speed, and a real ``evolab serve`` in its own
+process group."""
 
 import json
 import os
@@ -10,6 +11,7 @@ import sys
 import time
 import urllib.request
 from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -21,8 +23,45 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+REFERENCE_STEPS_PER_S = 7000.0  # bare DART, humanoid physics steps per second on the machine the deadlines were set on
+
+
+@lru_cache(maxsize=None)
+def slowdown() -> float:
+    """How much slower than the reference this machine is now (≥ 1), measured once per test
+    session by stepping the bare DART world of the humanoid (1 000 physics steps, the best of
+    three); ``EVOLAB_TEST_SLOWDOWN`` overrides it. Every deadline of the suite is multiplied by
+    it, so a test's verdict never depends on the machine's speed or load."""
+    given = os.environ.get("EVOLAB_TEST_SLOWDOWN")
+    if given:
+        return max(1.0, float(given))
+    import numpy as np
+
+    from sim.episode import Episode
+    from sim.parser import load_body
+
+    ep = Episode(load_body(REPO / "bodies" / "humanoid.body"))
+    world, skel = ep.bw.world, ep.bw.skeleton
+    best = float("inf")
+    for _ in range(3):
+        ep.reset()
+        skel.setCommands(np.zeros(skel.getNumDofs()))
+        t0 = time.perf_counter()
+        for _ in range(1000):
+            world.step(False)
+        best = min(best, time.perf_counter() - t0)
+    return max(1.0, REFERENCE_STEPS_PER_S / (1000.0 / best))
+
+
+def scaled(seconds: float) -> float:
+    """A deadline of ``seconds`` on the reference machine, on this one."""
+    return seconds * slowdown()
+
+
 def wait_until(fn, timeout: float = 30.0, interval: float = 0.1, what: str = "condition"):
-    """Poll ``fn()`` until it returns a truthy value (returned) or the deadline passes."""
+    """Poll ``fn()`` until it returns a truthy value (returned) or the deadline passes; the
+    deadline is ``timeout`` seconds of the reference machine (:func:`scaled`)."""
+    timeout = scaled(timeout)
     deadline = time.monotonic() + timeout
     last_exc = None
     while time.monotonic() < deadline:

@@ -5,16 +5,14 @@ a test asks for them with ``/api/run/step``, so no test depends on another's ord
 how fast the machine evolves."""
 
 import json
-from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
 
 from app.web.app import create_app
 from sim.parser import load_body
-from support import api_client, completed, small_lab
+from support import REPO, api_client, completed, small_lab
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 
 

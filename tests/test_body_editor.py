@@ -4,7 +4,6 @@ The Body tab runs on a real viser GUI with a stand-in for the panel it lives in.
 
 from __future__ import annotations
 
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -12,8 +11,8 @@ import pytest
 from app.viewer.gui.body_tab import BodyTab, error_excerpt
 from sim.errors import BodyFileError
 from sim.parser import parse_body
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = (REPO / "bodies" / "small.body").read_text()
 
 

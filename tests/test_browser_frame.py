@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from browser_support import REPO, VIEWPORT, LabServer, dismiss_notifications, chromium, open_lab, wait_until
+from browser_support import REPO, scaled, VIEWPORT, LabServer, dismiss_notifications, chromium, open_lab, wait_until
 from support import box_corners
 
 pytestmark = pytest.mark.browser
@@ -258,7 +258,7 @@ def _labels(page):
 
 def _settle(page, seconds: float = 1.5) -> None:
     """Let software WebGL draw a few frames of what just arrived."""
-    page.wait_for_timeout(int(seconds * 1000))
+    page.wait_for_timeout(scaled(seconds) * 1000)
 
 
 def test_screenshot_of_the_lab(lab, page, tmp_path):

@@ -14,7 +14,7 @@ import re
 
 import pytest
 
-from browser_support import (REPO, VIEWPORT, LabServer, chart, click_button, dismiss_notifications, chromium, open_lab,
+from browser_support import (scaled, REPO, VIEWPORT, LabServer, chart, click_button, dismiss_notifications, chromium, open_lab,
                              open_tab, region_stats, wait_until)
 
 browser = pytest.mark.browser
@@ -182,7 +182,7 @@ def test_screenshot_of_the_run_browser(lab, page, tmp_path):
     row(page, f"run {other}").get_by_role("button", name="open", exact=True).click()
     page.get_by_text(f"run {other} opened").first.wait_for(timeout=20_000)
     dismiss_notifications(page)
-    page.wait_for_timeout(1500)  # software WebGL draws a few frames
+    page.wait_for_timeout(scaled(1.5) * 1000)  # software WebGL draws a few frames
     folder = os.environ.get("EVOLAB_SCREENSHOTS")
     out = (REPO / folder if folder else tmp_path) / "run-browser.png"
     out.parent.mkdir(parents=True, exist_ok=True)

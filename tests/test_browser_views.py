@@ -12,7 +12,7 @@ import re
 
 import pytest
 
-from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
+from browser_support import (scaled, COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
                              chromium, open_lab, open_tab, wait_until)
 
 pytestmark = pytest.mark.browser
@@ -161,7 +161,7 @@ def test_breed_from_picks_without_picks_says_so_and_changes_nothing(lab, page):
         open_tab(page, "Selection")
         click_button(page, "breed from picks")
         page.get_by_text("pick at least one individual first").first.wait_for(timeout=10_000)
-        page.wait_for_timeout(1000)  # the runner polls every 0.5 s: a step would have started by now
+        page.wait_for_timeout(scaled(1) * 1000)  # the runner polls every 0.5 s: a step would have started by now
         after = lab.run()
         assert {k: after[k] for k in ("id", "status", "paused", "generation", "in_flight", "pausing_after")} == \
             {k: before[k] for k in ("id", "status", "paused", "generation", "in_flight", "pausing_after")}
@@ -222,7 +222,7 @@ def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, p
         framed = tableaux.camera_for(hub.population)
         wait_until(lambda: np.allclose(cv.client.camera.position, framed[0], atol=0.02), 20,
                    what="the browser at our framing")
-        pg.wait_for_timeout(1500)  # its reports of our move have come back
+        pg.wait_for_timeout(scaled(1.5) * 1000)  # its reports of our move have come back
         assert not cv.camera_moved
 
         pg.mouse.move(300, 600)
@@ -233,13 +233,13 @@ def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, p
 
         def settled():  # the orbit controls glide on a little after the mouse is released
             a = np.array(cv.client.camera.position)
-            pg.wait_for_timeout(700)
+            pg.wait_for_timeout(scaled(0.7) * 1000)
             return np.allclose(a, cv.client.camera.position, atol=1e-3)
 
         wait_until(settled, 20, 0.0, "the camera to come to rest")
         where = np.array(cv.client.camera.position)
         generation(1)
-        pg.wait_for_timeout(1000)
+        pg.wait_for_timeout(scaled(1) * 1000)
         assert np.allclose(cv.client.camera.position, where, atol=0.05)  # left where the user put it
 
         cv.back_to_population()  # what the button does (it shows only away from the population)

@@ -5,13 +5,11 @@ import json
 import shutil
 import sqlite3
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from support import evolab
+from support import REPO, evolab
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 SERIAL = ("--backend", "serial")

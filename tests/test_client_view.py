@@ -11,7 +11,6 @@ from __future__ import annotations
 import re
 import threading
 import time
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -31,9 +30,8 @@ from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import FakeClient, free_port, wait_until
+from support import REPO, FakeClient, free_port, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 EMOJI = re.compile("[\U0001F300-\U0001FAFF\u2600-\u2604\u2606-\u27BF]")  # ★ (U+2605) is a text symbol every font has
 

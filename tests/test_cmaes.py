@@ -10,7 +10,6 @@ import subprocess
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,9 +26,8 @@ from evolution.individual import Evaluation, Individual
 from evolution.settings import EvolutionSettings
 from sim.parser import load_body
 from sim.settings import PhysicsSettings
-from support import evolab, stats_without_time
+from support import REPO, evolab, stats_without_time
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 SETTINGS = EvolutionSettings(model="cmaes", families=6, members=1, rounds=1, generations=4)

@@ -4,7 +4,6 @@ import json
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +14,8 @@ from evolution.settings import THESIS_VARIANTS as VARIANTS, ControllerSettings
 from sim.episode import Episode
 from sim.parser import load_body
 from sim.rollout import run
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 HUMANOID = load_body(REPO / "bodies" / "humanoid.body")
 
 

@@ -6,7 +6,6 @@ import math
 import re
 from dataclasses import replace
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,8 +22,8 @@ from sim.episode import Episode
 from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 PHYS = PhysicsSettings(episode_steps=300)
 
 

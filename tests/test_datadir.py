@@ -11,13 +11,12 @@ import sqlite3
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
 
 from app.runs.datadir import DataDirBusy, DataDirError, DataDirLock, check_database, prepare
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 def test_data_that_is_a_file(tmp_path):

@@ -8,7 +8,6 @@ import sys
 import threading
 import time
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 
@@ -20,9 +19,8 @@ from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import evolab, newest_run_done, stats_without_time
+from support import REPO, evolab, newest_run_done, stats_without_time
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 

@@ -1,6 +1,5 @@
 """Forking a stored run: app/runs/fork.py on real smoke runs of the small body."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,8 +9,8 @@ from app.runs.config import RunConfig
 from app.runs.runner import Runner
 from app.runs.store import Store
 from evolution.evaluation.serial import SerialEvaluator
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = (REPO / "bodies" / "small.body").read_text()
 
 

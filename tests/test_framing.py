@@ -6,7 +6,6 @@ way three.js projects viser's scene, not with the code under test."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -15,9 +14,8 @@ import pytest
 from app.viewer import framing, tableaux
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings
-from support import box_corners
+from support import REPO, box_corners
 
-REPO = Path(__file__).resolve().parent.parent
 W, H = 1280, 800
 PANEL_LEFT = 870  # viser's floating GUI panel covers the canvas right of this
 VISER_FOV = math.radians(75.0)

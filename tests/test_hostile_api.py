@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import re
 import string
-from pathlib import Path
 from urllib.parse import quote
 
 import pytest
@@ -21,9 +20,8 @@ from app.lab.access import AccessPolicy
 from app.runs.bodies import load_body
 from app.runs.store import Store
 from app.web.app import create_app
-from support import degenerate_body, wait_until
+from support import REPO, degenerate_body, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 NO_JOINTS = "basesegment 0\nsegment 0\nsegmentType 0\nsegmentDimension 1.0, 1.0, 1.0\nsegmentPosition 0.0, 1.0, 0.0\n"
 TOKEN = "pässwörd-✓"

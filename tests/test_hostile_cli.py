@@ -11,7 +11,6 @@ import sqlite3
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -21,9 +20,8 @@ from app.runs.runner import Runner
 from app.runs.store import DB_NAME, Store
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import MAX_BODY_BYTES, MAX_SEGMENTS
-from support import degenerate_body, free_port, newest_run_done, stats_without_time
+from support import REPO, degenerate_body, free_port, newest_run_done, scaled, stats_without_time
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
 
@@ -140,7 +138,7 @@ def test_sigint_stops_a_backgrounded_run_and_resume_gives_the_uninterrupted_stat
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130 and "interrupted" in err and stopped_in < 10, (proc.returncode, err, stopped_in)
+    assert proc.returncode == 130 and "interrupted" in err and stopped_in < scaled(10), (proc.returncode, err, stopped_in)
     s = Store(data)
     rec = s.list_runs()[0]
     assert rec.status == "stopped" and 2 <= rec.generations_done < 6

@@ -8,7 +8,6 @@ them for a client's message (the value is already set, then every callback runs)
 
 from __future__ import annotations
 
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -18,9 +17,8 @@ from app.lab import Lab, LabOptions
 from app.lab.access import AccessPolicy
 from app.runs.store import Store
 from app.viewer.view import LabView
-from support import FakeClient, free_port
+from support import REPO, FakeClient, free_port
 
-REPO = Path(__file__).resolve().parent.parent
 TOKEN = "geheim-ÄÖÜ-✓"
 
 

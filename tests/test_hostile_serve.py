@@ -21,9 +21,8 @@ import websockets.sync.client
 
 from app.runs.config import RunConfig
 from app.runs.store import Store
-from support import degenerate_body, free_port
+from support import REPO, degenerate_body, free_port, scaled
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = (REPO / "bodies" / "small.body").read_text()
 
 
@@ -136,7 +135,7 @@ def test_health_answers_while_the_degenerate_body_is_refused(tmp_path):
             worst = max(worst, time.perf_counter() - t0)
             time.sleep(0.05)
         t.join()
-        assert worst < 1.0, f"/api/health took {worst:.2f} s while a body was being applied"
+        assert worst < scaled(1.0), f"/api/health took {worst:.2f} s while a body was being applied"
         status, body = result["r"]
         assert 400 <= status < 500 and "did not finish within" in body["detail"], body
         after = s.request("GET", "/api/run")[1]

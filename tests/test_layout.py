@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import ast
 from pathlib import Path
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 ROOTS = ("sim", "evolution", "app")
 
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import random
 import threading
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -22,9 +21,8 @@ from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import FakeClient, free_port, wait_until
+from support import REPO, FakeClient, free_port, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 
 

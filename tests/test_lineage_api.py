@@ -1,7 +1,6 @@
 """Lineage recorded by real runs: every head stores where it came from, and
 ``GET /api/runs/{id}/individuals/{g-i}/lineage`` returns its ancestor tree."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +14,8 @@ from app.runs.store import Store
 from app.web.app import create_app
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 
 

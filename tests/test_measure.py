@@ -7,7 +7,6 @@ and the physics on the reference controllers and on a scripted stepping motion.
 from __future__ import annotations
 
 from functools import lru_cache
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -19,8 +18,8 @@ from sim.measure import DROP_HEIGHT, MIN_SWING_S, Tracker
 from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 @lru_cache(maxsize=None)

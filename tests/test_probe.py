@@ -11,7 +11,7 @@ import pytest
 from app.runs.probe import ProbeFailed, ProbeTimeout, probe
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
 from sim.settings import PhysicsSettings
-from support import degenerate_body
+from support import degenerate_body, scaled
 
 SMALL = (Path(__file__).resolve().parent.parent / "bodies" / "small.body").read_text()
 
@@ -31,7 +31,7 @@ def test_a_body_too_slow_to_simulate_is_stopped_at_the_limit():
     t0 = time.monotonic()
     with pytest.raises(ProbeTimeout, match="did not finish within 3 s"):
         probe(ctx, timeout=3)
-    assert time.monotonic() - t0 < 10  # killed, not waited for
+    assert time.monotonic() - t0 < scaled(10)  # killed, not waited for
 
 
 def test_a_controller_that_cannot_be_built_is_one_line():

@@ -1,7 +1,6 @@
 """Body edits that keep what was learned: evolution/remap/network.py."""
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +15,8 @@ from sim.episode import Episode
 from sim.parser import parse_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 HUMANOID_TEXT = (REPO / "bodies" / "humanoid.body").read_text()
 HUMANOID = parse_body(HUMANOID_TEXT, "humanoid.body")
 

@@ -7,7 +7,6 @@ import json
 import subprocess
 import sys
 import urllib.request
-from pathlib import Path
 
 import msgspec
 import numpy as np
@@ -21,9 +20,8 @@ from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
 from sim.world import segment_geometry
-from support import free_port, wait_until
+from support import REPO, free_port, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 RED, BLUE = (220, 40, 40), (40, 90, 220)
 
 

@@ -6,7 +6,6 @@ legends with values and sensible ranges with one point."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,9 +17,8 @@ from app.runs.store import Store
 from app.viewer.gui.graphs_tab import (GENERATION_INCRS, comparison_chart, generation_range, legend_label, run_charts,
                                        series_name, value_range)
 from app.viewer.view import LabView
-from support import FakeClient, free_port, wait_until
+from support import REPO, FakeClient, free_port, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 def stats(g: int, best: float, **kw) -> GenerationStats:

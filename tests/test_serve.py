@@ -9,14 +9,12 @@ import sys
 import threading
 import time
 import urllib.request
-from pathlib import Path
 
 import pytest
 
 from app.runs.store import Store
-from support import free_port, get, kill_group, newest_run_done, spawn_serve, start_serve, wait_until
+from support import REPO, free_port, get, kill_group, newest_run_done, spawn_serve, start_serve, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 def test_sigkill_during_a_generation_then_serve_again_resumes(tmp_path):

@@ -8,7 +8,6 @@ style graph (pure builder and its per-run cache). Viewer tests use :class:`suppo
 
 from __future__ import annotations
 
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -27,9 +26,8 @@ from app.viewer.view import LabView
 from evolution.evaluation.fitness import Outcome
 from sim.measure import Style
 from sim.parser import load_body
-from support import FakeClient, free_port, wait_until
+from support import REPO, FakeClient, free_port, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 
 

@@ -22,8 +22,8 @@ from app.runs.runner import Runner
 from app.runs.store import DB_NAME, Store
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
+from support import REPO, scaled
 
-REPO = Path(__file__).resolve().parent.parent
 FIXTURE = REPO / "tests" / "fixtures" / "store-8c37aa8.sqlite"
 SMALL = load_body(REPO / "bodies" / "small.body")
 
@@ -169,7 +169,7 @@ def test_reads_do_not_wait_behind_a_write(tmp_path):
             with store.transaction() as db:
                 db.execute("UPDATE runs SET status='running' WHERE id=?", (rid,))
                 writing.set()
-                release.wait(10)
+                release.wait(scaled(10))
 
         t = threading.Thread(target=long_commit)
         t.start()
@@ -177,7 +177,7 @@ def test_reads_do_not_wait_behind_a_write(tmp_path):
             assert writing.wait(10)
             t0 = time.monotonic()
             runs = store.list_runs()  # the writer holds the write connection's lock all along
-            assert time.monotonic() - t0 < 1.0
+            assert time.monotonic() - t0 < scaled(1.0)  # it did not wait for the writer
             assert runs[0].status == "created"  # the last committed state
         finally:
             release.set()

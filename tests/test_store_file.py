@@ -26,9 +26,8 @@ from app.runs.runner import Runner
 from app.runs.store import DB_NAME, Store
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import evolab, free_port, get, kill_group, newest_run_done, start_serve, stats_without_time, wait_until
+from support import REPO, evolab, free_port, get, kill_group, newest_run_done, start_serve, stats_without_time, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = REPO / "bodies" / "small.body"
 RUN = ("--body", "small", "--preset", "smoke", "--backend", "serial")
 

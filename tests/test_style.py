@@ -14,11 +14,10 @@ import json
 import math
 import sqlite3
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pytest
-from support import api_client, completed, evolab, small_lab
+from support import REPO, api_client, completed, evolab, small_lab
 
 from app.runs.migrations import _1_initial
 from app.runs.store import Store
@@ -30,7 +29,6 @@ from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
 
-REPO = Path(__file__).resolve().parent.parent
 UNIT = PhysicsSettings().unit_length  # m per body-file unit
 STEPS = 300  # 3 s episodes
 _P = PhysicsSettings()

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 from sim.parser import load_body, parse_body
 from sim.symmetry import find_symmetry
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 HUMANOID_TEXT = (REPO / "bodies" / "humanoid.body").read_text()
 
 

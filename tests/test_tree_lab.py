@@ -5,7 +5,6 @@ replays. A real lab on the small body (smoke preset), started paused and driven 
 
 import io
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,9 +15,8 @@ from app.runs.store import Store
 from app.viewer.replay_export import replay_zip
 from sim.parser import load_body
 import support
-from support import api_client, wait_until
+from support import REPO, api_client, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = load_body(REPO / "bodies" / "small.body")
 SHORT_FOOT = SMALL.source.replace("segmentDimension 0.8, 0.3, 1.6", "segmentDimension 0.8, 0.3, 1.4")
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import io
 import zipfile
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -15,9 +14,8 @@ import viser
 from app.lab import Lab, LabOptions
 from app.runs.store import Store
 from app.viewer.gui.tree_tab import TreeTab
-from support import free_port, wait_until
+from support import REPO, free_port, wait_until
 
-REPO = Path(__file__).resolve().parent.parent
 
 
 class Panel:

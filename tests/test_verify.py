@@ -1,7 +1,6 @@
 """Drift checks: app/runs/verify.py re-simulates a stored elite."""
 
 from dataclasses import asdict
-from pathlib import Path
 
 
 import numpy as np
@@ -10,8 +9,8 @@ import pytest
 from app.runs.verify import DriftReport, Verifier, eval_context, platform_fingerprint, trajectory_hash, verify_elite
 from evolution.evaluation.episode import EpisodeEvaluator
 from sim.settings import PhysicsSettings
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 SMALL = (REPO / "bodies" / "small.body").read_text()
 PHYSICS = PhysicsSettings(episode_steps=80)
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import sqlite3
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,9 +22,8 @@ from sim.episode import Episode
 from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
-from support import evolab
+from support import REPO, evolab
 
-REPO = Path(__file__).resolve().parent.parent
 HUMANOID = REPO / "bodies" / "humanoid.body"
 SMALL = REPO / "bodies" / "small.body"
 WALKER = REPO / "bodies" / "walker.genome.json"

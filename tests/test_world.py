@@ -12,7 +12,6 @@ import re
 import subprocess
 import sys
 from functools import lru_cache
-from pathlib import Path
 
 import dartpy as dart
 import numpy as np
@@ -27,8 +26,8 @@ from sim.parser import load_body, parse_body
 from sim.rollout import DROP_HEIGHT, run
 from sim.settings import PhysicsSettings
 from sim.world import ROOT_DOFS, build_world
+from support import REPO
 
-REPO = Path(__file__).resolve().parent.parent
 BODIES = REPO / "bodies"
 BODY_NAMES = ("humanoid", "small", "quadruped")
 DEG = np.pi / 180.0

@@ -2,7 +2,7 @@
 background, the Viser lab and the FastAPI app, wired to one :class:`~app.lab.Lab` on one
 store. Resumes the newest unfinished run in the data directory (the one the user was last
 on: a run replaced by a restart is marked stopped and is older) or starts one on the
-defaults (humanoid, ``interactive``, ``sin``). Ctrl-C or SIGTERM stops cleanly: everything
+defaults (humanoid, ``walk``: the cpg walker under CMA-ES, what a newcomer should see first). Ctrl-C or SIGTERM stops cleanly: everything
 completed is committed, the store closed with its WAL checkpointed (the ``.sqlite`` file
 alone is then the store); the generation in flight is recomputed, identically, on resume.
 
@@ -194,7 +194,8 @@ def cmd_serve(args) -> int:
 def add_command(sub) -> None:
     sv = sub.add_parser("serve", help="the lab: evolution in the background, Viser UI and HTTP API")
     sv.add_argument("--body", default="humanoid", help="a body file, or a bundled name (humanoid, quadruped, small)")
-    sv.add_argument("--preset", choices=list(PRESETS), default="interactive")
+    sv.add_argument("--preset", choices=list(PRESETS), default="walk",
+                    help="default walk (a humanoid learning to walk); the thesis' own: interactive, thesis")
     sv.add_argument("--variant", choices=VARIANTS, default=None, help="default: the preset's (walk: cpg), else sin")
     sv.add_argument("--seed", type=int, default=0)
     sv.add_argument("--data", default="runs")

@@ -2,7 +2,7 @@
 
     python tests/benchmarks/bench_steering.py [--seeds 0 1 2] [--tastes knees arms stride left]
                                               [--methods control favour more pairwise]
-                                              [--generations 12] [--weight 0.7] [--workers 2]
+                                              [--generations 12] [--weight 0.5] [--workers 2]
                                               [--rows rows.json]
 
 For every seed a no-pick *control* run and, per taste and method, a steered run: each one a
@@ -11,8 +11,7 @@ generation by generation with ``POST /api/run/step`` (lock-step: the picker sees
 generation before the next is bred) and judged only through the HTTP API, as a person's
 script would. A taste is a hidden score on the style measures of
 ``GET /api/runs/{id}/generations/{g}/individuals`` (higher is better); the picker looks only
-at the upright heads (outcome ``completed``) that walk at least half as far as the
-generation's farthest (a person who wants a walker with a style):
+at the upright heads (outcome ``completed``):
 
 * ``favour`` — favours the two heads its taste likes best, every generation;
 * ``more`` — *more like this* on the head it likes best in generation 0, renewed (cleared and
@@ -24,7 +23,7 @@ After ``--generations`` generations it prints, per taste and method: the style v
 elite and the mean of the upright heads of the last generation, how far that mean moved from
 the control runs' (in standard deviations of the measure over the control runs' upright
 heads), the number of human actions used, and whether the elite still walks (upright the
-whole 10 s, forward ≥ 1.5 m). The steering weight (``POST /api/run/steering``) is set once
+whole 10 s, forward ≥ 1.5 m) and how many of the last generation's heads do. The steering weight (``POST /api/run/steering``) is set once
 per run before the first generation.
 """
 
@@ -138,16 +137,8 @@ def taste_of(name: str, ind: dict) -> float:
     return TASTES[name][0](s)
 
 
-def walkers(inds: list[dict]) -> list[dict]:
-    """The upright heads that walk at least half as far as the generation's farthest: what a
-    person who wants a walker *with* a style picks from."""
-    ups = upright(inds)
-    far = max((i["forward_m"] for i in ups), default=0.0)
-    return [i for i in ups if i["forward_m"] >= 0.5 * far]
-
-
 def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dict) -> None:
-    ups = sorted(walkers(inds), key=lambda i: -taste_of(taste, i))
+    ups = sorted(upright(inds), key=lambda i: -taste_of(taste, i))
     if not ups:
         return
     if method == "favour":
@@ -169,7 +160,7 @@ def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dic
             if not (a.get("style") and b.get("style")):
                 return
             ok = {i["id"] for i in ups}
-            if (a["id"] in ok) != (b["id"] in ok):  # one of them hardly walks: the walker is better
+            if (a["id"] in ok) != (b["id"] in ok):  # one of them fell: the one standing is better
                 better, worse = (a, b) if a["id"] in ok else (b, a)
             else:
                 better, worse = (a, b) if taste_of(taste, a) >= taste_of(taste, b) else (b, a)
@@ -200,6 +191,7 @@ def one_run(seed: int, taste: str, method: str, generations: int, weight: float,
             "elite": (elite.get("style") or {}).get(measure), "elite_upright_s": elite["upright_s"],
             "elite_forward_m": elite["forward_m"],
             "elite_walks": elite["upright_s"] >= WALK_S - 1e-6 and elite["forward_m"] >= WALK_M,
+            "walkers": sum(i["upright_s"] >= WALK_S - 1e-6 and i["forward_m"] >= WALK_M for i in last),
             "upright_values": [i["style"][measure] for i in ups if i["style"].get(measure) is not None],
             "all_upright": {m: [i["style"][m] for i in ups if i["style"].get(m) is not None]
                             for _, m, _ in TASTES.values()},
@@ -212,7 +204,7 @@ def main() -> None:
     ap.add_argument("--tastes", nargs="+", default=list(TASTES), choices=list(TASTES))
     ap.add_argument("--methods", nargs="+", default=list(METHODS[1:]), choices=list(METHODS[1:]))
     ap.add_argument("--generations", type=int, default=12)
-    ap.add_argument("--weight", type=float, default=0.7)
+    ap.add_argument("--weight", type=float, default=0.5)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rows", default=None, help="also write every run's row as JSON to this file")
     args = ap.parse_args()
@@ -239,8 +231,8 @@ def report(rows: list[dict], args) -> None:
     print(f"steering benchmark: walk preset, humanoid, {args.generations} generations, steering weight"
           f" {args.weight:g}, seeds {' '.join(map(str, args.seeds))}")
     print("| taste | measure | method | seed | actions | elite value | upright heads' mean | control mean |"
-          " moved (SD of the controls' upright heads) | elite walks (10 s, ≥ 1.5 m) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          " moved (SD of the controls' upright heads) | elite walks (10 s, ≥ 1.5 m) | heads that walk |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for taste in args.tastes:
         _, measure, sign = TASTES[taste]
         for method in args.methods:
@@ -257,7 +249,7 @@ def report(rows: list[dict], args) -> None:
                 ev = "—" if r["elite"] is None else f"{r['elite']:.2f}"
                 print(f"| {taste} | `{measure}` | {method} | {r['seed']} | {r['actions']} | {ev} | {mean:.2f} |"
                       f" {cmean:.2f} | {moved:+.1f} | {'yes' if r['elite_walks'] else 'no'}"
-                      f" ({r['elite_upright_s']:.1f} s, {r['elite_forward_m']:.2f} m) |")
+                      f" ({r['elite_upright_s']:.1f} s, {r['elite_forward_m']:.2f} m) | {r.get('walkers', '?')} |")
 
 
 if __name__ == "__main__":
