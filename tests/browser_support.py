@@ -256,6 +256,6 @@ def dismiss_notifications(page) -> None:
     """Close viser's 'software WebGL' notice so screenshots show the scene."""
     for b in page.locator(".mantine-Notification-root button").all():
         try:
-            b.click(timeout=1000)
+            b.click(timeout=scaled(1) * 1000)
         except Exception:
             pass

@@ -97,7 +97,7 @@ def start_serve(data: Path, *extra) -> tuple[subprocess.Popen, str, int]:
     """:func:`spawn_serve`, once its API answers: (process, API base URL, viser port)."""
     proc, port, vport = spawn_serve(data, *extra)
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + scaled(90)
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise AssertionError(f"evolab serve exited: {proc.stdout.read()}")

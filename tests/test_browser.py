@@ -18,6 +18,7 @@ import pytest
 from app.viewer.style import MARK_COLORS, lighten
 from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
                              dismiss_notifications, field, chromium, open_lab, open_tab, region_stats, wait_until)
+from support import scaled
 
 browser = pytest.mark.browser
 
@@ -53,7 +54,7 @@ def _rendered(page, box=(0, 60, PANEL_LEFT, VIEWPORT["height"])):
 def _body_text(page, text: str) -> None:
     box = field(page, "body file")
     box.fill(text)
-    page.get_by_text("not validated yet").first.wait_for(timeout=10_000)  # the edit reached the server
+    page.get_by_text("not validated yet").first.wait_for(timeout=scaled(10) * 1000)  # the edit reached the server
 
 
 @browser
@@ -105,7 +106,7 @@ def test_click_an_individual_and_favour_it(lab, page):
         assert pos is not None and 0 < pos["x"] < PANEL_LEFT and 0 < pos["y"] < VIEWPORT["height"], pos
         page.mouse.click(pos["x"], pos["y"])
         try:
-            shown.first.wait_for(timeout=1500)
+            shown.first.wait_for(timeout=scaled(1.5) * 1000)
             return True
         except Exception:
             return False
@@ -121,7 +122,7 @@ def test_click_an_individual_and_favour_it(lab, page):
     favoured = list(lighten(MARK_COLORS["favour"]))  # selected and favoured (labels stay short)
     wait_until(lambda: page.evaluate(COLOR_JS, ["/lab/box", k * SMALL_SEGMENTS]) == favoured, 10,
                what="the favoured colour in the scene")
-    page.get_by_text(f"generation {g}, #{k}: favour").first.wait_for(timeout=10_000)  # the history
+    page.get_by_text(f"generation {g}, #{k}: favour").first.wait_for(timeout=scaled(10) * 1000)  # the history
 
 
 @browser
@@ -146,7 +147,7 @@ def test_broken_body_shows_line_and_column_while_the_run_advances(lab, page):
     open_tab(page, "Body")
     _body_text(page, broken)
     click_button(page, "validate")
-    page.get_by_text(expected).first.wait_for(timeout=10_000)
+    page.get_by_text(expected).first.wait_for(timeout=scaled(10) * 1000)
 
     lab.post("/api/run/resume")
     wait_until(lambda: len(lab.generations(run["id"])) > before, 60, what="the run to advance")
@@ -169,7 +170,7 @@ def test_upload_loads_a_body_file_into_the_editor(lab, page):
     open_tab(page, "Body")
     page.locator("input[type=file]").first.set_input_files(
         files=[{"name": "hopper.body", "mimeType": "text/plain", "buffer": text.encode()}])
-    page.get_by_text(f"{err.value.line}:{err.value.column}: {err.value.message}").first.wait_for(timeout=10_000)
+    page.get_by_text(f"{err.value.line}:{err.value.column}: {err.value.message}").first.wait_for(timeout=scaled(10) * 1000)
     assert field(page, "body file").input_value() == text
     assert field(page, "body name", "input").input_value() == "hopper"
 
@@ -187,7 +188,7 @@ def test_valid_edit_restarts_with_the_new_body(lab, page):
     assert new["parent_run"] == old
     assert lab.get("/api/body")["text"] == edited
     assert old in [r["id"] for r in lab.get("/api/runs")]
-    page.get_by_text(f"applied: run {new['id']}").first.wait_for(timeout=10_000)
+    page.get_by_text(f"applied: run {new['id']}").first.wait_for(timeout=scaled(10) * 1000)
 
 
 @browser

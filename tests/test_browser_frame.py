@@ -169,7 +169,7 @@ def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page)
     # it, and is inside the free canvas all along
     start = rest[:, :3][None, :, :] + layout.offsets[:, None, :]  # (N, S, 3): every body at the loop's start
     nearest = np.full(N, np.inf)
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + scaled(60)
     while nearest.max() >= 0.15 and time.monotonic() < deadline:  # a loaded machine may lag a loop
         snaps = page.evaluate(SNAPSHOTS_JS, 7000)
         assert len(snaps) > 20, len(snaps)
@@ -221,7 +221,7 @@ def test_docs_show_the_endpoint_list_with_no_internet(lab, page):
         docs = ctx.new_page()
         docs.route("**/*", only_local)
         docs.goto(lab.api + "/docs")
-        docs.locator(".opblock-summary-path", has_text="/api/run").first.wait_for(timeout=30_000)
+        docs.locator(".opblock-summary-path", has_text="/api/run").first.wait_for(timeout=scaled(30) * 1000)
         paths = set(docs.locator(".opblock-summary-path").all_inner_texts())
         api = lab.get("/openapi.json")["paths"]
         assert {p.replace("\u200b", "") for p in paths} == set(api), (paths, set(api))
@@ -320,11 +320,11 @@ def test_the_body_editor_shows_the_error_in_place_and_previews_beside_the_curren
     box = field(page, "body file")
     assert box.bounding_box()["height"] >= 300  # a tall editor, not viser's six rows
     box.fill(broken)
-    page.get_by_text("not validated yet").first.wait_for(timeout=10_000)
+    page.get_by_text("not validated yet").first.wait_for(timeout=scaled(10) * 1000)
     click_button(page, "validate")
-    page.get_by_text(f"{e.line}:{e.column}: {e.message}").first.wait_for(timeout=10_000)
+    page.get_by_text(f"{e.line}:{e.column}: {e.message}").first.wait_for(timeout=scaled(10) * 1000)
     code = page.locator("pre", has_text=f"^ {e.message}").first
-    code.wait_for(timeout=10_000)
+    code.wait_for(timeout=scaled(10) * 1000)
     rows = code.inner_text().splitlines()
     marked = [r for r in rows if r.startswith(">")]
     assert len(marked) == 1 and marked[0].split("|")[0].strip() == f"> {e.line}"
@@ -335,7 +335,7 @@ def test_the_body_editor_shows_the_error_in_place_and_previews_beside_the_curren
     _shot(page, "body-error.png", tmp_path)
 
     box.fill(original.replace("segmentDimension 1.0, 1.0, 1.0", "segmentDimension 1.4, 1.4, 1.4", 1))
-    page.get_by_text("not validated yet").first.wait_for(timeout=10_000)
+    page.get_by_text("not validated yet").first.wait_for(timeout=scaled(10) * 1000)
     click_button(page, "preview")
     wait_until(lambda: (lambda t: any(x.startswith("current: humanoid") for x in t)
                         and any(x.startswith("edited: humanoid") for x in t))(_labels(page)), 60,

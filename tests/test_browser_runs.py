@@ -98,7 +98,7 @@ def test_a_tick_adds_a_curve_to_the_comparison_graph(lab, page):
     first, second = runs[-1], runs[-2]
     name = lambda r: f"run {r['id']} ({r['body']}, {r['variant']})"  # noqa: E731
     row(page, f"compare run {first['id']}").locator("input[type=checkbox]").check()
-    page.get_by_text(f"comparing runs {first['id']}").first.wait_for(timeout=20_000)
+    page.get_by_text(f"comparing runs {first['id']}").first.wait_for(timeout=scaled(20) * 1000)
     open_tab(page, "Graphs")  # the comparison graph is drawn there
     c = wait_until(lambda: chart(page, name(first)), 20, 0.3, "the comparison graph with one run")
     assert c["series"] == ["generation", name(first)]
@@ -122,7 +122,7 @@ def test_opening_a_run_shows_its_graphs_while_the_current_run_goes_on(lab, page)
     assert first["id"] != current["id"]
     open_tab(page, "Runs")
     row(page, f"run {first['id']}").get_by_role("button", name="open", exact=True).click()
-    page.get_by_text(f"run {first['id']} opened").first.wait_for(timeout=20_000)
+    page.get_by_text(f"run {first['id']} opened").first.wait_for(timeout=scaled(20) * 1000)
     bests = [g["best"] for g in lab.generations(first["id"])]
 
     def shows_first():
@@ -134,7 +134,7 @@ def test_opening_a_run_shows_its_graphs_while_the_current_run_goes_on(lab, page)
     lab.post("/api/run/step")  # the current run goes on
     wait_until(lambda: len(lab.generations(current["id"])) > done, 60, what="a generation of the current run")
     lab.wait_idle()
-    page.get_by_text(re.compile(rf"run {current['id']}\*\*|run {current['id']} ·")).first.wait_for(timeout=10_000)
+    page.get_by_text(re.compile(rf"run {current['id']}\*\*|run {current['id']} ·")).first.wait_for(timeout=scaled(10) * 1000)
     assert lab.run()["id"] == current["id"]
     assert shows_first(), "the opened run's graphs gave way to the current run's"
     click_button(page, "back to the current run")
@@ -167,7 +167,7 @@ def test_a_graph_opens_large(lab, page):
     plot.hover()
     plot.locator("button").first.click()
     modal = page.locator(".mantine-Modal-content .uplot")
-    modal.first.wait_for(timeout=10_000)
+    modal.first.wait_for(timeout=scaled(10) * 1000)
     small = plot.locator(".uplot").first.bounding_box()
     wait_until(lambda: modal.first.bounding_box()["width"] > 1.5 * small["width"], 10, 0.2,
                f"the large graph to be wider than 1.5 x {small['width']:.0f} px")
@@ -180,7 +180,7 @@ def test_screenshot_of_the_run_browser(lab, page, tmp_path):
     open_tab(page, "Runs")
     other = next(r["id"] for r in lab.get("/api/runs") if r["id"] != lab.run()["id"])
     row(page, f"run {other}").get_by_role("button", name="open", exact=True).click()
-    page.get_by_text(f"run {other} opened").first.wait_for(timeout=20_000)
+    page.get_by_text(f"run {other} opened").first.wait_for(timeout=scaled(20) * 1000)
     dismiss_notifications(page)
     page.wait_for_timeout(scaled(1.5) * 1000)  # software WebGL draws a few frames
     folder = os.environ.get("EVOLAB_SCREENSHOTS")

@@ -78,7 +78,7 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
     color = lambda i: page.evaluate(COLOR_JS, ["/lab/box", i * SMALL_SEGMENTS])  # noqa: E731
     plain_body = [color(i) for i in range(n)]
     _row(page, 2).click()
-    _selected_text(page, 2, g).wait_for(timeout=10_000)
+    _selected_text(page, 2, g).wait_for(timeout=scaled(10) * 1000)
     wait_until(lambda: color(2) != plain_body[2], 10, what="body 2 drawn selected (lighter)")
     plain = page.evaluate(ROW_COLOR_JS, "#0 · family 0 ")
     wait_until(lambda: page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") != plain, 10,
@@ -91,7 +91,7 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
         assert pos is not None and 0 < pos["x"] < PANEL_LEFT and 0 < pos["y"] < VIEWPORT["height"], pos
         page.mouse.click(pos["x"], pos["y"])
         try:
-            _selected_text(page, k, g).wait_for(timeout=1500)
+            _selected_text(page, k, g).wait_for(timeout=scaled(1.5) * 1000)
             return True
         except Exception:
             return False
@@ -104,7 +104,7 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
     def click_ground():  # empty ground in front of the bodies (the bottom of the canvas)
         page.mouse.click(420, VIEWPORT["height"] - 80)
         try:
-            page.get_by_text("nothing selected: click a body").first.wait_for(timeout=1500)
+            page.get_by_text("nothing selected: click a body").first.wait_for(timeout=scaled(1.5) * 1000)
             return True
         except Exception:
             return False
@@ -137,10 +137,10 @@ def test_applies_when_generation_n_is_bred_is_what_the_api_applies(lab, page):
     g = run["generation"] - 1
     open_tab(page, "Selection")
     _row(page, 3).click()
-    _selected_text(page, 3, g).wait_for(timeout=10_000)
+    _selected_text(page, 3, g).wait_for(timeout=scaled(10) * 1000)
     click_button(page, "favour")
     said = page.get_by_text(re.compile(rf"favoured #3 of generation {g}; applies when generation \d+ is bred")).first
-    said.wait_for(timeout=10_000)
+    said.wait_for(timeout=scaled(10) * 1000)
     n = int(re.search(r"applies when generation (\d+) is bred", said.inner_text())[1])
     acts = [a for a in lab.get(f"/api/runs/{run['id']}/actions") if a["index"] == 3 and a["generation"] == g]
     assert len(acts) == 1 and acts[0]["applied_generation"] is None
@@ -160,7 +160,7 @@ def test_breed_from_picks_without_picks_says_so_and_changes_nothing(lab, page):
         before = lab.run()
         open_tab(page, "Selection")
         click_button(page, "breed from picks")
-        page.get_by_text("pick at least one individual first").first.wait_for(timeout=10_000)
+        page.get_by_text("pick at least one individual first").first.wait_for(timeout=scaled(10) * 1000)
         page.wait_for_timeout(scaled(1) * 1000)  # the runner polls every 0.5 s: a step would have started by now
         after = lab.run()
         assert {k: after[k] for k in ("id", "status", "paused", "generation", "in_flight", "pausing_after")} == \

@@ -30,7 +30,7 @@ from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import REPO, FakeClient, free_port, wait_until
+from support import FakeClient, free_port, REPO, scaled, wait_until
 
 SMALL = load_body(REPO / "bodies" / "small.body")
 EMOJI = re.compile("[\U0001F300-\U0001FAFF\u2600-\u2604\u2606-\u27BF]")  # ★ (U+2605) is a text symbol every font has
@@ -304,10 +304,10 @@ def test_a_slow_call_in_one_tab_never_delays_another_tabs(hub, lab):
     gate, order = threading.Event(), []
     held = a.submit(lambda: (gate.wait(60), order.append("a1")))
     queued = a.submit(lambda: order.append("a2"))
-    assert b.submit(lambda: "b").result(timeout=10) == "b"  # while A's call is held
+    assert b.submit(lambda: "b").result(timeout=scaled(10)) == "b"  # while A's call is held
     assert not held.done() and not queued.done()
     gate.set()
-    queued.result(timeout=10)
+    queued.result(timeout=scaled(10))
     assert order == ["a1", "a2"]
     gate.clear()
     a.submit(lambda: gate.wait(60))
@@ -315,4 +315,4 @@ def test_a_slow_call_in_one_tab_never_delays_another_tabs(hub, lab):
     hub.disconnect(a.client)
     gate.set()
     assert dropped.cancelled() and a.closed
-    assert b.submit(lambda: "still").result(timeout=10) == "still"
+    assert b.submit(lambda: "still").result(timeout=scaled(10)) == "still"

@@ -26,7 +26,7 @@ from evolution.individual import Evaluation, Individual
 from evolution.settings import EvolutionSettings
 from sim.parser import load_body
 from sim.settings import PhysicsSettings
-from support import REPO, evolab, stats_without_time
+from support import evolab, REPO, scaled, stats_without_time
 
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
@@ -92,7 +92,7 @@ def test_kill_9_mid_run_then_resume_gives_the_uninterrupted_statistics(tmp_path)
     proc = subprocess.Popen(EVOLAB + ["run"] + [str(a) for a in args] + ["--data", str(data)],
                             cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + scaled(120)
         done = 0
         while time.monotonic() < deadline:
             if (data / "evolab.sqlite").exists():

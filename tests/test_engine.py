@@ -19,7 +19,7 @@ from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import REPO, evolab, newest_run_done, stats_without_time
+from support import evolab, newest_run_done, REPO, scaled, stats_without_time
 
 SMALL = REPO / "bodies" / "small.body"
 EVOLAB = [sys.executable, "-m", "app.cli"]
@@ -108,7 +108,7 @@ def test_kill_9_mid_run_then_resume_gives_the_uninterrupted_statistics(tmp_path)
                             cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         # look only while the run and its workers are stopped (SIGSTOP): what we see is what we kill
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + scaled(120)
         done = 0
         while time.monotonic() < deadline:
             os.killpg(proc.pid, signal.SIGSTOP)

@@ -126,14 +126,14 @@ def test_sigint_stops_a_backgrounded_run_and_resume_gives_the_uninterrupted_stat
     proc = subprocess.Popen(EVOLAB + ["run"] + [str(a) for a in args] + ["--data", str(data)], cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_ignore_sigint)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + scaled(120)
         while newest_run_done(data / DB_NAME) < 2 and time.monotonic() < deadline:
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.05)
         assert newest_run_done(data / DB_NAME) < 6, "the run finished before it could be interrupted"
         t0 = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
+        out, err = proc.communicate(timeout=scaled(30))
         stopped_in = time.monotonic() - t0
     finally:
         if proc.poll() is None:

@@ -33,7 +33,7 @@ class Serve:
             [sys.executable, "-m", "app.cli", "serve", "--body", "small", "--preset", "smoke", "--data", str(data),
              "--port", str(self.port), "--viser-port", str(self.vport), "--workers", "1", "--paused", *extra],
             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + scaled(90)
         while True:
             if self.proc.poll() is not None:
                 out, err = self.proc.communicate()

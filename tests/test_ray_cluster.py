@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from support import evolab, free_port, stats_without_time, wait_until
+from support import evolab, free_port, scaled, stats_without_time, wait_until
 
 pytest.importorskip("ray")
 
@@ -82,7 +82,7 @@ def cluster():
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 start_new_session=True)
         sessions.append(proc.pid)
-        out, _ = proc.communicate(timeout=180)
+        out, _ = proc.communicate(timeout=scaled(180))
         assert proc.returncode == 0, out
 
     try:

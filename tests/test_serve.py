@@ -13,7 +13,7 @@ import urllib.request
 import pytest
 
 from app.runs.store import Store
-from support import REPO, free_port, get, kill_group, newest_run_done, spawn_serve, start_serve, wait_until
+from support import free_port, get, kill_group, newest_run_done, REPO, scaled, spawn_serve, start_serve, wait_until
 
 
 
@@ -54,7 +54,7 @@ def test_sigkill_during_a_generation_then_serve_again_resumes(tmp_path):
     finally:
         proc.send_signal(signal.SIGINT)
         try:
-            out, _ = proc.communicate(timeout=60)
+            out, _ = proc.communicate(timeout=scaled(60))
         except subprocess.TimeoutExpired:
             kill_group(proc)
             raise

@@ -26,7 +26,7 @@ from app.runs.runner import Runner
 from app.runs.store import DB_NAME, Store
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import REPO, evolab, free_port, get, kill_group, newest_run_done, start_serve, stats_without_time, wait_until
+from support import evolab, free_port, get, kill_group, newest_run_done, REPO, scaled, start_serve, stats_without_time, wait_until
 
 SMALL = REPO / "bodies" / "small.body"
 RUN = ("--body", "small", "--preset", "smoke", "--backend", "serial")
@@ -76,7 +76,7 @@ def test_a_run_interrupted_by_sigint(tmp_path):
                    what="two generations")
         assert proc.poll() is None, proc.communicate()
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=scaled(60))
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -93,7 +93,7 @@ def test_serve_stopped_by_a_signal(tmp_path, sig):
     try:
         wait_until(lambda: get(base + "/api/run")["generation"] >= 1, 120, 0.05, what="a committed generation")
         proc.send_signal(sig)
-        out, _ = proc.communicate(timeout=60)
+        out, _ = proc.communicate(timeout=scaled(60))
     finally:
         kill_group(proc)
     assert proc.returncode == 0 and "committed generations are safe" in out and "Traceback" not in out, out
