@@ -280,3 +280,32 @@ def box_corners(positions, wxyzs, sizes):
     w, q = quat[:, None, :1], np.broadcast_to(quat[:, None, 1:], v.shape)
     t = 2 * np.cross(q, v)
     return pos[:, None, :] + v + w * t + np.cross(q, t)
+
+
+def old_store_with_one_head(data) -> None:
+    """A store as main 8c37aa8 wrote it (no metrics, style or lineage columns) in ``data``,
+    holding one head: run 1, generation 0, fitness 1.5."""
+    import sqlite3
+
+    from app.runs.migrations import _1_initial
+
+    con = sqlite3.connect(Path(data) / "evolab.sqlite")
+    con.executescript("""CREATE TABLE heads (run_id INTEGER NOT NULL, generation INTEGER NOT NULL,
+        idx INTEGER NOT NULL, origin TEXT NOT NULL, genome_key TEXT NOT NULL, fitness REAL NOT NULL,
+        outcome TEXT NOT NULL, steps INTEGER NOT NULL, wall_seconds REAL NOT NULL, prev_best REAL,
+        PRIMARY KEY (run_id, generation, idx));
+        CREATE TABLE genomes (key TEXT PRIMARY KEY, length INTEGER NOT NULL, data BLOB NOT NULL);
+        INSERT INTO genomes VALUES ('k', 1, x'0000000000000000');
+        INSERT INTO heads VALUES (1, 0, 0, 'initial', 'k', 1.5, 'completed', 10, 0.1, NULL);""")
+    _1_initial(con)  # the rest of that schema's tables (a store has them all)
+    con.commit()
+    con.close()
+
+
+def one_generation(lab) -> None:
+    """Step a paused lab one generation and wait until it is complete and its events delivered."""
+    n = lab.snapshot().generation
+    lab.step()
+    wait_until(lambda: lab.snapshot().generation == n + 1 and lab.snapshot().status in ("paused", "finished"), 120,
+               what=f"generation {n}")
+    lab.flush_events()

@@ -30,7 +30,7 @@ from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import FakeClient, free_port, REPO, scaled, wait_until
+from support import FakeClient, free_port, one_generation, REPO, scaled, wait_until
 
 SMALL = load_body(REPO / "bodies" / "small.body")
 EMOJI = re.compile("[\U0001F300-\U0001FAFF\u2600-\u2604\u2606-\u27BF]")  # ★ (U+2605) is a text symbol every font has
@@ -72,14 +72,6 @@ def click(handle):
     """What viser runs for a client's click on a button."""
     for cb in list(handle._impl.update_cb):
         cb(SimpleNamespace(client=None, client_id=None, target=handle))
-
-
-def one_generation(lab: Lab) -> None:
-    n = lab.snapshot().generation
-    lab.step()
-    wait_until(lambda: lab.snapshot().generation == n + 1 and lab.snapshot().status in ("paused", "finished"), 120,
-               what=f"generation {n}")
-    lab.flush_events()
 
 
 @pytest.fixture

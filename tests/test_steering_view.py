@@ -26,7 +26,7 @@ from app.viewer.view import LabView
 from evolution.evaluation.fitness import Outcome
 from sim.measure import Style
 from sim.parser import load_body
-from support import REPO, FakeClient, free_port, wait_until
+from support import FakeClient, free_port, one_generation, REPO
 
 SMALL = load_body(REPO / "bodies" / "small.body")
 
@@ -138,14 +138,6 @@ def hub(lab, server):
     h = LabView(server, lab)
     yield h
     h.close()
-
-
-def one_generation(lab: Lab) -> None:
-    n = lab.snapshot().generation
-    lab.step()
-    wait_until(lambda: lab.snapshot().generation == n + 1 and lab.snapshot().status in ("paused", "finished"), 120,
-               what=f"generation {n}")
-    lab.flush_events()
 
 
 def click(handle, client=None):

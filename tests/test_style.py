@@ -12,14 +12,12 @@ from __future__ import annotations
 
 import json
 import math
-import sqlite3
 from functools import lru_cache
 
 import numpy as np
 import pytest
-from support import REPO, api_client, completed, evolab, small_lab
+from support import api_client, completed, evolab, old_store_with_one_head, REPO, small_lab
 
-from app.runs.migrations import _1_initial
 from app.runs.store import Store
 from sim.anatomy import find_anatomy
 from sim.controllers import HoldController, NoneController
@@ -309,18 +307,7 @@ def test_run_json_statistics_and_the_store_carry_every_heads_style(tmp_path):
 
 
 def test_an_older_store_gains_the_style_column_and_reads_none(tmp_path):
-    db = tmp_path / "evolab.sqlite"
-    con = sqlite3.connect(db)
-    con.executescript("""CREATE TABLE heads (run_id INTEGER NOT NULL, generation INTEGER NOT NULL,
-        idx INTEGER NOT NULL, origin TEXT NOT NULL, genome_key TEXT NOT NULL, fitness REAL NOT NULL,
-        outcome TEXT NOT NULL, steps INTEGER NOT NULL, wall_seconds REAL NOT NULL, prev_best REAL,
-        PRIMARY KEY (run_id, generation, idx));
-        CREATE TABLE genomes (key TEXT PRIMARY KEY, length INTEGER NOT NULL, data BLOB NOT NULL);
-        INSERT INTO genomes VALUES ('k', 1, x'0000000000000000');
-        INSERT INTO heads VALUES (1, 0, 0, 'initial', 'k', 1.5, 'completed', 10, 0.1, NULL);""")
-    _1_initial(con)  # the rest of that schema's tables (a store has them all)
-    con.commit()
-    con.close()
+    old_store_with_one_head(tmp_path)
     store = Store(tmp_path)
     try:
         assert "style" in [r[1] for r in store._db.execute("PRAGMA table_info(heads)")]

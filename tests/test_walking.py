@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import sqlite3
 import sys
 
 import numpy as np
 import pytest
 
 from app.runs.config import RunConfig
-from app.runs.migrations import _1_initial
 from app.runs.runner import Runner
 from app.runs.store import Store
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
@@ -22,7 +20,7 @@ from sim.episode import Episode
 from sim.parser import load_body
 from sim.rollout import run
 from sim.settings import PhysicsSettings
-from support import REPO, evolab
+from support import evolab, old_store_with_one_head, REPO
 
 HUMANOID = REPO / "bodies" / "humanoid.body"
 SMALL = REPO / "bodies" / "small.body"
@@ -122,18 +120,7 @@ def test_every_head_stores_its_metrics_and_generations_carry_best_and_elite(tmp_
 
 
 def test_an_older_store_gains_the_metrics_column(tmp_path):
-    db = tmp_path / "evolab.sqlite"
-    con = sqlite3.connect(db)
-    con.executescript("""CREATE TABLE heads (run_id INTEGER NOT NULL, generation INTEGER NOT NULL,
-        idx INTEGER NOT NULL, origin TEXT NOT NULL, genome_key TEXT NOT NULL, fitness REAL NOT NULL,
-        outcome TEXT NOT NULL, steps INTEGER NOT NULL, wall_seconds REAL NOT NULL, prev_best REAL,
-        PRIMARY KEY (run_id, generation, idx));
-        CREATE TABLE genomes (key TEXT PRIMARY KEY, length INTEGER NOT NULL, data BLOB NOT NULL);
-        INSERT INTO genomes VALUES ('k', 1, x'0000000000000000');
-        INSERT INTO heads VALUES (1, 0, 0, 'initial', 'k', 1.5, 'completed', 10, 0.1, NULL);""")
-    _1_initial(con)  # the rest of that schema's tables (a store has them all)
-    con.commit()
-    con.close()
+    old_store_with_one_head(tmp_path)
     store = Store(tmp_path)
     h = store.heads(1, 0)[0]
     assert h.fitness == 1.5 and h.metrics is None  # old rows: no metrics, nothing lost
