@@ -225,3 +225,47 @@ def test_a_showcase_of_real_motion_keeps_every_pose_in_view_and_its_captions_apa
     assert texts[1] == "null-AI (motors off)" and "elite t = 0.0 s" in texts and "null-AI t = 0.0 s" in texts
     if replay == "fall":
         assert texts[0].startswith("elite #2, generation 7") and "2.4 s: after the stop" in texts
+
+
+def test_a_population_of_real_falls_and_walks_stays_on_its_stage():
+    """Twelve humanoids in the grid, each replaying a real DART episode — the null-AI's fall
+    (every body falls the same way: the grid's edge bodies fall off its side) or the bundled
+    walker's 5 m walk — as the grid shows them (``tableaux.keep_on_stage``): every pose of
+    every body inside the canvas left of the panel (a lying body longer than the grid is
+    deep slides as far as the stage needs), a walker's centre never further than its reach
+    from its place, and a body that keeps to its place untouched."""
+    from app.runs import probe
+    from app.runs.bodies import BUNDLED_WALKER
+    from app.runs.genome_file import read_genome_file
+
+    physics = PhysicsSettings()
+    b = body("humanoid")
+    fall = probe.null_fall(b.source, b.name, physics, 0.02)
+    gf = read_genome_file(str(BUNDLED_WALKER))
+    walk, _, summary = probe.genome_replay(gf.config, gf.genome, 0.02, None, 120.0)
+    assert summary["forward_m"] > 4.0
+    turned = fall.copy()  # the same fall mirrored: towards the other side of the grid
+    turned[..., 1] *= -1
+    turned[..., [4, 6]] *= -1  # wxyz mirrored in y: x and z components change sign
+    tracks = [fall, turned, walk] * 4
+    heads = [SimpleNamespace(evaluation=SimpleNamespace(frames=f, frame_dt=0.02, outcome=SimpleNamespace(value="ok")),
+                             fitness=1.0) for f in tracks]
+    tab = tableaux.population(SimpleNamespace(body=b, heads=heads, run_id=1, generation=0, elite_index=0,
+                                              marks=[None] * 12), physics)
+    pos, look = tableaux.camera_for(tab)
+    sizes = np.array([np.asarray(s, float) for _, s in tab.geometry])
+    reach = tableaux.STAY_NEAR * float(tab.info["top"])
+    for i, (frames, off) in enumerate(zip(tab.frames, tab.offsets)):
+        f = np.asarray(frames, float)
+        px = pinhole(box_corners(f[..., :3] + off, f[..., 3:], sizes).reshape(-1, 3), pos, look)
+        assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (i, px[:, 0].min(), px[:, 0].max())
+        assert px[:, 1].min() >= 0 and px[:, 1].max() <= H, (i, px[:, 1].min(), px[:, 1].max())
+        np.testing.assert_array_equal(f[..., 2:], np.asarray(tracks[i], float)[..., 2:])  # heights, orientations: DART's
+        if tracks[i] is walk:
+            centre = f[:, :, :2].mean(axis=1)
+            assert np.linalg.norm(centre - centre[0], axis=1).max() <= reach + 0.01  # (+ the stage edge's nudges)
+    recorded = np.asarray(walk, float)
+    assert np.linalg.norm(recorded[-1, :, :2].mean(axis=0) - recorded[0, :, :2].mean(axis=0)) > 4.0  # it did walk away
+    still = np.repeat(fall[:1], 5, axis=0)
+    np.testing.assert_array_equal(tableaux.keep_on_stage(still, tab.geometry, tab.offsets[5], reach,
+                                                         np.array([[-9, -9], [9, -9], [9, 9], [-9, 9]], float)), still)

@@ -9,7 +9,9 @@ the view's worker) and the stage only swaps arrays.
   fills the canvas (:mod:`app.viewer.framing` picks the columns for the count and a 16:10
   canvas), spaced from the body's size, replaying their episodes in one loop as long as
   the longest; an episode that stopped early (dropped, rejected, stopped-late, failed)
-  holds its last pose until the loop restarts. Labels are short (``#3 4.81``, the elite
+  holds its last pose until the loop restarts. Each body keeps to its place
+  (:func:`keep_on_stage`: walkers walk on the spot, fallers stay on the grid's ground,
+  which the camera frames). Labels are short (``#3 4.81``, the elite
   ``★``); the details are in the selection panel;
 * waiting: the new run's body at rest until its first generation completes;
 * showcase (Fig. 12/13): a generation's elite alone at full size next to the null-AI (all
@@ -69,6 +71,12 @@ def posed_box(frames: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarra
     """Bounding box (lo, hi) of every pose of ``frames`` (F, S, 7) or (S, 7): each segment's
     box turned by its recorded orientation (wxyz), sized by ``geometry`` — where a lying or
     falling body really is, unlike :func:`rest_box`."""
+    lo, hi = posed_extents(frames, geometry)
+    return lo.min(axis=0), hi.max(axis=0)
+
+
+def posed_extents(frames: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarray]:
+    """Per pose, the bounding box (lo, hi), each (F, 3), of ``frames`` (F, S, 7) or (S, 7)."""
     fr = np.asarray(frames, float).reshape(-1, len(geometry), 7)
     half = np.array([np.asarray(s, float) for _, s in geometry]).reshape(1, -1, 3) / 2.0
     w, x, y, z = (fr[..., 3 + k] for k in range(4))
@@ -77,7 +85,56 @@ def posed_box(frames: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarra
         np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
         np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)], axis=-2)
     ext = np.einsum("fsij,fsj->fsi", np.abs(rot), np.broadcast_to(half, fr[..., :3].shape))
-    return (fr[..., :3] - ext).min(axis=(0, 1)), (fr[..., :3] + ext).max(axis=(0, 1))
+    return (fr[..., :3] - ext).min(axis=1), (fr[..., :3] + ext).max(axis=1)
+
+
+def keep_on_stage(frames: np.ndarray, geometry: list, offset: np.ndarray, reach: float,
+                  stage: np.ndarray) -> np.ndarray:
+    """A population track as the grid shows it (docs/design.md §8): the recorded poses,
+    each moved only horizontally and only when needed, so that (1) the body's centre (the
+    mean of its segments) stays within ``reach`` of where it started — a walker walks on
+    the spot once it is that far out, so its neighbours and its label stay its own — and
+    (2) its box stays inside ``stage`` (a convex polygon (K, 2) counter-clockwise: the
+    ground under the layout, which the camera frames), when drawn at ``offset``: a body
+    falling off the edge of the grid slides back in. The poses themselves (joint angles,
+    orientations, heights) are DART's, untouched; a body that keeps to its place is
+    returned as recorded."""
+    fr = np.array(frames, np.float32, copy=True)
+    centre = fr[:, :, :2].mean(axis=1).astype(float)  # (F, 2)
+    d = centre - centre[:1]
+    dist = np.linalg.norm(d, axis=1, keepdims=True)
+    shift = -d * np.clip(1.0 - reach / np.maximum(dist, 1e-12), 0.0, None)  # back to the reach circle
+    lo, hi = posed_extents(fr, geometry)
+    corners = np.stack([np.stack([lo[:, 0], lo[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1),
+                        np.stack([hi[:, 0], hi[:, 1]], 1), np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)  # (F, 4, 2)
+    corners += np.asarray(offset, float)[:2]
+    edges = np.roll(stage, -1, axis=0) - stage
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1, keepdims=True)  # outward
+    for _ in range(4):  # push back across each violated edge; a few passes settle a box in a convex polygon
+        for n, p in zip(normals, stage):
+            over = np.max((corners + shift[:, None, :] - p) @ n, axis=1)
+            shift -= np.maximum(over, 0.0)[:, None] * n
+    fr[:, :, :2] += shift[:, None, :].astype(np.float32)
+    return fr
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """The convex hull (K, 2), counter-clockwise, of 2-D ``points`` (Andrew's monotone
+    chain: a dozen lines, where scipy would be a dependency for one call)."""
+    pts = sorted(set(map(tuple, np.round(np.asarray(points, float), 9))))
+    if len(pts) < 3:
+        return np.array(pts, float)
+
+    def half(seq):
+        out = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(p)
+        return out[:-1]
+
+    return np.array(half(pts) + half(pts[::-1]), float)
 
 
 def stack_tracks(frames: list[np.ndarray], offsets: np.ndarray) -> np.ndarray:
@@ -101,6 +158,7 @@ def rest_pose(body, physics) -> np.ndarray:
 
 # ---- population ---------------------------------------------------------------------------
 LABEL_LIFT = 0.06  # of the body's height: a label's anchor above the head
+STAY_NEAR = 0.25  # of the body's height: how far a body's centre goes from its place before it walks on the spot
 
 
 def label_text(index: int, fitness: float | None, elite: bool) -> str:
@@ -133,6 +191,10 @@ def population(live, physics, selected: int | None = None) -> Tableau:
     if short:
         (cols, dx, elevation, stagger), _ = framing.choose_grid(n, lo, hi, dy, [label_text(n - 1, None, True)] * n, lift, min_dx)
     offsets = framing.grid_offsets(n, cols, dx, dy, stagger)
+    stage = convex_hull(np.concatenate([offsets[:, :2] + lo[:2], offsets[:, :2] + hi[:2],
+                                        offsets[:, :2] + [lo[0], hi[1]], offsets[:, :2] + [hi[0], lo[1]]]))
+    reach = STAY_NEAR * float(hi[2])
+    frames = [keep_on_stage(f, geometry, offsets[i], reach, stage) for i, f in enumerate(frames)]
     dt = next((h.evaluation.frame_dt for h in live.heads if h.evaluation is not None and h.evaluation.frame_dt),
               0.02)
     tab = Tableau("population", geometry, frames, offsets, np.zeros((n, 3), np.uint8), [], dt,
