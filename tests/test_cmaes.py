@@ -203,3 +203,22 @@ def test_separable_cma_for_long_genomes():
     assert s["cmaes"]["separable"] is True
     gen, _ = long.generation(s, None, Marks(), "fitness")
     assert len(gen.ask()) == 6
+
+
+def test_the_taste_pull_moves_the_centre_by_exactly_its_step_after_the_tell():
+    """docs/design.md §10, the pull: the same tell with and without ``Marks.pull`` gives
+    centres exactly the pull apart, and the next samples follow the moved centre."""
+    space = GenomeSpace(5, 0.3)
+    st = CmaesStrategy(SETTINGS, space)
+    state = st.init(3)
+    gen, state = st.generation(state, None, Marks(), "fitness")
+    heads = [evaluated(i.genome, float(k)) for k, i in enumerate(gen.ask())]
+    pull = np.array([0.0, 0.15, 0.0, -0.05, 0.0])
+    _, plain = st.generation(state, heads, Marks(), "fitness")
+    pulled_gen, pulled = st.generation(state, heads, Marks(pull=pull), "fitness")
+    moved = np.array(pulled["cmaes"]["mean"]) - np.array(plain["cmaes"]["mean"])
+    np.testing.assert_allclose(moved, pull, atol=1e-12)
+    assert plain["cmaes"]["sigma"] == pulled["cmaes"]["sigma"]  # the step size is the search's own
+    plain_gen, _ = st.generation(state, heads, Marks(), "fitness")
+    shift = np.mean([p.genome - q.genome for p, q in zip(pulled_gen.ask(), plain_gen.ask())], axis=0)
+    np.testing.assert_allclose(shift, pull, atol=1e-9)  # the same draws, around the moved centre

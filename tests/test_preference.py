@@ -109,3 +109,42 @@ def test_pairs_are_informative():
     ratio = {(i, j): abs(u[i] - u[j]) / np.linalg.norm(z[i] - z[j]) for (i, j) in dists}
     assert (a, b) == min(ratio, key=ratio.get)
     assert informative_pair(z[:1], fitness[:1], eligible[:1], beta) is None
+
+
+def test_the_pull_points_the_search_along_the_genes_that_make_the_taste():
+    """A hidden link: knee flexion is gene 3 (spread 0.06) plus noise, arm hang gene 40
+    (spread 0.45); a person who likes bent knees pulls the centre along gene 3, one who likes
+    hanging arms along −gene 40, each w·PULL gene units; fallen heads and no taste do not pull."""
+    from evolution.evaluation.fitness import Outcome
+    from evolution.individual import Evaluation, Individual
+    from evolution.strategies.preference import PULL, taste_pull
+    from sim.measure import Style
+
+    rng = np.random.default_rng(4)
+    stds = np.full(88, 0.1)
+    stds[3], stds[40] = 0.06, 0.45
+    knees, hang = STYLE_KEYS.index("knee_flexion_deg"), STYLE_KEYS.index("arm_hang_deg")
+
+    def generation(n=16):
+        out = []
+        for i in range(n):
+            x = rng.standard_normal(88) * stds
+            s = dict.fromkeys(STYLE_KEYS, 0.0) | {"knee_flexion_deg": 5 + 100 * x[3] + rng.normal(0, 1),
+                                                  "arm_hang_deg": 60 + 40 * x[40] + rng.normal(0, 3)}
+            s = {k: v + (rng.normal() if k not in ("knee_flexion_deg", "arm_hang_deg") else 0) for k, v in s.items()}
+            outcome = Outcome.COMPLETED if i % 4 else Outcome.DROPPED
+            out.append(Individual(x, Evaluation(1.0, outcome, 100, 0.1, style=Style(**s))))
+        return out
+
+    groups = [generation() for _ in range(3)]
+    for key, gene, sign in ((knees, 3, +1), (hang, 40, -1)):
+        taste = Taste()
+        taste.stand("0-1", np.eye(K)[key], sign)
+        pull = taste_pull(groups, taste, 0.5)
+        assert np.linalg.norm(pull) == pytest.approx(0.5 * PULL)
+        assert sign * pull[gene] > 0.8 * np.linalg.norm(pull), (gene, pull[gene], np.linalg.norm(pull))
+    assert taste_pull(groups, Taste(), 0.5) is None
+    assert taste_pull(groups, taste, 0.0) is None
+    fallen = [[Individual(i.genome, Evaluation(1.0, Outcome.DROPPED, 100, 0.1, style=i.evaluation.style)) for i in g]
+              for g in groups]
+    assert taste_pull(fallen, taste, 0.5) is None

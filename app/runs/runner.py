@@ -30,7 +30,8 @@ from typing import NamedTuple
 import numpy as np
 
 from evolution.strategies.marks import ACTIONS, MARKS, STANDING, Marks
-from evolution.strategies.preference import Said, Taste, apply_said, features, informative_pair, steer
+from evolution.strategies.preference import (PULL_GENERATIONS, Said, Taste, apply_said, features, informative_pair,
+                                             steer, taste_pull)
 from evolution.evaluation.episode import EpisodeEvaluator
 from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.strategies.family import Generation
@@ -398,6 +399,10 @@ class Runner:
                 keyed = {h.key for h in self.heads}
                 outsiders = [[i] for i in self.marks.favour + self.marks.elite if i.key not in keyed]
                 self.marks.steer = steer([self.heads] + outsiders, taste, self.steer_weight)
+                if taste:
+                    recent = [self.heads] + [self._heads_of(g) for g in range(self.next_generation - 2,
+                                                                               max(self.next_generation - PULL_GENERATIONS - 1, -1), -1)]
+                    self.marks.pull = taste_pull(recent, taste, self.steer_weight)
             gen, state = self.strategy.generation(self.state, self.heads, self.marks, mode)
             state = {**state, "taste": taste.to_dict(), "steer_weight": self.steer_weight}
             if self.heads is not None:

@@ -33,7 +33,9 @@ Human marks (docs/design.md §7) in CMA-ES terms:
   its direction is actively made less likely. A veto on an individual of an earlier
   generation has nothing left to act on;
 * aesthetic mode — the picks (favoured and made-elite) are the whole population CMA-ES
-  learns from (repeated to λ, in pick order): fitness does not select.
+  learns from (repeated to λ, in pick order): fitness does not select;
+* the taste model (docs/design.md §10) — ranks the unmarked by its blend of fitness and
+  utility (``Marks.steer``), and after the tell moves the mean by ``Marks.pull``.
 """
 
 from __future__ import annotations
@@ -145,6 +147,8 @@ class CmaesStrategy:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 es.tell(solutions, ranks)
+            if marks.pull is not None and len(marks.pull) == len(es.mean):  # the taste moves the centre
+                es.mean = es.mean + np.asarray(marks.pull, float)
             if mode == "fitness":
                 veto = {i.key for i in marks.veto}
                 seen: set[str] = set()

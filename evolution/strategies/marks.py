@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from evolution.individual import Individual
 
 MARKS = ("favour", "elite", "veto")
@@ -30,6 +32,9 @@ class Marks:
     steer: dict[str, float] = field(default_factory=dict)
     """The taste model's blended score per genome key (:func:`evolution.strategies.preference.steer`),
     higher better: when set, the strategies rank by it instead of by fitness alone."""
+    pull: np.ndarray | None = None
+    """A step in gene units along the taste (:func:`evolution.strategies.preference.taste_pull`):
+    CMA-ES moves its centre by it after the tell."""
 
     def apply(self, action: str, ind: Individual) -> None:
         """favour / elite / veto / clear on one individual; a new mark replaces an old one.

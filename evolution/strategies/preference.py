@@ -21,6 +21,16 @@ a person's actions train a *model* of their taste on the style measures of the e
 * **the blend** — a head's score is (1 − w)·fitness rank + w·utility rank (ranks as
   fractions in [0, 1]); w = 0 is fitness alone, w = 1 the model alone. A head that is not
   *eligible* (it fell: its style describes a fall, not a gait) has the lowest utility rank.
+* **the pull** (:func:`taste_pull`, CMA-ES) — re-ranking alone moves the search's centre by
+  at most its own step size per generation, and the walk preset's knees start within a
+  few degrees of straight; so the model's utility also moves the centre: the direction in
+  gene space is the correlation of each gene with the utility over the upright heads of
+  the latest :data:`PULL_GENERATIONS` generations (each generation centred on itself: an
+  evolution-strategy gradient estimate), soft-thresholded at :data:`SIGNIFICANT` standard
+  errors (with ~50 heads and ~90 genes most chance correlations would otherwise outweigh
+  the few genes that make the style), and the step is
+  w · :data:`PULL` gene units long (the genome's units, where 1 is a large but plausible
+  value). Fitness still ranks the samples around the moved centre, which keeps the walk.
 
 :func:`informative_pair` chooses the next "A or B" question: before any answer the two heads
 farthest apart in style among the fitter half; afterwards the pair the model finds closest in
@@ -41,6 +51,9 @@ from evolution.individual import Individual
 from sim.measure import STYLE_KEYS, Style
 
 PRIOR = 1.0  # L2 precision of β's Gaussian prior (per standardised style unit)
+PULL = 0.3  # gene units per generation the search's centre moves along the taste at weight 1 (taste_pull)
+PULL_GENERATIONS = 4  # the latest generations whose heads estimate the taste's direction in gene space
+SIGNIFICANT = 2.0  # a gene's correlation with the utility counts beyond this many standard errors (1/√n)
 STANDING = 2.0  # utility per standardised unit along a standing preference's direction
 NEWTON_STEPS = 25
 
@@ -268,3 +281,39 @@ def steer(groups: list[list[Individual]], taste: Taste, weight: float) -> dict[s
     z, eligible = np.concatenate(zs), np.concatenate(els)
     scores = blended_scores(np.array([i.fitness for i in inds]), z @ beta, eligible, weight)
     return {i.key: float(s) for i, s in zip(inds, scores)}
+
+
+def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step: float = PULL) -> np.ndarray | None:
+    """The step (gene units, length ``weight · step``) that moves a search's centre along the
+    taste's utility, estimated from ``groups`` (each one generation's individuals; their
+    upright heads count, each generation centred on its own mean genome and utility); None
+    without a taste, a weight, four upright heads or a gene clearly linked to the utility."""
+    if not taste or weight <= 0.0:
+        return None
+    beta = taste.beta()
+    if not np.any(beta):
+        return None
+    ys, us = [], []
+    for group in groups:
+        if not group:
+            continue
+        z, eligible = features(group)
+        idx = np.flatnonzero(eligible)
+        if len(idx) < 2:
+            continue
+        y = np.array([group[i].genome for i in idx], float)
+        u = z[idx] @ beta
+        ys.append(y - y.mean(axis=0))
+        us.append(u - u.mean())
+    if not ys or sum(len(u) for u in us) < 4:
+        return None
+    y, u = np.concatenate(ys), np.concatenate(us)
+    sd_y, sd_u = np.sqrt((y * y).mean(axis=0)), float(np.sqrt((u * u).mean()))
+    if sd_u <= 1e-12:
+        return None
+    c = (u @ y) / len(u) / (np.where(sd_y > 1e-12, sd_y, np.inf) * sd_u)  # each gene's correlation with the utility
+    g = np.sign(c) * np.maximum(np.abs(c) - SIGNIFICANT / math.sqrt(len(u)), 0.0)  # noise (~1/√n) shrunk away
+    norm = float(np.linalg.norm(g))
+    if norm <= 1e-12:
+        return None
+    return weight * step * g / norm
