@@ -97,7 +97,12 @@ def test_a_store_of_main_8c37aa8_opens_migrated_and_resumes_exactly(tmp_path):
             r.run(2)
         finally:
             ev.close()
-        assert without_time(fresh.generations(rid)) == without_time(resumed)
+        # the old store was made on another machine: on a CPU with other SIMD features the
+        # last bits may differ (tests/test_drift_fixture.py), so the numbers agree to 1e-9 there;
+        # bit-exact resume on one machine is tests/test_cmaes.py's and test_resume's
+        assert without_time(fresh.generations(rid)) == [{k: pytest.approx(v, rel=1e-9, abs=1e-12)
+                                                        if isinstance(v, float) else v for k, v in g.items()}
+                                                       for g in without_time(resumed)]
     finally:
         fresh.close()
 

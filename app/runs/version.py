@@ -49,10 +49,21 @@ def _fingerprint() -> tuple:
 
     return (("dartpy", getattr(dartpy, "__version__", None) or _version("dartpy")), ("numpy", np.__version__),
             ("python", platform.python_version()), ("implementation", sys.implementation.name),
-            ("platform", platform.platform()), ("machine", platform.machine()))
+            ("platform", platform.platform()), ("machine", platform.machine()), ("cpu", cpu_features()))
+
+
+def cpu_features() -> str:
+    """The CPU's SIMD features numpy dispatches on (e.g. ``AVX2 FMA3``; AVX-512 adds its own
+    code paths): two machines of one architecture with different features may differ in a
+    trajectory's last bits (numpy's and libm's vectorised functions round differently)."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    except ImportError:  # pragma: no cover - another numpy layout
+        return "unknown"
+    return " ".join(sorted(k for k, on in features.items() if on))
 
 
 def platform_fingerprint() -> dict:
     """What a trajectory's last bits may depend on: the physics engine and numpy versions,
-    the interpreter, the OS and the CPU architecture."""
+    the interpreter, the OS, the CPU architecture and its SIMD features."""
     return dict(_fingerprint())

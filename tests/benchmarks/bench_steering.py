@@ -10,8 +10,10 @@ real ``evolab serve --preset walk --paused --new`` in its own data directory, st
 generation by generation with ``POST /api/run/step`` (lock-step: the picker sees every
 generation before the next is bred) and judged only through the HTTP API, as a person's
 script would. A taste is a hidden score on the style measures of
-``GET /api/runs/{id}/generations/{g}/individuals`` (higher is better); the picker looks only
-at the upright heads (outcome ``completed``):
+``GET /api/runs/{id}/generations/{g}/individuals`` (higher is better); the picker wants a
+style *of walking*: it chooses among the heads that walk (upright the whole episode and
+≥ 1 m forward) when there are any, else among the upright ones, and in a pairwise question
+a head that walks beats one that does not:
 
 * ``favour`` — favours the two heads its taste likes best, every generation;
 * ``more`` — *more like this* on the head it likes best in generation 0, renewed (cleared and
@@ -54,6 +56,7 @@ TASTES = {  # name -> (score of a style, the measure reported, the direction it 
 }
 METHODS = ("control", "favour", "more", "pairwise")
 WALK_S, WALK_M = 10.0, 1.5
+PICK_M = 1.0  # m forward in 10 s upright: a head the picker counts as walking when it chooses
 
 
 def free_port() -> int:
@@ -132,13 +135,25 @@ def upright(inds: list[dict]) -> list[dict]:
     return [i for i in inds if i["outcome"] == "completed" and i.get("style")]
 
 
+def walking(i: dict) -> bool:
+    """What the picker counts as a walk when it chooses: upright to the end, ≥ PICK_M forward."""
+    return i["outcome"] == "completed" and i["forward_m"] >= PICK_M
+
+
+def candidates(inds: list[dict]) -> list[dict]:
+    """The heads a person who wants a style *of walking* chooses among: those that walk, when
+    there are any; else the upright ones."""
+    ups = upright(inds)
+    return [i for i in ups if walking(i)] or ups
+
+
 def taste_of(name: str, ind: dict) -> float:
     s = {k: (v if v is not None else 0.0) for k, v in ind["style"].items()}
     return TASTES[name][0](s)
 
 
 def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dict) -> None:
-    ups = sorted(upright(inds), key=lambda i: -taste_of(taste, i))
+    ups = sorted(candidates(inds), key=lambda i: -taste_of(taste, i))
     if not ups:
         return
     if method == "favour":
@@ -160,7 +175,7 @@ def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dic
             if not (a.get("style") and b.get("style")):
                 return
             ok = {i["id"] for i in ups}
-            if (a["id"] in ok) != (b["id"] in ok):  # one of them fell: the one standing is better
+            if (a["id"] in ok) != (b["id"] in ok):  # one of them fell or does not walk: the other is better
                 better, worse = (a, b) if a["id"] in ok else (b, a)
             else:
                 better, worse = (a, b) if taste_of(taste, a) >= taste_of(taste, b) else (b, a)
