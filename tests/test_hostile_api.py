@@ -204,17 +204,17 @@ def test_the_showcase_fall_has_a_time_limit(tmp_path):
 def test_a_null_ai_that_blows_up_is_refused_before_anything_changes(client, lab, monkeypatch):
     """The blow-up is injected into a real probe's result (no small body is known to diverge
     with its motors off); the refusal path is the lab's own."""
-    import app.lab.service as service
+    import app.lab.checks as checks
     from evolution.evaluation.fitness import Outcome
 
-    real = service.probe
+    real = checks.probe
 
     def blowing_up(ctx, timeout):
         result = real(ctx, timeout)
         result.null_evaluation.outcome = Outcome.FAILED
         return result
 
-    monkeypatch.setattr(service, "probe", blowing_up)
+    monkeypatch.setattr(checks, "probe", blowing_up)
     before, runs = client.get("/api/run").json()["id"], len(client.get("/api/runs").json())
     r = client.post("/api/run/restart", json={"seed": 5})
     assert r.status_code == 422 and "blows up" in r.json()["detail"]

@@ -55,19 +55,19 @@ def test_resume_run_makes_a_stored_run_current_from_its_last_generation(lab):
 def test_resume_run_refusals_leave_the_current_run(lab, monkeypatch):
     first = lab.start()
     one_generation(lab)
-    runner = lab._current.runner
+    runner = lab._state.current.runner
     with pytest.raises(NotFound):
         lab.resume_run(999)
     second = lab.restart(seed=5)
-    runner = lab._current.runner
+    runner = lab._state.current.runner
 
     def failing_probe(config):
         raise InvalidRequest("body small: the probe failed")
 
-    monkeypatch.setattr(lab, "_probe", failing_probe)
+    monkeypatch.setattr(lab._runs, "probe", failing_probe)
     with pytest.raises(InvalidRequest):
         lab.resume_run(first)
-    assert lab.current_run_id == second and lab._current.runner is runner  # untouched
+    assert lab.current_run_id == second and lab._state.current.runner is runner  # untouched
     assert lab.run_summary(first).status == "stopped"
 
 

@@ -184,18 +184,18 @@ def test_the_current_runs_controls_answer_while_a_fork_is_made(client, lab, monk
     answer meanwhile, and the switch to the fork comes after."""
     import threading
 
-    from app.lab import service
+    from app.lab import forking
 
     parent = completed(client, 1)["id"]
     gate, entered = threading.Event(), threading.Event()
-    real = service.fork_run
+    real = forking.fork_run
 
     def slow_fork_run(*a, **kw):
         entered.set()
         assert gate.wait(60)
         return real(*a, **kw)
 
-    monkeypatch.setattr(service, "fork_run", slow_fork_run)
+    monkeypatch.setattr(forking, "fork_run", slow_fork_run)
     result = {}
     t = threading.Thread(target=lambda: result.update(view=lab.fork(parent, 0, seed=3)))
     t.start()

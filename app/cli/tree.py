@@ -10,7 +10,7 @@ import sys
 from evolution.settings import MODELS, PRESETS, VARIANTS
 
 from ..lab import LabError
-from ..lab.service import REPLAY_TIMEOUT, replay_source
+from ..lab.replays import REPLAY_TIMEOUT, replay_source
 from ..runs.bodies import load_body
 from ..runs.errors import RunBusy, UserError
 from ..runs.fork import fork_run

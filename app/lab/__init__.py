@@ -1,6 +1,7 @@
 """The lab service: the one thing the UIs (web API, Viser viewer) import.
 
-:class:`Lab` holds the current run and its loop (:mod:`.service`); queries return the
+:class:`Lab` (:mod:`.service`) holds the current run and its loop, a thin façade over parts
+with one job each (lifecycle, controls, queries, replays, forking); queries return the
 frozen records of :mod:`.views`; listeners get the events of :mod:`.events` on their own
 thread; refusals are the domain errors of :mod:`.errors`. The choice lists the UIs offer
 are re-exported from where they are defined (``STYLE_KEYS``: the style measures of
@@ -15,7 +16,8 @@ from ..runs.config import ACTIONS, MODES, Action, Mode
 from .body_input import BODY_NAME, MAX_BODY_BYTES, MAX_SEGMENTS
 from .errors import Conflict, InvalidRequest, LabError, NotFound, Starting
 from .events import GenerationCompleted, MarksChanged, ProgressMoved, RunChanged, StatusChanged
-from .service import Lab, LabOptions
+from .service import Lab
+from .state import LabOptions
 from .views import (ActionRecord, BodyView, GenerationStats, IndividualView, LiveGeneration, PairView,
                     PreferenceRecord, PreferenceResult, Progress, RunSnapshot, Replay, RunRow, RunSummary,
                     SelectionResult, Trajectory)

@@ -1,0 +1,152 @@
+"""Replays simulated again in a child process with a time limit (:mod:`app.runs.probe`): the
+null-AI's fall, the bundled walker, a stored elite over its whole episode, the material of
+*download replay* and of the ancestors view (docs/design.md §8). A failed simulation is one
+:class:`InvalidRequest` line (:func:`app.lab.checks.probe_refusals`)."""
+
+from __future__ import annotations
+
+from sim.parser import parse_body
+
+from ..runs import probe as probes
+from ..runs.bodies import BUNDLED_WALKER
+from ..runs.errors import UserError
+from ..runs.genome_file import read_genome_file
+from ..runs.probe import DEFAULT_TIMEOUT
+from ..runs.store import Store
+from .checks import probe_refusals
+from .errors import InvalidRequest, NotFound
+from .queries import Queries, stored_run
+from .state import LabState
+from .views import AncestorReplay, Ancestors, LiveGeneration, Replay, ReplaySource
+
+REPLAY_TIMEOUT = 120.0  # s for a genome's replay and the null-AI's fall (a 10 s humanoid episode takes ~4 s)
+
+_RELATIONS = ("selected", "parent", "grandparent")
+
+
+class Replays:
+    """The lab's child-process replays."""
+
+    def __init__(self, state: LabState, queries: Queries):
+        self.s, self.queries = state, queries
+
+    def null_fall(self, frame_dt: float):
+        cur = self.s.current
+        if cur is None:
+            return None
+        cfg = cur.runner.config
+        with probe_refusals():
+            return probes.null_fall(cfg.body_text, cfg.body_name, cfg.physics, frame_dt, self.s.options.probe_timeout)
+
+    def bundled_walker(self, frame_dt: float = 0.02) -> Replay:
+        if not BUNDLED_WALKER.exists():
+            raise NotFound(f"no bundled walker at {BUNDLED_WALKER}")
+        try:
+            gf = read_genome_file(str(BUNDLED_WALKER))
+        except UserError as e:
+            raise InvalidRequest(str(e)) from None
+        cfg = gf.config
+        with probe_refusals():
+            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, None, REPLAY_TIMEOUT)
+        return Replay(f"the bundled walker ({cfg.variant}, {cfg.evolution.model}, run {gf.run_id}"
+                      f" generation {gf.generation})", parse_body(cfg.body_text, cfg.body_name), cfg.physics,
+                      frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
+                      summary["seconds"])
+
+    def elite_full(self, run_id: int, generation: int, seconds: float | None = None,
+                   frame_dt: float = 0.02) -> Replay:
+        gf = self.queries.export(run_id, generation)  # NotFound: no such run or generation
+        cfg = gf.config
+        with probe_refusals():
+            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT)
+        stopped = None if gf.steps is None else gf.steps * cfg.physics.control_dt
+        return Replay(f"elite #{gf.index} of generation {generation}", parse_body(cfg.body_text, cfg.body_name),
+                      cfg.physics, frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
+                      summary["seconds"], stopped)
+
+    def replay_source(self, run_id: int, generation: int | None = None, elite: bool = False) -> ReplaySource:
+        return replay_source(self.s.store, run_id, generation, elite, self.s.options.probe_timeout)
+
+    def ancestors(self, run_id: int, generation: int, index: int, depth: int = 2) -> Ancestors:
+        store = self.s.store
+        tree = self.queries.lineage(run_id, generation, index, depth)
+        cfg = store.get_run(run_id).config
+        nodes: list[tuple[str, dict, int]] = []  # (relation, lineage node, its run) for each ancestor once
+
+        def walk(node: dict, level: int, run: int) -> None:
+            r = node.get("run", run)
+            if not node.get("seen"):
+                nodes.append((_RELATIONS[level] if level < 3 else f"ancestor (-{level})", node, r))
+            for p in node.get("parents", ()):
+                walk(p, level + 1, r)
+
+        walk(tree, 0, run_id)
+        members: list[AncestorReplay | None] = [None] * len(nodes)
+        todo: list[tuple[int, object, object]] = []  # (member, head, its run's config) to simulate again
+        runs: dict[int, object] = {}
+        cache: dict[tuple[int, int], list] = {}
+        for k, (relation, node, r) in enumerate(nodes):
+            g, i = node["generation"], node["index"]
+            text = node.get("text") or ("not recorded" if node.get("missing") else f"run {r}")
+            if r not in runs:
+                runs[r] = store.get_run(r)
+            other = runs[r]
+            if (r, g) not in cache:  # each stored generation read once, however many ancestors it holds
+                cache[r, g] = store.heads(r, g) if other is not None else []
+            heads = cache[r, g]
+            if not 0 <= i < len(heads):
+                members[k] = AncestorReplay(relation, r, g, i, None, text, None, 0.0, why="not stored")
+                continue
+            h = heads[i]
+            if other.config.body_text != cfg.body_text or other.config.variant != cfg.variant:
+                members[k] = AncestorReplay(relation, r, g, i, h.fitness, text, None, 0.0,
+                                            why=f"run {r} has another body or variant")
+                continue
+            traj = store.elite_trajectory(r, g)
+            if traj is not None and traj.index == i:
+                members[k] = AncestorReplay(relation, r, g, i, h.fitness, text, traj.frames, traj.frame_dt)
+            else:
+                todo.append((k, h, other.config))
+        by_run: dict[int, list] = {}  # each run's own episodes (a fork may have changed the preset)
+        for k, h, c in todo:
+            by_run.setdefault(nodes[k][2], []).append((k, h, c))
+        for group in by_run.values():
+            c = group[0][2]
+            with probe_refusals():
+                frames = probes.replay_evaluations(c.eval_context(), [h.genome for _, h, _ in group],
+                                                   [h.prev_best for _, h, _ in group], REPLAY_TIMEOUT)
+            dt = c.record_every * c.physics.control_dt
+            for (k, h, _), fr in zip(group, frames):
+                relation, node, r = nodes[k]
+                members[k] = AncestorReplay(relation, r, node["generation"], node["index"], h.fitness,
+                                            node.get("text", ""), fr, dt if fr is not None else 0.0, True,
+                                            None if fr is not None else "its episode recorded nothing")
+        return Ancestors(run_id, generation, index, parse_body(cfg.body_text, cfg.body_name), cfg.physics,
+                         tuple(members))
+
+
+def replay_source(store: Store, run_id: int, generation: int | None, elite: bool,
+                  timeout: float = DEFAULT_TIMEOUT) -> ReplaySource:
+    """:meth:`app.lab.Lab.replay_source` on a store (``evolab export-replay`` uses it too)."""
+    rec = stored_run(store, run_id)
+    if rec.generations_done == 0:
+        raise NotFound(f"run {run_id} has no complete generation yet")
+    g = rec.generations_done - 1 if generation is None else generation
+    if not 0 <= g < rec.generations_done:
+        raise NotFound(f"run {run_id} has complete generations 0..{rec.generations_done - 1}, not {g}")
+    cfg = rec.config
+    body = parse_body(cfg.body_text, cfg.body_name)
+    stats = store.generations(run_id)[g]
+    if elite:
+        traj = store.elite_trajectory(run_id, g)
+        if traj is None:
+            raise NotFound(f"run {run_id} generation {g} has no stored elite replay")
+        with probe_refusals("the null-AI's fall: "):
+            fall = probes.null_fall(cfg.body_text, cfg.body_name, cfg.physics, traj.frame_dt, timeout)
+        return ReplaySource("showcase", run_id, g, body, cfg.physics, stats, elite=traj, null_frames=fall)
+    heads = store.head_individuals(run_id, g)
+    if not any(h.evaluation.frames is not None for h in heads):
+        raise InvalidRequest(f"run {run_id} keeps the replays of every head for its latest generation"
+                             f" ({rec.generations_done - 1}) only: take its elite's replay (--elite) for generation {g}")
+    return ReplaySource("population", run_id, g, body, cfg.physics, stats,
+                        live=LiveGeneration(run_id, g, tuple(heads), stats, body))
