@@ -10,7 +10,7 @@ from sim.parser import parse_body
 from ..runs import probe as probes
 from ..runs.bodies import BUNDLED_WALKER
 from ..runs.errors import UserError
-from ..runs.genome_file import read_genome_file
+from ..runs.genome_file import GenomeFile, read_genome_file
 from ..runs.probe import DEFAULT_TIMEOUT
 from ..runs.store import Store
 from .checks import probe_refusals
@@ -46,23 +46,14 @@ class Replays:
         except UserError as e:
             raise InvalidRequest(str(e)) from None
         cfg = gf.config
-        with probe_refusals():
-            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, None, REPLAY_TIMEOUT)
-        return Replay(f"the bundled walker ({cfg.variant}, {cfg.evolution.model}, run {gf.run_id}"
-                      f" generation {gf.generation})", parse_body(cfg.body_text, cfg.body_name), cfg.physics,
-                      frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
-                      summary["seconds"])
+        return _genome_replay(f"the bundled walker ({cfg.variant}, {cfg.evolution.model}, run {gf.run_id}"
+                              f" generation {gf.generation})", gf, frame_dt, None)
 
     def elite_full(self, run_id: int, generation: int, seconds: float | None = None,
                    frame_dt: float = 0.02) -> Replay:
         gf = self.queries.export(run_id, generation)  # NotFound: no such run or generation
-        cfg = gf.config
-        with probe_refusals():
-            frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT)
-        stopped = None if gf.steps is None else gf.steps * cfg.physics.control_dt
-        return Replay(f"elite #{gf.index} of generation {generation}", parse_body(cfg.body_text, cfg.body_name),
-                      cfg.physics, frames, fall, frame_dt, gf.fitness, summary["upright_s"], summary["forward_m"],
-                      summary["seconds"], stopped)
+        stopped = None if gf.steps is None else gf.steps * gf.config.physics.control_dt
+        return _genome_replay(f"elite #{gf.index} of generation {generation}", gf, frame_dt, seconds, stopped)
 
     def replay_source(self, run_id: int, generation: int | None = None, elite: bool = False) -> ReplaySource:
         return replay_source(self.s.store, run_id, generation, elite, self.s.options.probe_timeout)
@@ -123,6 +114,17 @@ class Replays:
                                             None if fr is not None else "its episode recorded nothing")
         return Ancestors(run_id, generation, index, parse_body(cfg.body_text, cfg.body_name), cfg.physics,
                          tuple(members))
+
+
+def _genome_replay(title: str, gf: GenomeFile, frame_dt: float, seconds: float | None,
+                   stopped_at: float | None = None) -> Replay:
+    """A genome file's genome over its whole episode (``seconds`` long if given) next to the
+    null-AI's fall, simulated in a child process."""
+    cfg = gf.config
+    with probe_refusals():
+        frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT)
+    return Replay(title, parse_body(cfg.body_text, cfg.body_name), cfg.physics, frames, fall, frame_dt, gf.fitness,
+                  summary["upright_s"], summary["forward_m"], summary["seconds"], stopped_at)
 
 
 def replay_source(store: Store, run_id: int, generation: int | None, elite: bool,
