@@ -1,10 +1,13 @@
-"""The Graphs tab, after the thesis: best and mean fitness with the null-AI's as a dashed
-line (Fig. 14a, Fig. 25); dropped and rejected fractions (Fig. 14b); the fraction of
-families that learned by mimicking (Fig. 14c); seconds per generation (Fig. 14d); several
-runs' best fitness on one graph (Fig. 25, the runs ticked in the Runs tab); and, beyond the
-thesis, how long the best individual stayed upright and how far it went (the walking
-measures) and how it moved: one style measure (README *Style*, docs/design.md §10) per
-generation, the elite's value and the range over the heads that stayed upright.
+"""The Graphs tab, after the thesis: the best of each generation, the best so far (its
+running maximum) and the mean fitness with the null-AI's as a dashed line (Fig. 14a,
+Fig. 25); dropped and rejected fractions (Fig. 14b); the fraction of families that learned
+by mimicking (Fig. 14c, the family model only: docs/design.md §6); seconds per generation
+(Fig. 14d); several runs' best fitness on one graph (Fig. 25, the runs ticked in the Runs
+tab); and, beyond the thesis, the longest time upright and the farthest distance forward in
+each generation (the walking measures) and how the elite moved: one style measure (README
+*Style*, docs/design.md §10) per generation, the elite's value and the range over the heads
+that stayed upright. The fitness is named as the run's settings name it (§7.1.4 or the
+walking fitness, docs/design.md §5), and so is the model (:mod:`.run_words`).
 
 Readable by construction: generation ticks are whole numbers (uPlot's
 ``incrs``), every axis has a title with its unit and room for its values (``size``), the
@@ -24,6 +27,7 @@ import numpy as np
 from ...lab import STYLE_KEYS, NotFound
 from . import style_measures as sm
 from .common import series
+from .run_words import RunWords
 
 MAX_COMPARE = 8
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
@@ -111,10 +115,17 @@ def _x_scale(x) -> dict:
     return {"time": False, "auto": False, "range": generation_range(x)}
 
 
-def run_charts(gens, null_fitness: float | None = None) -> dict[str, Chart]:
-    """The five graphs of one run from its generation statistics (oldest first): ``fitness``,
-    ``fractions``, ``mimic``, ``seconds``, ``walking``. A generation without its own null-AI
-    fitness uses the run's (``null_fitness``); a walking measure not recorded is a gap."""
+def best_so_far(best) -> np.ndarray:
+    """The running maximum of the generation bests (gaps skipped; NaN before the first):
+    it never decreases, while the best of a generation may (CMA-ES samples afresh)."""
+    return np.fmax.accumulate(np.asarray(best, float)) if len(best) else np.zeros(0)
+
+
+def run_charts(gens, null_fitness: float | None = None, words: RunWords = RunWords()) -> dict[str, Chart]:
+    """The graphs of one run from its generation statistics (oldest first): ``fitness``,
+    ``fractions``, ``mimic`` (only if the run's model has families), ``seconds``,
+    ``walking``; ``words`` are the run's model and fitness. A generation without its own
+    null-AI fitness uses the run's (``null_fitness``); a walking measure not recorded is a gap."""
     if gens:
         x = np.array([g.generation for g in gens], float)
         col = lambda key: _col(gens, key)  # noqa: E731
@@ -122,30 +133,35 @@ def run_charts(gens, null_fitness: float | None = None) -> dict[str, Chart]:
         x = np.zeros(1)
         col = lambda key: np.full(1, np.nan)  # noqa: E731
     best, mean, nulls = col("best"), col("mean"), col("null_fitness")
+    so_far = best_so_far(best)
     if gens and null_fitness is not None:
         nulls = np.where(np.isnan(nulls), float(null_fitness), nulls)
     xs = _x_scale(x if gens else ())
     dropped, rejected, mimic = col("dropped"), col("rejected"), col("learned_by_mimicking")
     seconds, upright, forward = col("seconds"), col("best_upright_s"), col("best_forward_m")
     gen = {"label": "generation"}
-    return {
+    charts = {
         "fitness": Chart(
-            (x, best, mean, nulls),
-            (gen, series(legend_label("best", best), "#1f77b4"), series(legend_label("mean", mean), "#ff7f0e"),
-             series(legend_label("null-AI", nulls), "#7f7f7f", (6, 4))),
+            (x, best, so_far, mean, nulls),
+            (gen, series(legend_label("best of the generation", best), "#1f77b4", width=1.5),
+             series(legend_label("best so far", so_far), "#08306b", width=2.5),
+             series(legend_label("mean", mean), "#ff7f0e"), series(legend_label("null-AI", nulls), "#7f7f7f", (6, 4))),
             {"x": xs, "y": {"auto": False, "range": value_range(best, mean, nulls)}},
-            (generation_axis(), value_axis("fitness (§7.1.4, no unit)"))),
-        "fractions": Chart(
+            (generation_axis(), value_axis(words.fitness_axis))),
+        "fractions": Chart(  # of every evaluation of the generation (members and rounds included)
             (x, dropped, rejected),
             (gen, series(legend_label("dropped", dropped, 2), "#d62728"),
              series(legend_label("rejected", rejected, 2), "#9467bd")),
             {"x": xs, "y": {"auto": False, "range": FRACTION}},
-            (generation_axis(), value_axis("fraction of families (0-1)"))),
-        "mimic": Chart(
+            (generation_axis(), value_axis("fraction of evaluations (0-1)"))),
+    }
+    if words.families:
+        charts["mimic"] = Chart(
             (x, mimic),
             (gen, series(legend_label("learned by mimicking", mimic, 2), "#2ca02c")),
             {"x": xs, "y": {"auto": False, "range": FRACTION}},
-            (generation_axis(), value_axis("fraction of families (0-1)"))),
+            (generation_axis(), value_axis("fraction of families (0-1)")))
+    return charts | {
         "seconds": Chart(
             (x, seconds),
             (gen, series(legend_label("seconds", seconds, 1, " s"), "#8c564b")),
@@ -153,12 +169,22 @@ def run_charts(gens, null_fitness: float | None = None) -> dict[str, Chart]:
             (generation_axis(), value_axis("wall time per generation (s)"))),
         "walking": Chart(
             (x, upright, forward),
-            (gen, series(legend_label("best upright", upright, 1, " s"), "#17becf"),
-             {**series(legend_label("best forward", forward, 2, " m"), "#e377c2"), "scale": "m"}),
+            (gen, series(legend_label("longest upright", upright, 1, " s"), "#17becf"),
+             {**series(legend_label("farthest forward", forward, 2, " m"), "#e377c2"), "scale": "m"}),
             {"x": xs, "y": {"auto": False, "range": value_range(upright, floor=0.0)},
              "m": {"auto": False, "range": value_range(forward)}},
-            (generation_axis(), value_axis("upright (s)"), value_axis("forward (m)", side=1, scale="m", size=50))),
+            (generation_axis(), value_axis("time upright (s)"),
+             value_axis("distance forward (m)", side=1, scale="m", size=50))),
     }
+
+
+def chart_titles(words: RunWords = RunWords()) -> dict[str, str]:
+    """The title of each graph of :func:`run_charts` for a run with ``words``."""
+    return {"fitness": f"{words.fitness_name}: best and mean"
+                       + (" (Fig. 14a)" if words.fitness == "thesis" else " (as Fig. 14a)"),
+            "fractions": "dropped / rejected (Fig. 14b)", "mimic": "learned by mimicking (Fig. 14c)",
+            "seconds": "seconds per generation (Fig. 14d)",
+            "walking": "walking measures: longest time upright (s), farthest forward (m)"}
 
 
 @dataclass(frozen=True)
@@ -199,21 +225,28 @@ def style_chart(key: str, spans) -> Chart:
         (generation_axis(), value_axis(f"{sm.name(key)} ({sm.unit(key)})")))
 
 
-def comparison_chart(runs) -> Chart:
+def comparison_chart(runs, words=None) -> Chart:
     """Best fitness by generation of several runs on one graph (Fig. 25): ``runs`` is a list
-    of (RunSummary, [best of generation 0, 1, …]); shorter runs end in a gap."""
+    of (RunSummary, [best of generation 0, 1, …]), ``words`` their RunWords (None: not
+    known); shorter runs end in a gap. One fitness names the axis; runs on different
+    fitnesses say theirs in the legend."""
     n = max((len(b) for _, b in runs), default=0)
     x = np.arange(max(n, 1), dtype=float)
+    kinds = {w.fitness for w in words} if words else set()
+    mixed = len(kinds) > 1
     data, lines, ys = [x], [{"label": "generation"}], []
     for k, (rec, bests) in enumerate(runs):
         y = np.full(len(x), np.nan)
         y[:len(bests)] = bests
         ys.append(y)
         data.append(y)
-        lines.append(series(legend_label(f"run {rec.id} ({rec.body}, {rec.variant})", y), COLORS[k % len(COLORS)]))
+        said = f"{rec.body}, {rec.variant}" + (f", {words[k].fitness_name}" if mixed else "")
+        lines.append(series(legend_label(f"run {rec.id} ({said})", y), COLORS[k % len(COLORS)]))
+    axis = (f"best {words[0].fitness_axis}" if len(kinds) == 1 else
+            "best fitness (each run's own, no unit)" if mixed else "best fitness (no unit)")
     return Chart(tuple(data), tuple(lines),
                  {"x": _x_scale(x if n else ()), "y": {"auto": False, "range": value_range(*ys)}},
-                 (generation_axis(), value_axis("best fitness (§7.1.4, no unit)")))
+                 (generation_axis(), value_axis(axis)))
 
 
 def _update(handle, chart: Chart) -> None:
@@ -237,11 +270,10 @@ class GraphsTab:
         self.shown: int | None = None  # the run whose graphs are on screen
         self.heading = gui.add_markdown("no run yet")
         self.hint = gui.add_markdown("To see a graph large, point at it and click the icon at its top right.")
+        self._words: dict[int, RunWords] = {}  # run -> its model and fitness (read once)
         empty = run_charts([])
         self.charts = {}
-        for key, title in (("fitness", "fitness (Fig. 14a)"), ("fractions", "dropped / rejected (Fig. 14b)"),
-                           ("mimic", "learned by mimicking (Fig. 14c)"), ("seconds", "seconds per generation (Fig. 14d)"),
-                           ("walking", "best upright seconds and forward metres")):
+        for key, title in chart_titles().items():
             c = empty[key]
             self.charts[key] = gui.add_uplot(c.data, c.series, title=title, scales=c.scales, axes=c.axes,
                                              legend=LEGEND, padding=PADDING, aspect=ASPECT)
@@ -282,12 +314,43 @@ class GraphsTab:
         self.shown = run_id
         self.panel.showcase.set_generations(len(gens))
         null = rec.null_fitness if rec is not None else None
-        for key, c in run_charts(gens, null).items():
-            _update(self.charts[key], c)
+        words = self.words(run_id)
+        charts = run_charts(gens, null, words)
+        titles = chart_titles(words)
+        for key, handle in self.charts.items():
+            shown = key in charts
+            if handle.visible != shown:  # no mimicking without families (docs/design.md §6)
+                handle.visible = shown
+            if shown:
+                if handle.title != titles[key]:
+                    handle.title = titles[key]
+                _update(handle, charts[key])
         self._draw_style(run_id, len(gens))
         which = "current run" if run_id == lab.current_run_id else "opened read-only; the current run goes on"
         self.heading.content = (f"**run {run_id}** ({which}) · {len(gens)} complete generation"
-                                f"{'' if len(gens) == 1 else 's'}" + (f" · {rec.body} · {rec.variant}" if rec else ""))
+                                f"{'' if len(gens) == 1 else 's'}" + (f" · {rec.body} · {rec.variant}" if rec else "")
+                                + f" · {words.model_name}  \n{words.fitness_rule}")
+
+    def words(self, run_id: int) -> RunWords:
+        """The model and fitness of ``run_id`` from its settings: the current run's snapshot,
+        else the stored run's configuration (read once: a run's settings do not change); a
+        stored run without a generation yet: its preset's choice."""
+        if run_id in self._words:
+            return self._words[run_id]
+        lab = self.panel.lab
+        snap = lab.snapshot()
+        if snap.id == run_id and snap.settings:
+            words = RunWords.from_settings(snap.settings)
+        else:
+            try:
+                words = RunWords.from_settings(lab.export(run_id, 0).config.settings())
+            except NotFound:
+                try:
+                    return RunWords.guess(lab.run_summary(run_id))
+                except NotFound:
+                    return RunWords()
+        self._words[run_id] = words
+        return words
 
     # ---- the style graph ----------------------------------------------------------------------
     def spans(self, run_id: int, n: int) -> list[StyleSpan]:
@@ -326,12 +389,13 @@ class GraphsTab:
         """Best fitness of ``run_ids`` (at most :data:`MAX_COMPARE`, unknown ones left out) on
         the comparison graph; none: the graph goes away. Returns what it shows."""
         lab = self.panel.lab
-        runs = []
+        runs, words = [], []
         for rid in list(dict.fromkeys(int(r) for r in run_ids))[:MAX_COMPARE]:
             try:
                 runs.append((lab.run_summary(rid), [g.best for g in lab.generations(rid)]))
             except NotFound:
                 continue
+            words.append(self.words(rid))
         self.compared = tuple(rec.id for rec, _ in runs)
         if not runs:
             if self.comparison is not None:
@@ -339,7 +403,7 @@ class GraphsTab:
                 self.comparison = None
             self.comparison_info.content = "comparison (Fig. 25): tick runs in the Runs tab"
             return "no run ticked for the comparison"
-        c = comparison_chart(runs)
+        c = comparison_chart(runs, words)
         if self.comparison is not None and len(self.comparison.series) == len(c.series):
             _update(self.comparison, c)
         else:  # a new number of series: a new chart (viser sends data and series separately)

@@ -5,9 +5,10 @@ individuals with their style, marking the selected one (favour, elite, veto,
 the picks, the legend and the history of every human action.
 
 viser 1.1.1 has no table widget: the list is one button per row (its label is the row:
-index, family, fitness, the style measure sorted by, outcome, origin, mark), sortable by
-index, fitness or any style measure; a click on a row selects that body in this tab's scene,
-a click on a body or on empty ground selects the row or none. The list, the selection and
+index, family (the family model only: docs/design.md §6), fitness, the style measure sorted
+by, outcome, origin, mark), sortable by index, fitness or any style measure; a click on a
+row selects that body in this tab's scene, a click on a body or on empty ground selects the
+row or none. The list, the selection and
 the question on screen are this tab's own; marks, standing preferences, the steering weight
 and the mode are the run's, shared by every tab.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 from ...lab import MODES, InvalidRequest, LabError
 from ..style import LEGEND, MARK_WORDS, STANDING_WORDS
 from . import style_measures as sm
+from .run_words import RunWords
 
 MARK_BUTTONS = (("favour", "favour", "heart", "green"), ("make elite", "elite", "crown", "violet"),
                 ("veto", "veto", "ban", "gray"), ("more like this", "more", "thumb-up", "teal"),
@@ -27,14 +29,18 @@ ANSWERS = (("A is better", "A"), ("B is better", "B"), ("same", "same"))
 ROW_COLOR, ROW_PLAIN = "blue", "gray"  # the selected row, the others
 
 
-def row_text(i: int, head, mark: str | None, elite: bool, sort: str = "index", standing: str | None = None) -> str:
+def row_text(i: int, head, mark: str | None, elite: bool, sort: str = "index", standing: str | None = None,
+             families: bool = True) -> str:
     """One row of the list (also the button's label, which tests click by); sorted by a style
-    measure, the row shows its value after the fitness; ``standing``: "more" / "less" like it."""
+    measure, the row shows its value after the fitness; ``standing``: "more" / "less" like it;
+    ``families``: the run's model has families (#i is the head of family i), else the row
+    names no family (the GA's and CMA-ES' individuals, docs/design.md §6)."""
     ev = head.evaluation
     outcome = ev.outcome.value if ev is not None else "failed"
     key = sm.SORT_LABELS.get(sort)
     shown = "" if key is None else f" · {sm.text(key, sm.as_dict(ev.style) if ev is not None else None)}"
-    return (f"#{i} · family {i} · {head.fitness:.3f}{shown} · {outcome} · {head.origin}"
+    family = f"family {i} · " if families else ""
+    return (f"#{i} · {family}{head.fitness:.3f}{shown} · {outcome} · {head.origin}"
             + (" · elite" if elite else "") + f" · {MARK_WORDS.get(mark, 'no mark') if mark else 'no mark'}"
             + (f" · {STANDING_WORDS[standing]} this" if standing in STANDING_WORDS else ""))
 
@@ -55,6 +61,14 @@ def row_order(heads, sort: str) -> list[int]:
         return (1, 0.0, i) if v is None else (0, -v, i)
 
     return sorted(idx, key=measure)
+
+
+def list_heading(generation: int, n: int, words: RunWords, sort_key: str | None = None) -> str:
+    """The line over the rows: what a row shows, in the run's words (its model's individuals,
+    its fitness; the family model's rows are its families' heads)."""
+    who = "the head of family i is #i" if words.families else words.model_name
+    return (f"generation {generation}: {n} individuals ({who}) · {words.fitness_name}"
+            + (f" · {sm.name(sort_key)}" if sort_key else "") + " · outcome · origin · mark")
 
 
 def standing_kinds(standing, actions) -> dict[str, str]:
@@ -253,16 +267,19 @@ class SelectionTab:
         if live is None:
             self.list_head.content = "no generation complete yet"
             return
-        key = sm.SORT_LABELS.get(self.sort.value)
-        self.list_head.content = (f"generation {live.generation}: {len(heads)} individuals (the head of family i"
-                                  " is #i) · fitness" + (f" · {sm.name(key)}" if key else "")
-                                  + " · outcome · origin · mark")
+        words = self.words(live.run_id)
+        self.list_head.content = list_heading(live.generation, len(heads), words, sm.SORT_LABELS.get(self.sort.value))
         elite = live.elite_index
         sort = self.sort.value
         for b, i in zip(self.rows, self.order):
             mark = live.marks[i] if i < len(live.marks) else None
-            b.label = row_text(i, heads[i], mark, i == elite, sort, self.kinds.get(f"{live.generation}-{i}"))
+            b.label = row_text(i, heads[i], mark, i == elite, sort, self.kinds.get(f"{live.generation}-{i}"),
+                               words.families)
         self._color_rows()
+
+    def words(self, run_id: int) -> RunWords:
+        """The model and fitness of run ``run_id`` (the Graphs tab reads and keeps them)."""
+        return self.panel.graphs.words(run_id)
 
     def _color_rows(self) -> None:
         v = self.panel.view
