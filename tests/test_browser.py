@@ -76,10 +76,12 @@ def test_graphs_hold_every_completed_generation(lab, page):
     run = lab.wait_idle()
     gens = lab.generations(run["id"])
     open_tab(page, "Graphs")
-    fit = wait_until(lambda: (lambda c: c if c and len(c["data"][0]) == len(gens) else None)(chart(page, "best")),
-                     20, what=f"the fitness chart to hold {len(gens)} generations")
+    fit = wait_until(lambda: (lambda c: c if c and len(c["data"][0]) == len(gens) else None)(
+        chart(page, "best of the generation")), 20, what=f"the fitness chart to hold {len(gens)} generations")
     assert fit["data"][0] == [g["generation"] for g in gens]
-    best = fit["data"][fit["series"].index("best")]
+    best = fit["data"][fit["series"].index("best of the generation")]
+    so_far = fit["data"][fit["series"].index("best so far")]
+    assert so_far == pytest.approx([max(g["best"] for g in gens[:k + 1]) for k in range(len(gens))])
     mean = fit["data"][fit["series"].index("mean")]
     null = fit["data"][fit["series"].index("null-AI")]
     assert best == pytest.approx([g["best"] for g in gens])
@@ -224,8 +226,8 @@ def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
     n = run["settings"]["evolution"]["families"]
     wait_until(lambda: page.evaluate(INSTANCES_JS, "/lab/box") == n * HUMANOID_SEGMENTS, 30, what="humanoids")
     open_tab(page, "Graphs")
-    wait_until(lambda: (lambda c: c and len(c["data"][0]) == len(lab.generations(run["id"])))(chart(page, "best")),
-               20, what="the graphs")
+    wait_until(lambda: (lambda c: c and len(c["data"][0]) == len(lab.generations(run["id"])))(
+        chart(page, "best of the generation")), 20, what="the graphs")
     dismiss_notifications(page)
     stats = wait_until(lambda: _rendered(page), 30, 0.5, "the humanoids on the canvas")
     assert stats["distinct"] > 40

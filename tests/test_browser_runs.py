@@ -126,7 +126,7 @@ def test_opening_a_run_shows_its_graphs_while_the_current_run_goes_on(lab, page)
     bests = [g["best"] for g in lab.generations(first["id"])]
 
     def shows_first():
-        c = chart(page, "best")
+        c = chart(page, "best of the generation")
         return c if c and c["data"][1] == pytest.approx(bests) else None
 
     wait_until(shows_first, 20, 0.3, f"the graphs of run {first['id']}")
@@ -139,8 +139,8 @@ def test_opening_a_run_shows_its_graphs_while_the_current_run_goes_on(lab, page)
     assert shows_first(), "the opened run's graphs gave way to the current run's"
     click_button(page, "back to the current run")
     now = [g["best"] for g in lab.generations(current["id"])]
-    wait_until(lambda: (lambda c: c and c["data"][1] == pytest.approx(now))(chart(page, "best")), 20, 0.3,
-               "the current run's graphs again")
+    wait_until(lambda: (lambda c: c and c["data"][1] == pytest.approx(now))(chart(page, "best of the generation")),
+               20, 0.3, "the current run's graphs again")
 
 
 @browser

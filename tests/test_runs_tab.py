@@ -37,14 +37,15 @@ def test_generation_ticks_are_whole_numbers_and_axes_have_titles():
         assert all(a["label"] and a["size"] >= 50 for a in y_axes), key  # titled, room for the values
         assert len(c.data) == len(c.series) and all(len(col) == 3 for col in c.data), key
     assert "(s)" in charts["seconds"].axes[1]["label"]
-    assert [a["label"] for a in charts["walking"].axes[1:]] == ["upright (s)", "forward (m)"]
+    assert [a["label"] for a in charts["walking"].axes[1:]] == ["time upright (s)", "distance forward (m)"]
     assert charts["walking"].series[2]["scale"] == "m" == charts["walking"].axes[2]["scale"]
 
 
 def test_legends_show_the_latest_values():
     c = run_charts([stats(0, 1.0), stats(1, 2.25)], null_fitness=0.5)["fitness"]
-    assert [s["label"] for s in c.series[1:]] == ["best: 2.250", "mean: 1.125", "null-AI: 0.500"]
-    assert series_name("best: 2.250") == "best"
+    assert [s["label"] for s in c.series[1:]] == ["best of the generation: 2.250", "best so far: 2.250",
+                                                  "mean: 1.125", "null-AI: 0.500"]
+    assert series_name("best so far: 2.250") == "best so far"
     assert legend_label("best upright", [np.nan, np.nan], 1, " s") == "best upright: –"
     assert legend_label("seconds", [1.0, 2.04, np.nan], 1, " s") == "seconds: 2.0 s"  # the last finite one
 
