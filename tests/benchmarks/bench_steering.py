@@ -3,17 +3,15 @@
     python tests/benchmarks/bench_steering.py [--seeds 0 1 2] [--tastes knees arms stride left]
                                               [--methods control favour more pairwise]
                                               [--generations 12] [--weight 0.5] [--workers 2]
-                                              [--rows rows.json]
+                                              [--rows rows.json] [--controls earlier-rows.json]
 
 For every seed a no-pick *control* run and, per taste and method, a steered run: each one a
 real ``evolab serve --preset walk --paused --new`` in its own data directory, stepped
 generation by generation with ``POST /api/run/step`` (lock-step: the picker sees every
 generation before the next is bred) and judged only through the HTTP API, as a person's
 script would. A taste is a hidden score on the style measures of
-``GET /api/runs/{id}/generations/{g}/individuals`` (higher is better); the picker wants a
-style *of walking*: it chooses among the heads that walk (upright the whole episode and
-≥ 1 m forward) when there are any, else among the upright ones, and in a pairwise question
-a head that walks beats one that does not:
+``GET /api/runs/{id}/generations/{g}/individuals`` (higher is better); the picker looks only
+at the upright heads (outcome ``completed``):
 
 * ``favour`` — favours the two heads its taste likes best, every generation;
 * ``more`` — *more like this* on the head it likes best in generation 0, renewed (cleared and
@@ -56,7 +54,6 @@ TASTES = {  # name -> (score of a style, the measure reported, the direction it 
 }
 METHODS = ("control", "favour", "more", "pairwise")
 WALK_S, WALK_M = 10.0, 1.5
-PICK_M = 1.0  # m forward in 10 s upright: a head the picker counts as walking when it chooses
 
 
 def free_port() -> int:
@@ -135,25 +132,13 @@ def upright(inds: list[dict]) -> list[dict]:
     return [i for i in inds if i["outcome"] == "completed" and i.get("style")]
 
 
-def walking(i: dict) -> bool:
-    """What the picker counts as a walk when it chooses: upright to the end, ≥ PICK_M forward."""
-    return i["outcome"] == "completed" and i["forward_m"] >= PICK_M
-
-
-def candidates(inds: list[dict]) -> list[dict]:
-    """The heads a person who wants a style *of walking* chooses among: those that walk, when
-    there are any; else the upright ones."""
-    ups = upright(inds)
-    return [i for i in ups if walking(i)] or ups
-
-
 def taste_of(name: str, ind: dict) -> float:
     s = {k: (v if v is not None else 0.0) for k, v in ind["style"].items()}
     return TASTES[name][0](s)
 
 
 def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dict) -> None:
-    ups = sorted(candidates(inds), key=lambda i: -taste_of(taste, i))
+    ups = sorted(upright(inds), key=lambda i: -taste_of(taste, i))
     if not ups:
         return
     if method == "favour":
@@ -175,7 +160,7 @@ def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dic
             if not (a.get("style") and b.get("style")):
                 return
             ok = {i["id"] for i in ups}
-            if (a["id"] in ok) != (b["id"] in ok):  # one of them fell or does not walk: the other is better
+            if (a["id"] in ok) != (b["id"] in ok):  # one of them fell: the one standing is better
                 better, worse = (a, b) if a["id"] in ok else (b, a)
             else:
                 better, worse = (a, b) if taste_of(taste, a) >= taste_of(taste, b) else (b, a)
@@ -222,13 +207,21 @@ def main() -> None:
     ap.add_argument("--weight", type=float, default=0.5)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--rows", default=None, help="also write every run's row as JSON to this file")
+    ap.add_argument("--controls", default=None,
+                    help="take the control runs' rows from this earlier --rows file (a control has no picks: it"
+                         " depends only on the seed, the generations and the code outside the taste model)")
     args = ap.parse_args()
     rows: list[dict] = []
+    known = [r for r in json.loads(Path(args.controls).read_text()) if r["method"] == "control"] if args.controls else []
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
             plan = [("-", "control")] + [(t, m) for t in args.tastes for m in args.methods]
             for taste, method in plan:
+                old = next((r for r in known if r["seed"] == seed), None) if method == "control" else None
+                if old is not None:
+                    rows.append(old)
+                    continue
                 r = one_run(seed, args.tastes[0] if taste == "-" else taste, method, args.generations,
                             args.weight, args.workers, Path(tmp))
                 r["taste"] = taste
