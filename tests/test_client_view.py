@@ -100,7 +100,6 @@ def test_marks_are_idempotent_and_apply_when_the_runner_breeds_them(tmp_path):
     store = Store(tmp_path)
     cfg = RunConfig.from_preset(SMALL.name, SMALL.source, "smoke")
     rid = store.create_run(cfg)
-    ev = SerialEvaluator(cfg.eval_context())
     seen = {}
 
     class During(RunListener):
@@ -111,26 +110,26 @@ def test_marks_are_idempotent_and_apply_when_the_runner_breeds_them(tmp_path):
                 runner.set_mode("aesthetic")  # switched during generation 1: it changes the next one
 
     try:
-        runner = Runner(store, rid, ev, During())
-        runner.run(1)
-        assert runner.applies_at == 1 and runner.in_flight is None
-        first = runner.mark(0, 1, "favour")
-        again = runner.mark(0, 1, "favour")
-        assert first.recorded and not again.recorded and again.action_id == first.action_id
-        assert first.applies_at == 1
-        assert [(a.index, a.action) for a in store.actions(rid)] == [(1, "favour")]
-        nothing = runner.mark(0, 3, "clear")
-        assert not nothing.recorded and nothing.action_id is None
-        runner.run(1)
-        assert seen["in_flight"] == 1 and seen["veto"].recorded and seen["veto"].applies_at == 2
-        assert store.generations(rid)[1].mode == "fitness"  # the mode it was bred with
-        runner.set_mode("fitness")
-        runner.run(1)
-        applied = {a.action: a.applied_generation for a in store.actions(rid)}
-        assert applied == {"favour": 1, "veto": 2}
-        assert runner.mark(0, 2, "veto").recorded  # bred: marking it again is a new action
+        with SerialEvaluator(cfg.eval_context()) as ev:
+            runner = Runner(store, rid, ev, During())
+            runner.run(1)
+            assert runner.applies_at == 1 and runner.in_flight is None
+            first = runner.mark(0, 1, "favour")
+            again = runner.mark(0, 1, "favour")
+            assert first.recorded and not again.recorded and again.action_id == first.action_id
+            assert first.applies_at == 1
+            assert [(a.index, a.action) for a in store.actions(rid)] == [(1, "favour")]
+            nothing = runner.mark(0, 3, "clear")
+            assert not nothing.recorded and nothing.action_id is None
+            runner.run(1)
+            assert seen["in_flight"] == 1 and seen["veto"].recorded and seen["veto"].applies_at == 2
+            assert store.generations(rid)[1].mode == "fitness"  # the mode it was bred with
+            runner.set_mode("fitness")
+            runner.run(1)
+            applied = {a.action: a.applied_generation for a in store.actions(rid)}
+            assert applied == {"favour": 1, "veto": 2}
+            assert runner.mark(0, 2, "veto").recorded  # bred: marking it again is a new action
     finally:
-        ev.close()
         store.close()
 
 

@@ -96,16 +96,15 @@ def test_disk_full_during_a_commit_stops_the_run_and_keeps_the_completed_generat
     store = Store(tmp_path)
     cfg = RunConfig.from_preset("small", SMALL.read_text(), "smoke", "sin", 4, generations=6)
     run_id = store.create_run(cfg)
-    ev = SerialEvaluator(cfg.eval_context())
-    runner = Runner(store, run_id, ev)
-    assert runner.run(2) == "finished"
-    pages = store._db.execute("PRAGMA page_count").fetchone()[0]
-    store._db.execute(f"PRAGMA max_page_count = {pages}")  # the disk is now full
-    with pytest.raises(StoreWriteError) as e:
-        runner.run(2)
+    with SerialEvaluator(cfg.eval_context()) as ev:
+        runner = Runner(store, run_id, ev)
+        assert runner.run(2) == "finished"
+        pages = store._db.execute("PRAGMA page_count").fetchone()[0]
+        store._db.execute(f"PRAGMA max_page_count = {pages}")  # the disk is now full
+        with pytest.raises(StoreWriteError) as e:
+            runner.run(2)
     msg = str(e.value)
     assert "\n" not in msg and "cannot store generation 2" in msg and "2 completed generations are safe" in msg
-    ev.close()
     store.close()
     again = Store(tmp_path)  # readable, whole generations only
     assert [g.generation for g in again.generations(run_id)] == [0, 1]

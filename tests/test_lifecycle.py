@@ -219,24 +219,23 @@ def test_no_picks_is_waiting_and_other_errors_are_not_hidden(tmp_path, monkeypat
     store = Store(tmp_path)
     cfg = RunConfig.from_preset(SMALL.name, SMALL.source, "smoke")
     rid = store.create_run(cfg)
-    ev = SerialEvaluator(cfg.eval_context())
     try:
-        runner = Runner(store, rid, ev)
-        runner.run(1)
-        runner.set_mode("aesthetic")
-        assert runner.run_generation() is None  # no picks: the runner waits for them, not paused in silence
-        assert not runner.paused and runner.status == "waiting for picks" and runner.in_flight is None
-        assert len(store.generations(rid)) == 1
+        with SerialEvaluator(cfg.eval_context()) as ev:
+            runner = Runner(store, rid, ev)
+            runner.run(1)
+            runner.set_mode("aesthetic")
+            assert runner.run_generation() is None  # no picks: the runner waits for them, not paused in silence
+            assert not runner.paused and runner.status == "waiting for picks" and runner.in_flight is None
+            assert len(store.generations(rid)) == 1
 
-        import evolution.strategies.family as strategy_module
+            import evolution.strategies.family as strategy_module
 
-        def broken(*a, **kw):
-            raise ValueError("a real bug in breeding")
+            def broken(*a, **kw):
+                raise ValueError("a real bug in breeding")
 
-        monkeypatch.setattr(strategy_module, "breed", broken)
-        runner.set_mode("fitness")
-        with pytest.raises(ValueError, match="a real bug"):
-            runner.run_generation()
+            monkeypatch.setattr(strategy_module, "breed", broken)
+            runner.set_mode("fitness")
+            with pytest.raises(ValueError, match="a real bug"):
+                runner.run_generation()
     finally:
-        ev.close()
         store.close()

@@ -8,7 +8,8 @@ BACKENDS = ("serial", "process", "ray")
 
 
 def make_evaluator(backend: str, ctx: EvalContext, workers: int | None = None, address: str | None = None):
-    """``serial``, ``process`` (default, one worker per core) or ``ray``."""
+    """``serial``, ``process`` (default, one worker per core) or ``ray``; a context manager
+    (``with make_evaluator(...) as ev:`` closes it at the end of the block)."""
     if backend == "serial":
         from evolution.evaluation.serial import SerialEvaluator
 

@@ -17,7 +17,7 @@ from multiprocessing import resource_tracker
 from multiprocessing.connection import wait
 
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
-from evolution.evaluation.protocol import Batch, Cancelled
+from evolution.evaluation.protocol import Batch, Cancelled, Closing
 
 
 # ---- process pool ------------------------------------------------------------------
@@ -76,7 +76,7 @@ class _Worker:
         self.conn.close()
 
 
-class ProcessEvaluator:
+class ProcessEvaluator(Closing):
     """A pool of worker processes, each with its own world (built once)."""
 
     def __init__(self, ctx: EvalContext, workers: int | None = None):

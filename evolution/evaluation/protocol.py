@@ -1,5 +1,8 @@
 """What every evaluator promises, and the batch bookkeeping the parallel ones share.
 
+Every evaluator is a context manager (``with make_evaluator(...) as ev:``; leaving the
+block closes it, however it is left).
+
 All evaluators give identical results for a given batch — an evaluation is a pure function
 of (genome, previous best) in a deterministic simulator — so a seed fixes a run whatever
 the backend and the number of workers. Results come back in batch order.
@@ -36,6 +39,23 @@ class Evaluator(Protocol):
                  progress: Progress | None = None, cancel: Cancel | None = None) -> list[Evaluation]: ...
 
     def close(self) -> None: ...
+
+    def __enter__(self) -> "Evaluator": ...
+
+    def __exit__(self, *exc) -> None: ...
+
+
+class Closing:
+    """The evaluators' ``with`` support: entering gives the evaluator, leaving closes it."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 class Batch:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
-from evolution.evaluation.protocol import Batch, Cancelled, EvaluatorUnavailable
+from evolution.evaluation.protocol import Batch, Cancelled, Closing, EvaluatorUnavailable
 
 
 def _ray():
@@ -33,7 +33,7 @@ def _refusal(address: str, e: Exception) -> str:
     return f"cannot join the Ray cluster at {address}: {first}{hint}"
 
 
-class RayEvaluator:
+class RayEvaluator(Closing):
     def __init__(self, ctx: EvalContext, workers: int | None = None, address: str | None = None):
         ray = _ray()
         self.ctx = ctx

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
-from evolution.evaluation.protocol import Cancelled
+from evolution.evaluation.protocol import Cancelled, Closing
 
 
-class SerialEvaluator:
-    def __init__(self, ctx: EvalContext):
+class SerialEvaluator(Closing):
+    """``episode``: a world already built for ``ctx`` to simulate in (default: a new one)."""
+
+    def __init__(self, ctx: EvalContext, episode: EpisodeEvaluator | None = None):
         self.ctx = ctx
         self.workers = 1
-        self._ev = EpisodeEvaluator(ctx)
+        self._ev = episode if episode is not None else EpisodeEvaluator(ctx)
 
     def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
         out = []
@@ -21,6 +23,3 @@ class SerialEvaluator:
             if progress:
                 progress(i + 1, len(genomes))
         return out
-
-    def close(self) -> None:
-        pass

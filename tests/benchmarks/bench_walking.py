@@ -111,67 +111,66 @@ def bench(spec: str, seed: int, minutes: float, workers: int, data: Path, body, 
     cfg = config_for(spec, body, seed)
     store = Store(data)
     run_id = store.create_run(cfg)
-    ev = make_evaluator("process", cfg.eval_context(), workers)
-    runner = Runner(store, run_id, ev)
-    runner.ensure_null_fitness()  # before the clock starts: not part of the search
-    episode_s = cfg.physics.episode_seconds
-    walked: dict = {}
-    checked: set[str] = set()
+    with make_evaluator("process", cfg.eval_context(), workers) as ev:
+        runner = Runner(store, run_id, ev)
+        runner.ensure_null_fitness()  # before the clock starts: not part of the search
+        episode_s = cfg.physics.episode_seconds
+        walked: dict = {}
+        checked: set[str] = set()
 
-    class Watch:
-        """After every generation: does its elite meet the target? (20 s replay, off the clock)"""
+        class Watch:
+            """After every generation: does its elite meet the target? (20 s replay, off the clock)"""
 
-        def on_generation(self, g, stats, heads):
-            if walked:
-                return
-            elite = heads[stats.elite_index]
-            e = elite.evaluation
-            if elite.key in checked or not walks(e.upright_s, e.forward_m, stats.elite_gait, episode_s):
-                return
-            checked.add(elite.key)
-            paused = time.perf_counter()
-            m = endurance(cfg, elite.genome)
-            clock.extend(time.perf_counter() - paused)
-            if m.upright_s >= ENDURANCE_S - 1e-9:
-                done = sum(s.evaluations for s in store.generations(run_id))
-                walked.update(generation=g, evaluations=done, minutes=(clock.used()) / 60.0)
-                if until_walk:
+            def on_generation(self, g, stats, heads):
+                if walked:
+                    return
+                elite = heads[stats.elite_index]
+                e = elite.evaluation
+                if elite.key in checked or not walks(e.upright_s, e.forward_m, stats.elite_gait, episode_s):
+                    return
+                checked.add(elite.key)
+                paused = time.perf_counter()
+                m = endurance(cfg, elite.genome)
+                clock.extend(time.perf_counter() - paused)
+                if m.upright_s >= ENDURANCE_S - 1e-9:
+                    done = sum(s.evaluations for s in store.generations(run_id))
+                    walked.update(generation=g, evaluations=done, minutes=(clock.used()) / 60.0)
+                    if until_walk:
+                        runner.stop()
+
+            def on_progress(self, *a):
+                pass
+
+            def on_status(self, *a):
+                pass
+
+        class Clock:
+            def __init__(self):
+                self.t0 = time.perf_counter()
+                self.extra = 0.0
+
+            def extend(self, s):
+                self.extra += s
+
+            def used(self):
+                return time.perf_counter() - self.t0 - self.extra
+
+        runner.listener = Watch()
+        clock = Clock()
+        stop = threading.Event()
+
+        def timer():
+            while not stop.wait(0.2):
+                if clock.used() >= minutes * 60.0:
                     runner.stop()
+                    return
 
-        def on_progress(self, *a):
-            pass
-
-        def on_status(self, *a):
-            pass
-
-    class Clock:
-        def __init__(self):
-            self.t0 = time.perf_counter()
-            self.extra = 0.0
-
-        def extend(self, s):
-            self.extra += s
-
-        def used(self):
-            return time.perf_counter() - self.t0 - self.extra
-
-    runner.listener = Watch()
-    clock = Clock()
-    stop = threading.Event()
-
-    def timer():
-        while not stop.wait(0.2):
-            if clock.used() >= minutes * 60.0:
-                runner.stop()
-                return
-
-    t = threading.Thread(target=timer, daemon=True)
-    t.start()
-    try:
-        runner.run()
-    finally:
-        stop.set()
-        ev.close()
+        t = threading.Thread(target=timer, daemon=True)
+        t.start()
+        try:
+            runner.run()
+        finally:
+            stop.set()
     used = clock.used()
     gens = store.generations(run_id)
     row = {"config": spec, "seed": seed, "variant": cfg.variant, "model": cfg.evolution.model,
