@@ -25,6 +25,7 @@ import numpy as np
 
 from evolution.strategies.marks import Marks
 from evolution.evaluation.episode import EpisodeEvaluator
+from evolution.evaluation.serial import SerialEvaluator
 from evolution.strategies.family import Generation
 from evolution.remap.population import fork_population
 from evolution.genome import GenomeSpace
@@ -34,7 +35,7 @@ from evolution.strategies.factory import make_strategy
 from sim.parser import parse_body
 
 from .config import RunConfig
-from .records import GenerationStats
+from .generation import evaluate_generation
 from .store import Store
 
 __all__ = ["Forked", "describe_fork", "fork_config", "fork_run"]
@@ -160,21 +161,11 @@ def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None 
             checkpoint = {**checkpoint, "prev_best": stats.best, "mode": "fitness"}
     else:  # simulate the remapped population once: the fork's generation 0
         t0 = time.perf_counter()
-        fork_heads = [Individual(h.genome, None, h.origin) for h in start.heads]
-        gen = Generation(fork_heads, cfg.evolution, np.random.default_rng([cfg.seed, 13]), 1, 1)
-        while not gen.done:
-            batch = [i.genome for i in gen.ask()]
-            gen.tell(evaluator.evaluate(batch, None, True) if evaluator is not None
-                     else [ev.evaluate(g, None) for g in batch])
-        fork_heads = gen.heads
-        for h in fork_heads:
-            ev.attach_frames(h.evaluation)
-            h.evaluation.positions = None
-        s = gen.stats()
-        elite = int(np.argmax([h.fitness for h in fork_heads]))
-        record = GenerationStats(generation=0, **{**s, "seconds": time.perf_counter() - t0, "null_fitness": None,
-                                                  "prev_best": None, "elite_index": elite, "mode": "fitness",
-                                                  "head_changes": 0})
+        gen = Generation([Individual(h.genome, None, h.origin) for h in start.heads], cfg.evolution,
+                         np.random.default_rng([cfg.seed, 13]), 1, 1)
+        fork_heads, record, elite = evaluate_generation(
+            gen, evaluator if evaluator is not None else SerialEvaluator(ev.ctx, ev), ev, 0, t0=t0,
+            prev_best=None, null_fitness=None, mode="fitness")
         checkpoint = {**checkpoint, "prev_best": record.best, "mode": "fitness"}
 
     forked = Forked(0, parent_id, generation, continues, start.reused_evaluations if reuse else 0,

@@ -7,6 +7,7 @@ response schemas are derived from them, so each shape is written down once, here
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
@@ -153,3 +154,13 @@ class Trajectory:
     frames: np.ndarray
     hash: str | None = None
     platform: dict | None = None
+
+
+class Marked(NamedTuple):
+    """What a human action did (``Runner.mark``, ``Runner.prefer``): its stored id (the earlier
+    one when it repeated a pending action, then ``recorded`` is False) and the generation
+    whose breeding applies it."""
+
+    action_id: int | None
+    recorded: bool
+    applies_at: int

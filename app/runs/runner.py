@@ -7,8 +7,8 @@ statistics of an uninterrupted one).
 Per generation::
 
     the strategy breeds or asks the generation (evolution.strategies.factory: family model, GA or
-    CMA-ES; human marks applied) → its ask/tell rounds on the evaluator → statistics →
-    one atomic commit (stats, heads, elite trajectory, checkpoint = the strategy's state)
+    CMA-ES; human marks applied) → its ask/tell rounds on the evaluator → statistics
+    (app.runs.generation, shared with a fork's first population) → one atomic commit (stats, heads, elite trajectory, checkpoint = the strategy's state)
 
 The runner is thread-safe for the lab: controls (pause, resume, step, stop, marks, mode)
 may be called from other threads while :meth:`Runner.run` loops in its own. One runner runs
@@ -25,7 +25,6 @@ import os
 import sqlite3
 import threading
 import time
-from typing import NamedTuple
 
 import numpy as np
 
@@ -37,22 +36,13 @@ from evolution.evaluation.protocol import Cancelled, Evaluator
 from evolution.strategies.family import Generation
 from evolution.genome import GenomeSpace
 from evolution.individual import Evaluation, Individual
-from evolution.lineage import ORIGINS, generation_origins
 from evolution.strategies.factory import make_strategy
 
 from .config import MODES
 from .errors import AlreadyRunning, NoPicks, RunBusy, StoreWriteError
-from .records import GenerationStats
+from .generation import evaluate_generation, stored_lineage
+from .records import GenerationStats, Marked  # Marked: re-exported, the runner's answer to a mark
 from .store import Store
-
-
-class Marked(NamedTuple):
-    """What a human action did: its stored id (the earlier one when it repeated a pending
-    action, then ``recorded`` is False) and the generation whose breeding applies it."""
-
-    action_id: int | None
-    recorded: bool
-    applies_at: int
 
 
 DEFAULT_STEER_WEIGHT = 0.5
@@ -416,20 +406,6 @@ class Runner:
             self.in_flight = self.next_generation
             return gen, state, applied, mode
 
-    def _lineage(self, g: int, starts: list[Individual], gen: Generation) -> list[dict] | None:
-        """Each head's origin with its parents as stored heads; None for a
-        strategy whose individuals are not bred from parents (CMA-ES samples)."""
-        if any(s.origin not in ORIGINS for s in starts):
-            return None
-        prev = {h.key: (g - 1, i) for i, h in reversed(list(enumerate(self.heads or [])))}
-        try:
-            origins = generation_origins([s.origin for s in starts], [s.parents for s in starts],
-                                         [s.key for s in starts], [h.key for h in gen.heads], gen.learned,
-                                         lambda k: prev.get(k) or self.store.find_head(self.run_id, k, g))
-        except (LookupError, ValueError):  # a parent that is not a stored head: nothing half-true is stored
-            return None
-        return [o.to_dict() for o in origins]
-
     def run_generation(self) -> GenerationStats | None:
         g = self.next_generation
         t0 = time.perf_counter()
@@ -447,41 +423,21 @@ class Runner:
     def _evaluate(self, g: int, t0: float, gen: Generation, state: dict, applied: list[int],
                   mode: str) -> GenerationStats:
         starts = list(gen.heads)  # the families' start individuals, as bred (lineage)
-        prev = self.prev_best if g > 0 else None
-        families, members = len(gen.families), gen.members
-        done_before = 0
-        while not gen.done:
-            batch = gen.ask()
-            remaining = (gen.rounds - gen.round) * families * (members - 1)
-            expected = done_before + len(batch) + remaining
 
-            def progress(done, total, _base=done_before, _exp=expected):
-                self.progress = (_base + done, _exp)
-                self.listener.on_progress(g, _base + done, _exp, time.perf_counter() - t0)
+        def progress(done: int, expected: int, tell: bool = True) -> None:
+            self.progress = (done, expected)
+            if tell:  # not at a round's start
+                self.listener.on_progress(g, done, expected, time.perf_counter() - t0)
 
-            self.progress = (done_before, expected)
-            evs = self.evaluator.evaluate([i.genome for i in batch], prev, True, progress, self._stop.is_set)
-            gen.tell(evs)
-            done_before += len(batch)
-        heads = gen.heads
-        for h in heads:  # drawable poses for the heads only (the scene, the elite's replay)
-            self._local.attach_frames(h.evaluation)
-            h.evaluation.positions = None
-        stats = gen.stats()
-        elite = int(np.argmax([h.fitness for h in heads]))
-        stats.update(
-            seconds=time.perf_counter() - t0,
-            null_fitness=self.null_fitness,
-            prev_best=prev,
-            elite_index=elite,
-            mode=mode,  # the mode it was bred with (switching during a generation changes the next)
-            head_changes=sum(gen.head_changes),
-        )
-        checkpoint = {**state, "prev_best": stats["best"], "mode": self.mode}
-        record = GenerationStats(generation=g, **stats)
+        heads, record, elite = evaluate_generation(
+            gen, self.evaluator, self._local, g, t0=t0, prev_best=self.prev_best if g > 0 else None,
+            null_fitness=self.null_fitness, mode=mode, on_round=lambda d, e: progress(d, e, False),
+            on_progress=progress, cancel=self._stop.is_set)
+        checkpoint = {**state, "prev_best": record.best, "mode": self.mode}
         try:
             self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied,
-                                         self._lineage(g, starts, gen), self._applied_prefs)
+                                         stored_lineage(self.store, self.run_id, g, self.heads, starts, gen),
+                                         self._applied_prefs)
         except sqlite3.OperationalError as e:  # disk full, read-only: rolled back, nothing half-stored
             raise StoreWriteError(f"run {self.run_id} stopped: cannot store generation {g} ({e}); the"
                                   f" {g} completed generations are safe: free some space, then resume") from None
@@ -490,7 +446,7 @@ class Runner:
             self.taste = Taste.from_dict(state["taste"])
             self._applied_prefs = []
             self.heads = heads
-            self.prev_best = stats["best"]
+            self.prev_best = record.best
             self.next_generation = g + 1
             self.in_flight = None
             self.last_stats = record
