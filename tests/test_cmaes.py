@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from app.runs.config import RunConfig
+from app.runs.headless import run_headless
 from app.runs.runner import Runner, RunListener
 from app.runs.store import Store
 from evolution.strategies.marks import Marks, NoPicks
@@ -45,11 +46,7 @@ def headless(tmp_path, name, backend, workers=None, listener=None, cfg=None):
     store = Store(tmp_path / name)
     cfg = cfg or config()
     run_id = store.create_run(cfg)
-    ev = make_evaluator(backend, cfg.eval_context(), workers)
-    try:
-        Runner(store, run_id, ev, listener).run()
-    finally:
-        ev.close()
+    run_headless(store, run_id, cfg, backend=backend, workers=workers, listener=listener)
     gens = store.generations(run_id)
     cp = store.checkpoint(run_id)
     store.close()
@@ -183,12 +180,12 @@ def test_marks_through_the_runner_reach_the_next_cmaes_generation(tmp_path):
     store = Store(tmp_path)
     cfg = config(generations=2)
     run_id = store.create_run(cfg)
-    ev = make_evaluator("serial", cfg.eval_context())
-    runner = Runner(store, run_id, ev)
-    runner.run(1)
-    elite_genome = runner.heads[3].genome.copy()
-    runner.mark(0, 3, "elite")
-    runner.run(1)
+    with make_evaluator("serial", cfg.eval_context()) as ev:
+        runner = Runner(store, run_id, ev)
+        runner.run(1)
+        elite_genome = runner.heads[3].genome.copy()
+        runner.mark(0, 3, "elite")
+        runner.run(1)
     heads = store.heads(run_id, 1)
     assert heads[0].origin == "human-elite" and np.array_equal(heads[0].genome, elite_genome)
     assert [a.applied_generation for a in store.actions(run_id)] == [1]

@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 
 from app.runs.config import RunConfig
-from app.runs.runner import Runner
+from app.runs.headless import run_headless
 from app.runs.store import Store
 from evolution.controllers.factory import make_controller
 from evolution.controllers.cpg import FEATURES, REFLEXES, CpgController, CpgLayout, HybridController
-from evolution.evaluation.serial import SerialEvaluator
 from evolution.settings import MODELS, VARIANTS, ControllerSettings, EvolutionSettings
 from sim.controllers import HoldController
 from sim.episode import Episode
@@ -220,8 +219,7 @@ def test_every_model_evolves_every_variant(tmp_path, variant, model):
                   physics=PhysicsSettings(episode_steps=60), record_every=10)
     store = Store(tmp_path)
     run_id = store.create_run(cfg)
-    ev = SerialEvaluator(cfg.eval_context())
-    assert Runner(store, run_id, ev).run() == "finished"
+    assert run_headless(store, run_id, cfg) == "finished"
     gens = store.generations(run_id)
     assert len(gens) == 2 and all(g.evaluations > 0 for g in gens)
     heads = store.heads(run_id, 1)

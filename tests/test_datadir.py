@@ -72,20 +72,15 @@ def store_bytes(tmp_path_factory):
     were made whole and closed checkpointed)."""
     from app.runs.config import RunConfig
     from app.runs.migrations import migrate
-    from app.runs.runner import Runner
+    from app.runs.headless import run_headless
     from app.runs.store import DB_NAME, Store
-    from evolution.evaluation.serial import SerialEvaluator
     from sim.parser import load_body
 
     d = tmp_path_factory.mktemp("store")
     small = load_body(REPO / "bodies" / "small.body")
     store = Store(d)
     cfg = RunConfig.from_preset(small.name, small.source, "smoke", "sin", 0, 2)
-    ev = SerialEvaluator(cfg.eval_context())
-    try:
-        assert Runner(store, store.create_run(cfg), ev).run() == "finished"
-    finally:
-        ev.close()
+    assert run_headless(store, store.create_run(cfg), cfg) == "finished"
     assert store.close()
     assert not (d / (DB_NAME + "-wal")).exists()
     raw = sqlite3.connect(d / "raw.sqlite", isolation_level=None)

@@ -12,10 +12,9 @@ from dataclasses import asdict
 import numpy as np
 
 from app.runs.config import RunConfig
-from app.runs.runner import Runner
+from app.runs import headless
 from app.runs.store import Store
 from evolution.evaluation.episode import EpisodeEvaluator
-from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
@@ -35,11 +34,7 @@ def run_headless(tmp_path, backend, workers=2, seed=3, generations=4, variant="s
     store = Store(tmp_path / backend)
     cfg = small_config(seed, generations, variant)
     run_id = store.create_run(cfg)
-    ev = make_evaluator(backend, cfg.eval_context(), workers)
-    try:
-        Runner(store, run_id, ev).run()
-    finally:
-        ev.close()
+    headless.run_headless(store, run_id, cfg, backend=backend, workers=workers)
     gens = [asdict(g) for g in store.generations(run_id)]
     store.close()
     return gens
@@ -79,8 +74,7 @@ def test_a_dead_worker_is_replaced_and_its_individuals_evaluated_again():
     length = EpisodeEvaluator(ctx).genome_length
     genomes = [rng.standard_normal(length) for _ in range(16)]
     expected = SerialEvaluator(ctx).evaluate(genomes, None, record=False)
-    pool = ProcessEvaluator(ctx, workers=2)
-    try:
+    with ProcessEvaluator(ctx, workers=2) as pool:
         victim = pool.pids[0]
         killed = threading.Event()
 
@@ -95,8 +89,6 @@ def test_a_dead_worker_is_replaced_and_its_individuals_evaluated_again():
         # and the pool keeps working
         again = pool.evaluate(genomes[:4], None, record=False)
         assert [e.fitness for e in again] == [e.fitness for e in expected[:4]]
-    finally:
-        pool.close()
 
 
 def test_kill_9_mid_run_then_resume_gives_the_uninterrupted_statistics(tmp_path):

@@ -6,21 +6,15 @@ import pytest
 
 from app.runs.fork import fork_run
 from app.runs.config import RunConfig
-from app.runs.runner import Runner
+from app.runs.headless import run_headless
 from app.runs.store import Store
-from evolution.evaluation.serial import SerialEvaluator
 from support import REPO
 
 SMALL = (REPO / "bodies" / "small.body").read_text()
 
 
 def drive(store, run_id, generations=None):
-    rec = store.get_run(run_id)
-    ev = SerialEvaluator(rec.config.eval_context())
-    try:
-        return Runner(store, run_id, ev).run(generations)
-    finally:
-        ev.close()
+    return run_headless(store, run_id, generations=generations)
 
 
 def comparable(stats) -> dict:

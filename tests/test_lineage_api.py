@@ -9,10 +9,9 @@ from fastapi.testclient import TestClient
 from app.lab import Lab, LabOptions
 from app.runs.config import RunConfig
 from app.runs.fork import fork_run
-from app.runs.runner import Runner
+from app.runs.headless import run_headless
 from app.runs.store import Store
 from app.web.app import create_app
-from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
 from support import REPO
 
@@ -25,11 +24,7 @@ def stored(tmp_path_factory):
     store = Store(tmp_path_factory.mktemp("lineage"))
     cfg = RunConfig.from_preset(SMALL.name, SMALL.source, "smoke", "quant-joint", seed=1, generations=3)
     run_id = store.create_run(cfg)
-    ev = SerialEvaluator(cfg.eval_context())
-    try:
-        assert Runner(store, run_id, ev).run() == "finished"
-    finally:
-        ev.close()
+    assert run_headless(store, run_id, cfg) == "finished"
     fork_run(store, run_id, 2, generations=0)
     yield store, run_id
     store.close()

@@ -18,6 +18,7 @@ from app.runs import migrations
 from app.runs.config import RunConfig
 from app.runs.genome_file import read_genome_file
 from app.runs.migrations import VERSION, StoreTooNew, columns
+from app.runs.headless import run_headless
 from app.runs.runner import Runner
 from app.runs.store import DB_NAME, Store
 from evolution.evaluation.serial import SerialEvaluator
@@ -73,11 +74,7 @@ def test_a_store_of_main_8c37aa8_opens_migrated_and_resumes_exactly(tmp_path):
         old_gens = store.generations(2)
         assert [g.generation for g in old_gens] == [0, 1] and old_gens[0].best_upright_s is None
 
-        ev = SerialEvaluator(rec.config.eval_context())
-        try:
-            assert Runner(store, 2, ev).run() == "finished"
-        finally:
-            ev.close()
+        assert run_headless(store, 2) == "finished"
         resumed = store.generations(2)
         assert [g.generation for g in resumed] == [0, 1, 2, 3]
         assert all(a.applied_generation == 2 for a in store.actions(2))
@@ -88,15 +85,12 @@ def test_a_store_of_main_8c37aa8_opens_migrated_and_resumes_exactly(tmp_path):
     fresh = Store(tmp_path / "fresh")
     try:
         rid = fresh.create_run(fresh_config)
-        ev = SerialEvaluator(fresh_config.eval_context())
-        try:
+        with SerialEvaluator(fresh_config.eval_context()) as ev:
             r = Runner(fresh, rid, ev)
             r.run(2)
             r.mark(0, 1, "veto")
             r.mark(1, 2, "favour")
             r.run(2)
-        finally:
-            ev.close()
         # the old store was made on another machine: on a CPU with other SIMD features the
         # last bits may differ (tests/test_drift_fixture.py), so the numbers agree to 1e-9 there;
         # bit-exact resume on one machine is tests/test_cmaes.py's and test_resume's
@@ -126,11 +120,7 @@ def test_migrations_are_one_appended_function_each(tmp_path, monkeypatch):
         assert grown._db.execute("PRAGMA user_version").fetchone()[0] == VERSION + 1
         assert columns(grown._db, "heads")[-1] == "example"
         rid = grown.create_run(RunConfig.from_preset(SMALL.name, SMALL.source, "smoke", "sin", 0, 1))
-        ev = SerialEvaluator(grown.get_run(rid).config.eval_context())
-        try:
-            Runner(grown, rid, ev).run()
-        finally:
-            ev.close()
+        run_headless(grown, rid)
         heads = grown.heads(rid, 0)  # rows are read by column name: a new column changes nothing
         assert len(heads) == 4 and all(h.metrics["upright_s"] > 0 for h in heads)
     finally:

@@ -22,9 +22,8 @@ from app.runs.config import RunConfig
 from app.runs.datadir import side_files
 from app.runs.migrations import VERSION, migrate
 from app.runs.records import GenerationStats
-from app.runs.runner import Runner
+from app.runs.headless import run_headless
 from app.runs.store import DB_NAME, Store
-from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
 from support import evolab, free_port, get, kill_group, newest_run_done, REPO, scaled, start_serve, stats_without_time, wait_until
 
@@ -111,11 +110,7 @@ def hostile(tmp_path_factory) -> dict[str, bytes]:
     small = load_body(SMALL)
     cfg = RunConfig.from_preset(small.name, small.source, "smoke", "sin", 0, 2)
     with Store(d / "store") as store:
-        ev = SerialEvaluator(cfg.eval_context())
-        try:
-            Runner(store, store.create_run(cfg), ev).run()
-        finally:
-            ev.close()
+        run_headless(store, store.create_run(cfg), cfg)
     whole = (d / "store" / DB_NAME).read_bytes()
     raw = sqlite3.connect(d / "wal.sqlite", isolation_level=None)
     raw.execute("PRAGMA journal_mode=WAL")

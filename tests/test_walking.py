@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 from app.runs.config import RunConfig
-from app.runs.runner import Runner
+from app.runs.headless import run_headless
 from app.runs.store import Store
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
-from evolution.evaluation.serial import SerialEvaluator
 from evolution.evaluation.fitness import FitnessMonitor, FitnessRule, Outcome, WalkingMonitor, make_monitor
 from evolution.settings import PRESETS, EvolutionSettings, default_fitness
 from sim.controllers import HoldController, NoneController
@@ -92,7 +91,7 @@ def test_init_sigma_starts_the_thesis_variants_near_zero_output(tmp_path):
     assert cfg.evolution.init_sigma == 0.1
     store = Store(tmp_path)
     run_id = store.create_run(cfg)
-    Runner(store, run_id, SerialEvaluator(cfg.eval_context())).run()
+    run_headless(store, run_id, cfg)
     g = np.concatenate([h.genome for h in store.heads(run_id, 0)])
     assert 0.05 < g.std() < 0.15  # N(0, 0.1) opinions (the thesis preset's are N(0, 1))
     store.close()

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import sys
 
-from evolution.evaluation.factory import BACKENDS, make_evaluator
+from evolution.evaluation.factory import BACKENDS
 from evolution.settings import FITNESSES, MODELS, PRESETS, VARIANTS
 
 from ..runs.backup import backup
@@ -15,7 +15,8 @@ from ..runs.bodies import load_body
 from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
-from ..runs.runner import Runner, RunListener
+from ..runs.headless import headless_runner
+from ..runs.runner import RunListener
 from ..runs.store import Store
 from .output import plain
 from .progress import ProgressBar
@@ -25,25 +26,24 @@ from .signals import stop_on_signals
 def _drive(store: Store, run_id: int, args, generations: int | None, extra: dict | None = None) -> int:
     """Run it to its target (or ``generations`` more); ``extra`` joins the JSON (a fork's parent)."""
     rec = store.get_run(run_id)
-    evaluator = make_evaluator(args.backend, rec.config.eval_context(), args.workers, args.ray_address)
     target = rec.generations_target if generations is None else rec.generations_done + generations
     listener = RunListener() if args.json else ProgressBar(target)
     try:
-        runner = Runner(store, run_id, evaluator, listener)
-        try:
-            with stop_on_signals(runner.stop) as received:  # also when the shell left SIGINT ignored
-                status = runner.run(generations)
-            interrupted = bool(received)
-        except KeyboardInterrupt:
-            runner.stop()
-            interrupted = True
-        if interrupted:
-            store.set_status(run_id, "stopped", None)
-            print(f"\ninterrupted: run {run_id} keeps {runner.next_generation} complete generations;"
-                  f" `evolab resume {run_id}` continues", file=sys.stderr)
-            return 130
+        with headless_runner(store, run_id, rec.config, backend=args.backend, workers=args.workers,
+                             address=args.ray_address, listener=listener) as runner:
+            try:
+                with stop_on_signals(runner.stop) as received:  # also when the shell left SIGINT ignored
+                    status = runner.run(generations)
+                interrupted = bool(received)
+            except KeyboardInterrupt:
+                runner.stop()
+                interrupted = True
+            if interrupted:
+                store.set_status(run_id, "stopped", None)
+                print(f"\ninterrupted: run {run_id} keeps {runner.next_generation} complete generations;"
+                      f" `evolab resume {run_id}` continues", file=sys.stderr)
+                return 130
     finally:
-        evaluator.close()
         if isinstance(listener, ProgressBar):
             listener.close()
     gens = store.generations(run_id)

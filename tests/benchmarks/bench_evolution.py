@@ -121,8 +121,7 @@ def bare_parallel(ctx, seqs, workers: int, repeats: int) -> float:
 
 
 def pool_throughput(ctx, genomes, workers: int, repeats: int) -> dict:
-    pool = ProcessEvaluator(ctx, workers)
-    try:
+    with ProcessEvaluator(ctx, workers) as pool:
         pool.evaluate(genomes[: workers * 2], None)  # warm up: workers built their worlds
         best = None
         for _ in range(repeats):
@@ -131,8 +130,6 @@ def pool_throughput(ctx, genomes, workers: int, repeats: int) -> dict:
             wall = time.perf_counter() - t0
             if best is None or wall < best[0]:
                 best = (wall, evs)
-    finally:
-        pool.close()
     wall, evs = best
     steps = sum(e.steps for e in evs) * ctx.physics.substeps
     return {"workers": workers, "wall_seconds": wall, "evaluations_per_s": len(evs) / wall,
@@ -144,18 +141,14 @@ def headless_run(body, preset: str, variant: str, seed: int, generations: int, w
     from dataclasses import asdict
 
     from app.runs.config import RunConfig
-    from app.runs.runner import Runner
+    from app.runs.headless import run_headless
     from app.runs.store import Store
 
     with tempfile.TemporaryDirectory() as d:
         store = Store(d)
         cfg = RunConfig.from_preset(body.name, body.source, preset, variant, seed, generations)
         rid = store.create_run(cfg)
-        ev = ProcessEvaluator(cfg.eval_context(), workers)
-        try:
-            Runner(store, rid, ev).run()
-        finally:
-            ev.close()
+        run_headless(store, rid, cfg, backend="process", workers=workers)
         gens = [asdict(g) for g in store.generations(rid)]
         store.close()
     return gens

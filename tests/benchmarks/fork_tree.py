@@ -27,9 +27,8 @@ sys.path.insert(0, str(REPO))
 
 from app.runs.fork import fork_run  # noqa: E402
 from app.runs.config import RunConfig  # noqa: E402
-from app.runs.runner import Runner  # noqa: E402
+from app.runs.headless import run_headless  # noqa: E402
 from app.runs.store import Store  # noqa: E402
-from evolution.evaluation.factory import make_evaluator  # noqa: E402
 
 
 def shorter_neck(text: str) -> str:
@@ -43,12 +42,7 @@ def shorter_neck(text: str) -> str:
 
 
 def drive(store, run_id, args, generations=None):
-    cfg = store.get_run(run_id).config
-    ev = make_evaluator(args.backend, cfg.eval_context(), args.workers)
-    try:
-        Runner(store, run_id, ev).run(generations)
-    finally:
-        ev.close()
+    run_headless(store, run_id, backend=args.backend, workers=args.workers, generations=generations)
 
 
 def main() -> int:
