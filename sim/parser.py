@@ -29,6 +29,10 @@ just past the line's last token, missing things at the end of the file at line
 
 Sanity bounds beyond the thesis (so that no number can overflow downstream): an INT must
 fit in 32 signed bits, a REAL must satisfy ``|x| <= 1e6``.
+
+One module although long: the tokenizer and the errors are already their own
+(:mod:`sim.scanner`, :mod:`sim.errors`); what is left is the grammar and the checks of what it
+read, which share the parse records, the bounds and the token positions every message cites.
 """
 
 from __future__ import annotations

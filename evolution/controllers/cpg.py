@@ -65,6 +65,9 @@ kind (§7.2; input variant ``ControllerSettings.hybrid_input``) whose output, sc
 network may learn to adapt it (the thesis' "hybrid approach"). Its genome is the cpg
 genome followed by the network's; an all-zero network outputs exactly 0, so with zero
 correction the hybrid is the cpg controller.
+
+One module although long: the layout (:class:`CpgLayout`, which gene drives which DOF) and the
+controllers that read it implement the one genome table above and change together.
 """
 
 from __future__ import annotations
