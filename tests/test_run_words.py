@@ -181,6 +181,9 @@ def test_the_tabs_speak_the_current_and_the_opened_runs_model(two_runs):
     assert not graphs.charts["mimic"].visible
     assert graphs.charts["fitness"].axes[1]["label"] == "walking fitness (no unit)"
     assert "CMA-ES" in graphs.heading.content and "walking fitness" in graphs.heading.content
+    header = view.gui.status.content  # plain words: the generation's best, the do-nothing body's fitness
+    assert "best of the generation" in header and "fitness of a body that does nothing" in header
+    assert "null-AI" not in header
     assert len(sel.rows) == 20 and all(re.match(r"#\d+ · -?\d+\.\d{3} · ", r.label) for r in sel.rows)
     bests = [g.best for g in lab.generations(cmaes)]
     data = graphs.charts["fitness"].data

@@ -157,7 +157,8 @@ class LabGui:
             return
         self._shown_in_flight = info.in_flight
         parts = [f"**run {info.id}** · {info.status}", generations_text(info),
-                 f"best {fmt(info.best)}", f"null-AI {fmt(info.null_fitness)}", f"mode {info.mode}"]
+                 f"best of the generation {fmt(info.best)}",
+                 f"fitness of a body that does nothing {fmt(info.null_fitness)}", f"mode {info.mode}"]
         if info.pausing_after is not None:
             parts.append(f"pausing after generation {info.pausing_after}")
         tail = f"{info.body} · {info.preset} · {info.variant} · seed {info.seed}"
