@@ -23,6 +23,7 @@ import numpy as np
 from .meshes import ShapeGroup, shape_groups, signature
 from .framing import LABEL_SCALE
 from .tableaux import Tableau, stack_tracks
+from .style import GROUND_COLOR
 
 
 class Stage:
@@ -51,7 +52,7 @@ class Stage:
         self.tableau: Tableau | None = None
         self.instances = 0
         self.ground = scene.add_grid("/ground", width=10.0, height=10.0, plane="xy", cell_size=0.25,
-                                            section_size=1.0, plane_color=(236, 239, 241), plane_opacity=0.6)
+                                            section_size=1.0, plane_color=GROUND_COLOR, plane_opacity=0.6)
 
     # ---- building ---------------------------------------------------------------------
     def _rebuild(self, groups: list[ShapeGroup], n: int, stacked: np.ndarray, colors: np.ndarray) -> None:

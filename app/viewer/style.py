@@ -1,4 +1,7 @@
-"""How the lab draws and names individuals: outcome, elite and mark colours, the legend."""
+"""How the lab draws and names individuals: outcome, elite and mark colours, the legend.
+
+The colours are told apart: every two of the outcomes, the elite, the marks and the ground
+plane differ by at least 40 in CIELAB (ΔE*ab; ``tests/test_colors.py``)."""
 
 from __future__ import annotations
 
@@ -8,12 +11,14 @@ OUTCOME_COLORS = {  # dark enough to stay distinct under the environment lightin
     Outcome.COMPLETED.value: (30, 90, 210),
     Outcome.DROPPED.value: (105, 115, 130),  # the commonest outcome early on: a quiet slate
     Outcome.REJECTED.value: (190, 25, 25),
-    Outcome.STOPPED_LATE.value: (225, 115, 0),
+    Outcome.STOPPED_LATE.value: (120, 70, 30),  # brown: an orange was taken for the elite's gold
     Outcome.FAILED.value: (25, 25, 25),
 }
 ELITE_COLOR = (245, 195, 0)
-MARK_COLORS = {"favour": (20, 150, 50), "elite": (125, 25, 170), "veto": (240, 240, 240)}
+# made elite a dark plum (a purple sat too near the completed blue), veto pink (white vanished on the ground)
+MARK_COLORS = {"favour": (20, 150, 50), "elite": (90, 20, 100), "veto": (235, 110, 190)}
 NEUTRAL_COLOR = (120, 144, 156)
+GROUND_COLOR = (236, 239, 241)  # the stage's ground plane
 NULL_COLOR = (150, 150, 150)
 MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.strategies.breeding.MARKS
 STANDING_WORDS = {"more": "more like", "less": "less like"}  # the standing preferences (docs/design.md §7, §10)
