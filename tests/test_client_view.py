@@ -308,3 +308,24 @@ def test_a_slow_call_in_one_tab_never_delays_another_tabs(hub, lab):
     gate.set()
     assert dropped.cancelled() and a.closed
     assert b.submit(lambda: "still").result(timeout=scaled(10)) == "still"
+
+
+def test_the_selection_survives_a_new_generation_and_a_mark_lands_on_what_was_selected(hub, lab):
+    """Selected #2 of generation 0; generation 1 arrives before the click on *favour*: the
+    favour is recorded on #2 of generation 0 (what the person saw), not on the new #2; the
+    Selection tab keeps showing it, off the stage; the new generation's #2 is not drawn
+    selected."""
+    v = hub.connect(FakeClient(hub.server, 1))
+    lab.start()
+    one_generation(lab)
+    v.select(2)
+    picked = hub.live.heads[2]
+    one_generation(lab)
+    assert hub.live.generation == 1 and v.selected == 2 and v.selected_generation == 0
+    assert "#2** of generation 0 — an earlier generation" in v.gui.selection.selected.content
+    assert f"{picked.fitness:.4f}" in v.gui.selection.selected.content
+    assert color_of(v.stage, 2) == tuple(tableaux.population_looks(hub.live, v.stage.tableau, None)[0][2])
+    said = v.mark_selected("favour")
+    assert said.startswith("favoured #2 of generation 0 (an earlier generation)"), said
+    acts = lab.actions(lab.current_run_id)
+    assert [(a.generation, a.index, a.action) for a in acts] == [(0, 2, "favour")]

@@ -51,6 +51,7 @@ class ClientView:
         self.token = hub.token
         self.selected: int | None = None
         self.selected_generation: int | None = None
+        self.selected_head = None  # the selected individual as it was when selected (it may leave the stage)
         self.view = "waiting"
         self.pair = None  # the "A or B" question on screen (view "pair")
         self.opened: int | None = None
@@ -111,10 +112,11 @@ class ClientView:
 
     def on_generation(self, live, tab) -> None:
         """A new generation: its population replaces the old one (framed unless this viewer
-        moved the camera); the selection, which named the old generation, goes. An "A or B"
-        question stays until it is answered or left: it names stored individuals."""
+        moved the camera). The selection stays on the individual it names (generation, index):
+        off the stage now, still shown in the Selection tab and still markable (a mark on an
+        earlier generation's individual is applied as the strategy defines, docs/design.md §7).
+        An "A or B" question stays until it is answered or left: it names stored individuals."""
         with self._lock:
-            self.selected = self.selected_generation = None
             if self.view in ("population", "waiting"):
                 self.view = "population"
                 self._show(tab, frame=not self.camera_moved)
@@ -219,6 +221,7 @@ class ClientView:
                 if self.view != "population" or live is None or not 0 <= index < len(live.heads):
                     return
                 self.selected, self.selected_generation = index, live.generation
+                self.selected_head = live.heads[index]
             self._recolor()
         self.gui.show_selected()
 
@@ -227,10 +230,10 @@ class ClientView:
         §7) to the selected individual."""
         with self._lock:
             live, index, gen = self.hub.live, self.selected, self.selected_generation
-        if live is None or index is None or gen != live.generation:
+        if live is None or index is None or gen is None:
             return "select an individual first: click one in the scene or in the list"
-        r = self.lab.mark(live.run_id, live.generation, index, action)
-        what = f"#{index} of generation {live.generation}"
+        r = self.lab.mark(live.run_id, gen, index, action)
+        what = f"#{index} of generation {gen}" + ("" if gen == live.generation else " (an earlier generation)")
         if not r.recorded:
             if action in STANDING_WORDS:
                 return f"{what} is already marked {STANDING_WORDS[action]} this: nothing new recorded"

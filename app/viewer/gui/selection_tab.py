@@ -294,9 +294,21 @@ class SelectionTab:
         v = self.panel.view
         live, i = v.live, v.selected
         self.show_list()
-        if live is None or i is None or v.selected_generation != live.generation:
+        if live is None or i is None or v.selected_generation is None:
             self.selected.content = "nothing selected: click a body in the scene or a row of the list"
             self.style.content = "select an individual to see how it moved"
+            return
+        if v.selected_generation != live.generation:  # it stays selected after its generation left the stage
+            h, g = v.selected_head, v.selected_generation
+            ev = h.evaluation if h is not None else None
+            self.style.content = "\n".join(sm.panel_table(sm.as_dict(ev.style) if ev is not None else None,
+                                                           sm.upright_range(sm.head_rows(live.heads)), live.generation,
+                                                           i))
+            self.selected.content = (
+                f"selected: **#{i}** of generation {g} — an earlier generation, off the stage; a mark"
+                f" given now still applies to it, at the next breeding  \n"
+                + (f"fitness {h.fitness:.4f} · {ev.outcome.value if ev else '?'} · origin {h.origin}"
+                   if h is not None else ""))
             return
         h = live.heads[i]
         ev = h.evaluation
