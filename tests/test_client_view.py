@@ -329,3 +329,23 @@ def test_the_selection_survives_a_new_generation_and_a_mark_lands_on_what_was_se
     assert said.startswith("favoured #2 of generation 0 (an earlier generation)"), said
     acts = lab.actions(lab.current_run_id)
     assert [(a.generation, a.index, a.action) for a in acts] == [(0, 2, "favour")]
+
+
+def test_the_list_says_what_the_persons_actions_did_to_the_generation_they_shaped(hub, lab):
+    """Favour 0-0 and 0-1, veto 0-3: generation 1's list says it was bred after them;
+    generation 2 (no actions) says nothing of the kind."""
+    v = hub.connect(FakeClient(hub.server, 1))
+    lab.start()
+    one_generation(lab)
+    for i, action in ((0, "favour"), (1, "favour"), (3, "veto")):
+        v.select(i)
+        v.mark_selected(action)
+    one_generation(lab)
+    head = v.gui.selection.list_head.content
+    assert "generation 1 was bred after your favour of 0-0 and 0-1, veto of 0-3" in head, head
+    one_generation(lab)
+    assert "bred after your" not in v.gui.selection.list_head.content
+    from app.viewer.gui.selection_tab import bred_after
+    acts = [SimpleNamespace(generation=4, index=k, action="favour", applied_generation=5) for k in (1, 2, 7)]
+    assert bred_after(5, acts) == "generation 5 was bred after your favour of 4-1, 4-2 and 4-7"
+    assert bred_after(6, acts) is None

@@ -71,6 +71,22 @@ def list_heading(generation: int, n: int, words: RunWords, sort_key: str | None 
             + (f" · {sm.name(sort_key)}" if sort_key else "") + " · outcome · origin · mark")
 
 
+def bred_after(generation: int, actions) -> str | None:
+    """What a person did that shaped ``generation``: the actions its breeding took, in words
+    ("bred after your favour of 3-1 and 3-4, veto of 3-7"); None when it took none."""
+    by: dict[str, list[str]] = {}
+    for a in actions:
+        if a.applied_generation == generation and a.action != "clear":
+            by.setdefault(a.action, []).append(f"{a.generation}-{a.index}")
+    if not by:
+        return None
+    words = {"favour": "favour", "elite": "made-elite", "veto": "veto", "more": "more like this",
+             "less": "less like this"}
+    parts = [f"{words.get(k, k)} of {' and '.join(v) if len(v) < 3 else ', '.join(v[:-1]) + ' and ' + v[-1]}"
+             for k, v in by.items()]
+    return f"generation {generation} was bred after your " + ", ".join(parts)
+
+
 def standing_kinds(standing, actions) -> dict[str, str]:
     """"G-I" → "more" / "less" of the standing preferences in force (``standing``, the run
     snapshot's), each the last of those two actions stored on that individual."""
@@ -138,6 +154,7 @@ class SelectionTab:
         self.list_folder = gui.add_folder("individuals")
         with self.list_folder:
             self.list_head = gui.add_markdown("no generation complete yet")
+            self.shaped: str | None = None  # what the person did that shaped the generation shown (bred_after)
         self.rows: list = []  # one button per row
         self.order: list[int] = []  # individual shown by each row
         self.history = gui.add_markdown("no human actions yet")
@@ -268,7 +285,8 @@ class SelectionTab:
             self.list_head.content = "no generation complete yet"
             return
         words = self.words(live.run_id)
-        self.list_head.content = list_heading(live.generation, len(heads), words, sm.SORT_LABELS.get(self.sort.value))
+        self.list_head.content = (list_heading(live.generation, len(heads), words, sm.SORT_LABELS.get(self.sort.value))
+                                  + (f"  \n{self.shaped}" if self.shaped else ""))
         elite = live.elite_index
         sort = self.sort.value
         for b, i in zip(self.rows, self.order):
@@ -330,6 +348,8 @@ class SelectionTab:
         if run_id is None:
             return
         acts = lab.actions(run_id)
+        live = self.panel.view.live
+        self.shaped = bred_after(live.generation, acts) if live is not None and live.run_id == run_id else None
         self.show_standing(lab.snapshot().standing, acts)
         if not acts:
             self.history.content = "no human actions yet"
