@@ -39,6 +39,7 @@ def test_a_fork_with_nothing_changed_reproduces_the_parents_later_generations(pa
     rec = store.get_run(f.run_id)
     assert (rec.parent_run, rec.parent_generation) == (pid, 1)
     assert rec.fork == {"continues_checkpoint": True, "reused_evaluations": 4, "remap": None}
+    assert "it reproduces the parent's later generations" in f.describe()
     assert store.generations(pid) == before  # the parent is untouched
     drive(store, pid, 2)  # the parent goes on: generations 2 and 3
     drive(store, f.run_id)  # the fork: its generations 1 and 2
@@ -51,6 +52,21 @@ def test_a_fork_with_nothing_changed_reproduces_the_parents_later_generations(pa
         kg = [h.genome for h in store.heads(f.run_id, j)]
         assert all(np.array_equal(a, b) for a, b in zip(pg, kg))
     assert store.elite_trajectory(f.run_id, 0) is not None  # the elite's replay came along
+
+
+def test_a_fork_says_so_when_the_parent_had_human_marks_after_its_generation(parent):
+    """The parent's later generations were shaped by a favour on generation 1 and an answer
+    on generation 2: a fork from generation 1 continues the checkpoint without them, and its
+    message says its later generations differ instead of promising a reproduction."""
+    store, pid = parent
+    store.add_action(pid, 0, 1, "veto")  # before G: the fork's checkpoint already holds its effect
+    store.add_action(pid, 1, 0, "favour")
+    store.add_preference(pid, 1, 2, 3, False)
+    f = fork_run(store, pid, 1, generations=2)
+    assert f.continues_checkpoint and f.parent_marks_after == 2
+    said = f.describe()
+    assert "reproduces" not in said and "without the parent's 2 human actions and answers from generation 1 on" in said
+    assert store.get_run(f.run_id).fork["parent_marks_after"] == 2
 
 
 def test_a_fork_with_a_seed_diverges(parent):

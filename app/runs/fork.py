@@ -50,11 +50,13 @@ class Forked:
     reused_evaluations: int
     remap: dict | None
     origins: tuple[Origin, ...]
+    parent_marks_after: int = 0  # the parent's human actions and answers on generation G and later
 
     def summary(self) -> dict:
         """What the store keeps in the run's ``fork`` column."""
-        return {"continues_checkpoint": self.continues_checkpoint, "reused_evaluations": self.reused_evaluations,
-                "remap": self.remap}
+        out = {"continues_checkpoint": self.continues_checkpoint, "reused_evaluations": self.reused_evaluations,
+               "remap": self.remap}
+        return out | ({"parent_marks_after": self.parent_marks_after} if self.parent_marks_after else {})
 
     def to_dict(self) -> dict:
         return {"run_id": self.run_id, "parent_run": self.parent_run, "parent_generation": self.parent_generation,
@@ -67,8 +69,12 @@ class Forked:
 def describe_fork(run_id: int, parent_run: int, parent_generation: int, summary: dict) -> str:
     """One line: what a fork kept (``summary``: :meth:`Forked.summary`, as stored)."""
     remap = summary.get("remap")
+    later = int(summary.get("parent_marks_after") or 0)
     how = ("continues the parent's checkpoint: it reproduces the parent's later generations"
-           if summary.get("continues_checkpoint") else
+           if summary.get("continues_checkpoint") and not later else
+           f"continues the parent's checkpoint, without the parent's {later} human action{'s' * (later != 1)} and"
+           f" answer{'s' * (later != 1)} from generation {parent_generation} on: its later generations differ"
+           f" from the parent's" if summary.get("continues_checkpoint") else
            f"remapped: {remap['carried']} weights carried, {remap['new']} new, {remap.get('dropped', 0)} dropped"
            if remap else f"{summary.get('reused_evaluations', 0)} evaluations kept, a fresh generator")
     return f"run {run_id}: fork of run {parent_run} at generation {parent_generation} ({how})"
@@ -168,8 +174,10 @@ def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None 
             prev_best=None, null_fitness=None, mode="fitness")
         checkpoint = {**checkpoint, "prev_best": record.best, "mode": "fitness"}
 
+    later = (sum(a.generation >= generation for a in store.actions(parent_id))
+             + sum(p.generation >= generation for p in store.preferences(parent_id)))
     forked = Forked(0, parent_id, generation, continues, start.reused_evaluations if reuse else 0,
-                    start.remap.summary() if start.remap is not None else None, tuple(start.origins))
+                    start.remap.summary() if start.remap is not None else None, tuple(start.origins), later)
     run_id = store.create_run(cfg, parent_run=parent_id, parent_generation=generation, fork=forked.summary())
     if episodes_same and cfg.body_text == parent.body_text and cfg.variant == parent.variant and rec.null_fitness is not None:
         store.set_null_fitness(run_id, rec.null_fitness)
