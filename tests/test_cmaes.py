@@ -219,3 +219,5 @@ def test_the_taste_pull_moves_the_centre_by_exactly_its_step_after_the_tell():
     plain_gen, _ = st.generation(state, heads, Marks(), "fitness")
     shift = np.mean([p.genome - q.genome for p, q in zip(pulled_gen.ask(), plain_gen.ask())], axis=0)
     np.testing.assert_allclose(shift, pull, atol=1e-9)  # the same draws, around the moved centre
+    with pytest.raises(ValueError, match="a pull of 4 genes for a mean of 5"):
+        st.generation(state, heads, Marks(pull=pull[:4]), "fitness")

@@ -170,7 +170,7 @@ class Runner:
     def _heads_of(self, generation: int) -> list[Individual]:
         if self.heads is not None and generation == self.next_generation - 1:
             return self.heads
-        return self.store.head_individuals(self.run_id, generation)
+        return self.store.head_individuals(self.run_id, generation, frames=False)
 
     def _taste_now(self) -> Taste:
         """The run's taste with the statements still pending (the next breeding's)."""
@@ -389,7 +389,7 @@ class Runner:
                 keyed = {h.key for h in self.heads}
                 outsiders = [[i] for i in self.marks.favour + self.marks.elite if i.key not in keyed]
                 self.marks.steer = steer([self.heads] + outsiders, taste, self.steer_weight)
-                if taste:
+                if taste and self.strategy.takes_pull:
                     recent = [self.heads] + [self._heads_of(g) for g in range(self.next_generation - 2,
                                                                                max(self.next_generation - PULL_GENERATIONS - 1, -1), -1)]
                     self.marks.pull = taste_pull(recent, taste, self.steer_weight)

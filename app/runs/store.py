@@ -331,14 +331,15 @@ class Store:
                else self._HEAD_SQL.format("", ""))
         return [self._head(r, with_genomes) for r in self._q(sql, (run_id, generation))]
 
-    def head_individuals(self, run_id: int, generation: int) -> list[Individual]:
-        """The heads of a stored generation as Individuals (frames attached where stored)."""
+    def head_individuals(self, run_id: int, generation: int, frames: bool = True) -> list[Individual]:
+        """The heads of a stored generation as Individuals (with ``frames``, their replays
+        attached where stored; without, only genomes and evaluations are read)."""
         with self._reading() as db:
             frames = {
                 r["idx"]: (r["frame_dt"], decode_frames(r["shape"], r["frames"]), r["hash"])
                 for r in db.execute("SELECT idx, frame_dt, shape, frames, hash FROM trajectories"
                                     " WHERE run_id=? AND generation=? AND kind='head'", (run_id, generation))
-            }
+            } if frames else {}
             sql = self._HEAD_SQL.format(", g.data", " JOIN genomes g ON g.key = h.genome_key")
             heads = [self._head(r, True) for r in db.execute(sql, (run_id, generation))]
         out = []

@@ -88,6 +88,8 @@ def _cma():
 
 
 class CmaesStrategy:
+    takes_pull = True  # the taste moves the centre after the tell (docs/design.md §10)
+
     def __init__(self, settings: EvolutionSettings, space: GenomeSpace):
         self.settings = settings
         self.space = space
@@ -147,7 +149,9 @@ class CmaesStrategy:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 es.tell(solutions, ranks)
-            if marks.pull is not None and len(marks.pull) == len(es.mean):  # the taste moves the centre
+            if marks.pull is not None:  # the taste moves the centre
+                if len(marks.pull) != len(es.mean):
+                    raise ValueError(f"a pull of {len(marks.pull)} genes for a mean of {len(es.mean)}")
                 es.mean = es.mean + np.asarray(marks.pull, float)
             if mode == "fitness":
                 veto = {i.key for i in marks.veto}

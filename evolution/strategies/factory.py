@@ -37,6 +37,9 @@ __all__ = ["Strategy", "FamilyStrategy", "CmaesStrategy", "GenomeSpace", "make_s
 
 
 class Strategy(Protocol):
+    takes_pull: bool
+    """Whether :meth:`generation` reads ``Marks.pull`` (a centre to move: CMA-ES)."""
+
     def init(self, seed: int) -> dict: ...
 
     def generation(self, state: dict, heads: list[Individual] | None, marks: Marks,

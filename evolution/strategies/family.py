@@ -152,6 +152,8 @@ class FamilyStrategy:
     """The family model (§6.2, §7.1.3) and, with one member and one round, the plain GA.
     State: the RNG alone (the heads are the store's)."""
 
+    takes_pull = False  # no centre to move: marks and the taste act through the ranking alone
+
     def __init__(self, settings: EvolutionSettings, space: GenomeSpace):
         self.settings = settings
         self.space = space
