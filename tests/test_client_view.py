@@ -341,10 +341,10 @@ def test_the_list_says_what_the_persons_actions_did_to_the_generation_they_shape
         v.mark_selected(action)
     one_generation(lab)
     head = v.gui.selection.list_head.content
-    assert "generation 1 was bred after your favour of 0-0 and 0-1, veto of 0-3" in head, head
+    assert "generation 1 was bred after you pressed favour on 0-0 and 0-1, veto on 0-3" in head, head
     one_generation(lab)
-    assert "bred after your" not in v.gui.selection.list_head.content
+    assert "bred after you" not in v.gui.selection.list_head.content
     from app.viewer.gui.selection_tab import bred_after
     acts = [SimpleNamespace(generation=4, index=k, action="favour", applied_generation=5) for k in (1, 2, 7)]
-    assert bred_after(5, acts) == "generation 5 was bred after your favour of 4-1, 4-2 and 4-7"
+    assert bred_after(5, acts) == "generation 5 was bred after you pressed favour on 4-1, 4-2 and 4-7"
     assert bred_after(6, acts) is None

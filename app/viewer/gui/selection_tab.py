@@ -72,19 +72,19 @@ def list_heading(generation: int, n: int, words: RunWords, sort_key: str | None 
 
 
 def bred_after(generation: int, actions) -> str | None:
-    """What a person did that shaped ``generation``: the actions its breeding took, in words
-    ("bred after your favour of 3-1 and 3-4, veto of 3-7"); None when it took none."""
+    """What a person did that shaped ``generation``: the actions its breeding took, named by
+    the buttons pressed ("bred after you pressed favour on 3-1 and 3-4, veto on 3-7"); None
+    when it took none."""
     by: dict[str, list[str]] = {}
     for a in actions:
         if a.applied_generation == generation and a.action != "clear":
             by.setdefault(a.action, []).append(f"{a.generation}-{a.index}")
     if not by:
         return None
-    words = {"favour": "favour", "elite": "made-elite", "veto": "veto", "more": "more like this",
-             "less": "less like this"}
-    parts = [f"{words.get(k, k)} of {' and '.join(v) if len(v) < 3 else ', '.join(v[:-1]) + ' and ' + v[-1]}"
+    pressed = {action: label for label, action, *_ in MARK_BUTTONS}
+    parts = [f"{pressed[k]} on {' and '.join(v) if len(v) < 3 else ', '.join(v[:-1]) + ' and ' + v[-1]}"
              for k, v in by.items()]
-    return f"generation {generation} was bred after your " + ", ".join(parts)
+    return f"generation {generation} was bred after you pressed " + ", ".join(parts)
 
 
 def standing_kinds(standing, actions) -> dict[str, str]:
@@ -316,26 +316,21 @@ class SelectionTab:
             self.selected.content = "nothing selected: click a body in the scene or a row of the list"
             self.style.content = "select an individual to see how it moved"
             return
-        if v.selected_generation != live.generation:  # it stays selected after its generation left the stage
-            h, g = v.selected_head, v.selected_generation
-            ev = h.evaluation if h is not None else None
-            self.style.content = "\n".join(sm.panel_table(sm.as_dict(ev.style) if ev is not None else None,
-                                                           sm.upright_range(sm.head_rows(live.heads)), live.generation,
-                                                           i))
+        earlier = v.selected_generation != live.generation  # it stays selected after its generation left the stage
+        h = v.selected_head if earlier else live.heads[i]
+        ev = h.evaluation if h is not None else None
+        self.style.content = "\n".join(sm.panel_table(sm.as_dict(ev.style) if ev is not None else None,
+                                                       sm.upright_range(sm.head_rows(live.heads)), live.generation, i))
+        if earlier:
             self.selected.content = (
-                f"selected: **#{i}** of generation {g} — an earlier generation, off the stage; a mark"
-                f" given now still applies to it, at the next breeding  \n"
+                f"selected: **#{i}** of generation {v.selected_generation} — an earlier generation, off the"
+                f" stage; a mark given now still applies to it, at the next breeding  \n"
                 + (f"fitness {h.fitness:.4f} · {ev.outcome.value if ev else '?'} · origin {h.origin}"
                    if h is not None else ""))
             return
-        h = live.heads[i]
-        ev = h.evaluation
         mark = live.marks[i] if i < len(live.marks) else None
         elite = live.elite_index == i
         standing = self.kinds.get(f"{live.generation}-{i}")
-        style = sm.as_dict(ev.style) if ev is not None else None
-        self.style.content = "\n".join(sm.panel_table(style, sm.upright_range(sm.head_rows(live.heads)),
-                                                       live.generation, i))
         self.selected.content = (
             f"selected: **#{i}** of generation {live.generation}" + (" (elite)" if elite else "") + "  \n"
             f"fitness {h.fitness:.4f} · {ev.outcome.value if ev else '?'} · {ev.steps if ev else '?'} steps ·"
