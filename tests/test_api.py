@@ -158,6 +158,29 @@ def test_restart_and_put_body(client, lab):
     assert client.get("/api/body").json()["text"] == shorter
     ids = [x["id"] for x in client.get("/api/runs").json()]
     assert old["id"] in ids and new["id"] in ids  # old runs stay in the store
+    # an edited text under the old name gets a name of its own, shown in /api/run and the run list
+    assert client.get("/api/body").json()["name"] == cur["body"] == "small-edited-1"
+    assert r.json()["message"] == "restarted with body small-edited-1"
+    again = shorter.replace(" (edited)", " (edited twice)", 1)
+    assert client.put("/api/body", json={"text": again}).status_code == 200
+    assert client.get("/api/run").json()["body"] == "small-edited-2"  # an edit of an edit: the next number
+    assert client.put("/api/body", json={"text": again}).status_code == 200
+    assert client.get("/api/run").json()["body"] == "small-edited-2"  # the same text: the same name
+    assert client.put("/api/body", json={"name": "longlegs", "text": shorter}).status_code == 200
+    assert client.get("/api/run").json()["body"] == "longlegs"  # a name given is kept
+    assert [x["body"] for x in client.get("/api/runs").json()][:4] == ["longlegs", "small-edited-2",
+                                                                       "small-edited-2", "small-edited-1"]
+
+
+def test_an_edited_body_is_named_after_its_base_with_the_next_free_number():
+    from app.lab.body_input import edited_name
+
+    assert edited_name("humanoid", "b", "humanoid", "a", []) == "humanoid-edited-1"
+    assert edited_name("humanoid", "a", "humanoid", "a", []) == "humanoid"  # unchanged text
+    assert edited_name("mine", "b", "humanoid", "a", []) == "mine"  # renamed by the person
+    taken = ["humanoid", "humanoid-edited-1", "humanoid-edited-4", "small-edited-7"]
+    assert edited_name("humanoid-edited-1", "c", "humanoid-edited-1", "b", taken) == "humanoid-edited-5"
+    assert edited_name("x" * 64, "b", "x" * 64, "a", []) == ("x" * 64 + "-edited-1")[-64:]
 
 
 def test_unknown_routes_are_404_and_docs_exist(client):

@@ -100,3 +100,34 @@ def test_resume_over_the_api(lab):
         assert info["id"] == first and info["generation"] >= 1  # from its last completed generation
         assert {s["id"]: s["status"] for s in client.get("/api/runs").json()}[second] == "stopped"
         lab.pause()
+
+
+def test_the_terminal_says_new_and_resumed_runs_and_never_prints_a_generation_twice(lab):
+    """serve's terminal (:class:`app.cli.serve.Terminal`) as the lab's listener: a restart is a
+    new run naming its parent; resuming the first run from the run browser says "resumed" and
+    how far it had got, and does not print its last generation again."""
+    import io
+
+    from app.cli.serve import Terminal
+
+    out = io.StringIO()
+    terminal = Terminal(lab, out)
+    lab.subscribe(terminal)
+    first = lab.start()
+    terminal.started(first, lab.resumed)
+    terminal.ready()
+    one_generation(lab)
+    second = lab.restart(variant="quant-joint", seed=3)
+    lab.pause()
+    lab.resume_run(first)
+    lab.pause()
+    wait_until(lambda: lab.snapshot().status in ("paused", "finished"), 60, what="the resumed run to pause")
+    lab.flush_events()
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith(f"evolab: new run {first}: body small"), lines
+    assert sum(f"run {first} generation 0: best" in x for x in lines) == 1, lines
+    assert any(x.startswith(f"evolab: new run {second} (from run {first}): body small") for x in lines), lines
+    assert any(x.startswith(f"evolab: resumed run {first}, 1 of 3 generations complete: body small")
+               for x in lines), lines
+    assert not any(x.startswith(f"evolab: new run {first}") for x in lines[1:]), lines  # it was resumed, not new
+    assert "1 worker" in lines[0] and "1 workers" not in lines[0]

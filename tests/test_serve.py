@@ -118,7 +118,21 @@ def test_the_terminal_says_what_runs_where_and_one_line_per_generation(tmp_path)
     assert not any("viser" in x.lower() and "http" in x.lower() for x in out)  # one URL to open, ours
     assert not any(re.search(r"generation \d+: best", x) for x in out)  # paused: no generation ran
 
-    proc, base, vport = start_serve(tmp_path)  # the same run, resumed: it runs its 3 generations
+    proc, base, vport = start_serve(tmp_path, "--paused")  # resumed; one generation stepped, then stopped
+    out, reader = _lines(proc)
+    try:
+        wait_until(lambda: any("Ctrl-C to stop" in x for x in out), 30, 0.05, what="the opening lines")
+        req = urllib.request.Request(base + "/api/run/step", data=b"{}", method="POST",
+                                     headers={"Content-Type": "application/json"})
+        urllib.request.urlopen(req, timeout=30).close()
+        wait_until(lambda: any(f"run {run_id} generation 0: best" in x for x in out), 120, 0.1,
+                   what="generation 0's line")
+    finally:
+        _stop(proc)
+    reader.join(10)
+    assert out[0].startswith(f"evolab: resumed run {run_id}, 0 of 3 generations complete: "), out[0]
+
+    proc, base, vport = start_serve(tmp_path)  # resumed again: its last 2 generations, generation 0 not re-printed
     out, reader = _lines(proc)
     try:
         wait_until(lambda: any(f"run {run_id} finished" in x for x in out), 180, 0.1, what="the run to finish")
@@ -127,12 +141,12 @@ def test_the_terminal_says_what_runs_where_and_one_line_per_generation(tmp_path)
     finally:
         _stop(proc)
     reader.join(10)
-    assert out[0] == (f"evolab: resumed run {run_id}, 0 of 3 generations complete: body small, preset smoke,"
+    assert out[0] == (f"evolab: resumed run {run_id}, 1 of 3 generations complete: body small, preset smoke,"
                       " variant sin, seed 0, 2 workers")
     pattern = re.compile(rf"evolab: run {run_id} generation (\d+): best (\S+)  mean (\S+)  null-AI (\S+)  (\S+) s$")
     rows = [pattern.match(x) for x in out if pattern.match(x)]
-    assert [int(m[1]) for m in rows] == [g["generation"] for g in gens] == [0, 1, 2]
-    for m, g in zip(rows, gens):
+    assert [int(m[1]) for m in rows] == [g["generation"] for g in gens][1:] == [1, 2]
+    for m, g in zip(rows, gens[1:]):
         assert float(m[2]) == pytest.approx(g["best"], abs=5e-4) and float(m[3]) == pytest.approx(g["mean"], abs=5e-4)
         assert float(m[4]) == pytest.approx(run["null_fitness"], abs=5e-4)
         assert float(m[5]) == pytest.approx(g["seconds"], abs=0.05)

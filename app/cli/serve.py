@@ -27,6 +27,10 @@ from ..runs.errors import UserError
 from .signals import STOP_SIGNALS, deferred_interrupt, terminate_as_interrupt
 
 
+def _workers(n: int) -> str:
+    return f"{n} worker" if n == 1 else f"{n} workers"
+
+
 def _num(v: float | None) -> str:
     return "-" if v is None else f"{v:.3f}"
 
@@ -64,27 +68,28 @@ class Terminal:
     def started(self, run_id: int, resumed: bool) -> None:
         """The opening line: which run, new or resumed, and what it evolves."""
         self._run = run_id
+        self.say(self._run_line(run_id, resumed))
+
+    def _run_line(self, run_id: int, resumed: bool) -> str:
         s = self.lab.snapshot()
         done = f", {s.generation} of {s.generations_target} generations complete" if resumed else ""
-        self.say(f"{'resumed' if resumed else 'new'} run {run_id}{done}: body {s.body}, preset {s.preset},"
-                 f" variant {s.variant}, seed {s.seed}, {self.lab.workers()} workers")
+        parent = "" if s.parent_run is None or resumed else f" (from run {s.parent_run})"
+        return (f"{'resumed' if resumed else 'new'} run {run_id}{parent}{done}: body {s.body}, preset {s.preset},"
+                f" variant {s.variant}, seed {s.seed}, {_workers(self.lab.workers())}")
 
     def __call__(self, event) -> None:
         from ..lab import GenerationCompleted, RunChanged, StatusChanged
 
         if isinstance(event, GenerationCompleted):
             live, st = event.live, event.live.stats
-            if st is None:
+            if st is None or event.restored:  # a resumed run's last generation was printed when it was made
                 return
             null = self.lab.snapshot().null_fitness
             self._event_line(f"run {live.run_id} generation {live.generation}: best {st.best:.3f}  mean {st.mean:.3f}"
                              f"  null-AI {_num(null)}  {st.seconds:.1f} s")
         elif isinstance(event, RunChanged) and self._run is not None and event.run_id != self._run:
-            self._run = event.run_id  # a restart from the lab or the API: a new run
-            s = self.lab.snapshot()
-            parent = "" if s.parent_run is None else f" (from run {s.parent_run})"
-            self._event_line(f"new run {event.run_id}{parent}: body {s.body}, preset {s.preset}, variant {s.variant},"
-                             f" seed {s.seed}, {self.lab.workers()} workers")
+            self._run = event.run_id  # a restart, fork or resume from the lab or the API
+            self._event_line(self._run_line(event.run_id, event.resumed))
         elif isinstance(event, StatusChanged) and event.run.status == "finished" and event.run.id not in self._finished:
             self._finished.add(event.run.id)
             self._event_line(f"run {event.run.id} finished: {event.run.generation} generations,"

@@ -23,6 +23,7 @@ class RunChanged:
     """A run became the lab's current run (started, resumed, or replacing another)."""
 
     run_id: int
+    resumed: bool = False  # a stored run going on (start-up, the run browser, a failed switch's rollback)
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ class ProgressMoved:
 @dataclass(frozen=True)
 class GenerationCompleted:
     live: LiveGeneration
+    restored: bool = False  # the last stored generation of a run just made current, not a new one
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from evolution.settings import preset as evolution_preset
 
 from ..runs.fork import describe_fork, fork_config, fork_run
-from .body_input import parse_body_input
+from .body_input import edited_name, parse_body_input
 from .errors import Conflict, InvalidRequest, NotFound
 from .lifecycle import Lifecycle
 from .queries import stored_run
@@ -50,7 +50,11 @@ class Forks:
         s = self.s
         with s.forking:
             rec = stored_run(s.store, run_id)
-            body = parse_body_input(body_text, body_name or rec.config.body_name) if body_text is not None else None
+            body = None
+            if body_text is not None:
+                base = rec.config
+                body = parse_body_input(body_text, edited_name(body_name or base.body_name, body_text, base.body_name,
+                                                               base.body_text, (r.body for r in s.store.list_runs())))
             changed = dict(seed=seed, variant=variant, body_text=None if body is None else body.source,
                            body_name=None if body is None else body.name, preset=preset, model=model)
             try:

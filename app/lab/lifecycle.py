@@ -27,7 +27,7 @@ from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.probe import ProbeResult
 from ..runs.runner import Runner
-from .body_input import parse_body_input
+from .body_input import edited_name, parse_body_input
 from .checks import probe_run, run_config
 from .errors import Conflict, InvalidRequest
 from .events import GenerationCompleted, RunChanged
@@ -60,7 +60,7 @@ class Lifecycle:
                 if rec is None:
                     break
                 try:
-                    self.start_run(rec.id, paused=s.options.start_paused)
+                    self.start_run(rec.id, paused=s.options.start_paused, resumed=True)
                     self.resumed = True
                     return rec.id
                 except Conflict:  # another live process runs it
@@ -91,8 +91,9 @@ class Lifecycle:
         with s.lifecycle:
             cur = s.current
             old = cur.runner.config if cur is not None else None
-            name = body_name or (cur.body.name if cur else s.options.body_name)
-            text = body_text if body_text is not None else (cur.body.source if cur else s.options.body_text)
+            cur_name, cur_text = (cur.body.name, cur.body.source) if cur else (s.options.body_name, s.options.body_text)
+            text = body_text if body_text is not None else cur_text
+            name = edited_name(body_name or cur_name, text, cur_name, cur_text, (r.body for r in s.store.list_runs()))
             body = parse_body_input(text, name)
             config = run_config(body, preset or (old.preset if old else s.options.preset),
                                 variant or (old.variant if old else s.options.variant),
@@ -111,7 +112,7 @@ class Lifecycle:
                 raise InvalidRequest(f"run {run_id} cannot resume: its body does not build: {e}") from None
             checked = self.probe(cfg)  # before anything stops: a refusal leaves the current run going
             return self.switch(lambda: run_id, f"run {run_id} cannot resume", new=False, checked=checked,
-                               extend=True)
+                               extend=True, resumed=True)
 
     # ---- one run for another ------------------------------------------------------------
     def switch(self, target: Callable[[], int], why: str, new: bool, evaluator: Evaluator | None = None,
@@ -137,14 +138,14 @@ class Lifecycle:
             if new:
                 self.s.store.set_status(run_id, "failed", None)
             if cur is not None:
-                self.start_run(cur.run_id)
+                self.start_run(cur.run_id, resumed=True)
             if isinstance(e, Conflict) and not new:  # another live process runs the stored run
                 raise
             raise InvalidRequest(f"{why}: {type(e).__name__}: {e}") from None
         return run_id
 
     def start_run(self, run_id: int, paused: bool = False, checked: ProbeResult | None = None,
-                  extend: bool = False, evaluator: Evaluator | None = None) -> None:
+                  extend: bool = False, evaluator: Evaluator | None = None, resumed: bool = False) -> None:
         """Build and start the run's loop (the caller holds the lifecycle lock); a stored run
         without ``checked`` is probed first (its null-AI then never runs on a lab thread);
         ``extend``: a finished run goes on for another preset's worth of generations;
@@ -174,9 +175,9 @@ class Lifecycle:
         cur = Current(run_id, runner, evaluator, body, rec.parent_run, self._thread(runner, more))
         with s.lock:
             s.current, s.live, s.error = cur, live, None
-        s.events.publish(RunChanged(run_id))
+        s.events.publish(RunChanged(run_id, resumed))
         if live is not None:
-            s.events.publish(GenerationCompleted(live))
+            s.events.publish(GenerationCompleted(live, restored=True))
         cur.thread.start()
         push_status(s)
 

@@ -107,6 +107,8 @@ class BodyTab:
         old = lab.current_run_id
         run_id = lab.restart(body_text=text, body_name=name, keep_population=self.keep.value)
         self._loaded = text
+        name = lab.body().name  # an edit under the old name is named anew ("humanoid-edited-1")
+        self.name.value = name
         if self.keep.value:  # how many weights were carried
             self._say(f"applied: {lab.fork_message(run_id)}")
             return lab.fork_message(run_id)

@@ -24,6 +24,6 @@ def validate_body(req: BodyText, lab: Lab = Depends(get_lab)):
 def put_body(req: BodyText, lab: Lab = Depends(get_lab)):
     """Apply & restart: a new run with this body (the old run stays in the store).
     422 with line and column on error; the current run keeps running."""
-    name = req.name or lab.body().name
-    run_id = lab.restart(body_text=req.text, body_name=name, keep_population=req.keep_population)
+    run_id = lab.restart(body_text=req.text, body_name=req.name, keep_population=req.keep_population)
+    name = lab.body().name  # an edited text under the current name is named anew ("humanoid-edited-1")
     return Ack(run_id=run_id, message=lab.fork_message(run_id) if req.keep_population else f"restarted with body {name}")
