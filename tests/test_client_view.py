@@ -348,3 +348,18 @@ def test_the_list_says_what_the_persons_actions_did_to_the_generation_they_shape
     acts = [SimpleNamespace(generation=4, index=k, action="favour", applied_generation=5) for k in (1, 2, 7)]
     assert bred_after(5, acts) == "generation 5 was bred after you pressed favour on 4-1, 4-2 and 4-7"
     assert bred_after(6, acts) is None
+
+
+def test_the_page_says_what_is_on_screen_until_dismissed_and_keeps_the_colours_in_view(hub, lab):
+    """Two plain lines in the header say what the bodies are and what a person can do; *got it*
+    hides them in that tab only; the colour legend stays in the header (not only in a tab)."""
+    from app.viewer.style import LEGEND_ITEMS
+
+    a = hub.connect(FakeClient(hub.server, 1))
+    b = hub.connect(FakeClient(hub.server, 2))
+    assert a.gui.intro.visible and "What you see" in a.gui.intro.content and "favour" in a.gui.intro.content
+    click(a.gui.got_it)
+    assert not a.gui.intro.visible and not a.gui.got_it.visible
+    assert b.gui.intro.visible  # the other tab still has them
+    for name, _ in LEGEND_ITEMS:
+        assert name in a.gui.legend.content and a.gui.legend.visible

@@ -23,6 +23,7 @@ import traceback
 from sim.errors import BodyFileError
 
 from ...lab import LabError, RunSnapshot
+from ..style import LEGEND
 from .body_tab import BodyTab
 from .common import fmt
 from .graphs_tab import GraphsTab
@@ -33,6 +34,11 @@ from .showcase_tab import ShowcaseTab
 from .tree_tab import TreeTab
 
 MESSAGE_SECONDS = 20.0  # a message in the header stays this long
+INTRO = ("**What you see:** every body on the ground is one individual of the current generation,"
+         " replaying its trial in the DART physics engine; ★ marks the generation's best.  \n"
+         "**What you can do:** click a body (or its row in *Selection*), then *favour* it, *veto* it"
+         " or ask for *more like this*: the next generation is bred with your picks. *Graphs* shows"
+         " the learning, *Showcase* the best so far, *Body* the body file.")
 
 
 class LabGui:
@@ -43,6 +49,10 @@ class LabGui:
         self.progress = gui.add_progress_bar(0.0)
         self.progress_text = gui.add_markdown("waiting for the first evaluations")
         self.message = gui.add_markdown("")
+        self.intro = gui.add_markdown(INTRO)  # what is on screen and what to do, until dismissed
+        self.got_it = gui.add_button("got it", icon="check", hint="hide these two lines (this tab only)")
+        self.got_it.on_click(lambda e: self.dismiss_intro())
+        self.legend = gui.add_markdown(LEGEND)  # the colours, always in view beside the canvas
         self._expiry: dict[int, tuple[object, float]] = {}  # id(markdown) → (markdown, time it clears)
         self._eta_base: tuple[int, int, float] | None = None  # (generation, done, elapsed) of its first report
         self._shown_in_flight: int | None = None
@@ -66,6 +76,9 @@ class LabGui:
             self.showcase = ShowcaseTab(gui, self)
         with tabs.add_tab("Tree", icon="git-fork"):
             self.tree = TreeTab(gui, self)
+
+    def dismiss_intro(self) -> None:
+        self.intro.visible = self.got_it.visible = False
 
     @property
     def lab(self):

@@ -16,7 +16,7 @@ and the mode are the run's, shared by every tab.
 from __future__ import annotations
 
 from ...lab import MODES, InvalidRequest, LabError
-from ..style import LEGEND, MARK_WORDS, STANDING_WORDS
+from ..style import MARK_WORDS, STANDING_WORDS
 from . import style_measures as sm
 from .run_words import RunWords
 
@@ -148,7 +148,6 @@ class SelectionTab:
         self.breed = gui.add_button("breed from picks", icon="dna")
         self.breed.on_click(panel.control(self._breed))
         self.breed_note = gui.add_markdown("")
-        gui.add_markdown(LEGEND)
         self.sort = gui.add_dropdown("sort by", SORTS, initial_value=SORTS[0])
         self.sort.on_update(self._sorted)
         self.list_folder = gui.add_folder("individuals")
