@@ -176,6 +176,27 @@ COLOR_JS = """([name, index]) => {
   return C ? Array.from(C.slice(3 * index, 3 * index + 3)) : null;
 }"""
 
+HALO_JS = """([name, track]) => {
+  // How far (m) the selection's outline in mesh `name` ('/lab/halo/box' for '/lab/box') lies
+  // from track `track`'s segments in the same frame: null without an outline.
+  const tree = window.__viserSceneTree.getState();
+  const halo = tree['/lab/halo/' + name.split('/').pop()], body = tree[name];
+  if (!halo || !halo.message || !body || !body.message) return null;
+  const f = (P) => P instanceof Float32Array ? P : new Float32Array(P.buffer, P.byteOffset, P.byteLength / 4);
+  const H = f(halo.message.props.batched_positions), B = f(body.message.props.batched_positions);
+  const n = H.length / 3;
+  let worst = 0;
+  for (let j = 0; j < n; j++)
+    for (let a = 0; a < 3; a++) worst = Math.max(worst, Math.abs(H[3 * j + a] - B[3 * (track * n + j) + a]));
+  return worst;
+}"""
+
+def outlined(page, track: int, mesh: str = "/lab/box") -> bool:
+    """Whether the page draws the selection's outline around track ``track`` (same frame)."""
+    worst = page.evaluate(HALO_JS, [mesh, track])
+    return worst is not None and worst < 1e-6
+
+
 INSTANCES_JS = """(name) => {
   const node = window.__viserSceneTree && window.__viserSceneTree.getState()[name];
   if (!node || !node.message) return 0;

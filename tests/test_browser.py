@@ -15,9 +15,10 @@ import re
 
 import pytest
 
-from app.viewer.style import MARK_COLORS, lighten
+from app.viewer.style import MARK_COLORS
 from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
-                             dismiss_notifications, field, chromium, open_lab, open_tab, region_stats, wait_until)
+                             dismiss_notifications, field, chromium, open_lab, open_tab, outlined, region_stats,
+                             wait_until)
 from support import scaled
 
 browser = pytest.mark.browser
@@ -121,9 +122,11 @@ def test_click_an_individual_and_favour_it(lab, page):
         return ind if ind["mark"] == "favour" and "favour" in ind["actions"] else None
 
     wait_until(stored, 15, what="the favour mark in the API")
-    favoured = list(lighten(MARK_COLORS["favour"]))  # selected and favoured (labels stay short)
+    favoured = list(MARK_COLORS["favour"])  # favoured, in its own colour, and outlined: it is selected
     wait_until(lambda: page.evaluate(COLOR_JS, ["/lab/box", k * SMALL_SEGMENTS]) == favoured, 10,
                what="the favoured colour in the scene")
+    wait_until(lambda: outlined(page, k), 10,
+               what=f"the selection's outline around body {k}")
     page.get_by_text(f"generation {g}, #{k}: favour").first.wait_for(timeout=scaled(10) * 1000)  # the history
 
 
@@ -319,7 +322,9 @@ def test_quadruped_population_uses_sphere_and_capsule_meshes(tmp_path):
         before = tuple(tab.colors[0])
         view._on_pick(0)
         mesh = view.stage._meshes[0][1]
-        assert view.selected == 0 and tuple(mesh.batched_colors[0]) == lighten(before)
+        assert view.selected == 0 and tuple(mesh.batched_colors[0]) == before and view.stage.halo_track == 0
+        for (g, h), (_, outline) in zip(view.stage._meshes, view.stage._halo):  # it replays with body 0
+            np.testing.assert_array_equal(outline.batched_positions, h.batched_positions[:len(g.segments)])
         assert tuple(tab.colors[0]) == before  # the shared tableau is not changed by one viewer's selection
     finally:
         lab.shutdown()

@@ -12,7 +12,7 @@ import re
 
 import pytest
 
-from app.viewer.style import MARK_COLORS, lighten
+from app.viewer.style import MARK_COLORS
 from browser_support import COLOR_JS, INSTANCES_JS, LABELS_JS, LabServer, chromium, open_lab, open_tab, wait_until
 
 pytestmark = pytest.mark.browser
@@ -65,7 +65,7 @@ def test_more_like_this_marks_the_body_and_the_standing_line_names_it(lab, page)
         .wait_for(timeout=SLOW_MS)
     page.get_by_role("button", name=re.compile(rf"^#{i} · family {i} · .* · favoured · more like this$")).first \
         .wait_for(timeout=SLOW_MS)
-    want = list(lighten(MARK_COLORS["favour"]))  # favoured, drawn lighter: it is selected
+    want = list(MARK_COLORS["favour"])  # favoured, in its own colour (the selection is an outline)
     wait_until(lambda: page.evaluate(COLOR_JS, ["/lab/box", i * SMALL_SEGMENTS]) == want, SLOW,
                what=f"body {i} drawn favoured")
     assert lab.run()["standing"] == [f"{g}-{i}"]

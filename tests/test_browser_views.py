@@ -12,7 +12,7 @@ import re
 
 import pytest
 
-from browser_support import (scaled, COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
+from browser_support import (scaled, COLOR_JS, HALO_JS, INSTANCES_JS, outlined, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
                              chromium, open_lab, open_tab, wait_until)
 
 pytestmark = pytest.mark.browser
@@ -79,7 +79,9 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
     plain_body = [color(i) for i in range(n)]
     _row(page, 2).click()
     _selected_text(page, 2, g).wait_for(timeout=scaled(10) * 1000)
-    wait_until(lambda: color(2) != plain_body[2], 10, what="body 2 drawn selected (lighter)")
+    wait_until(lambda: outlined(page, 2), 10,
+               what="body 2 outlined as selected")
+    assert color(2) == plain_body[2]  # in its own colour
     plain = page.evaluate(ROW_COLOR_JS, "#0 · family 0 ")
     wait_until(lambda: page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") != plain, 10,
                what="the selected row in its colour")
@@ -97,6 +99,7 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
             return False
 
     wait_until(click_body, 30, 0.2, f"a canvas click to select #{k}")
+    wait_until(lambda: outlined(page, k), 10, what=f"body {k} outlined")
     wait_until(lambda: page.evaluate(ROW_COLOR_JS, f"#{k} · family {k} ") != page.evaluate(
         ROW_COLOR_JS, "#0 · family 0 "), 10, what=f"row {k} coloured")
     wait_until(lambda: page.evaluate(ROW_COLOR_JS, "#2 · family 2 ") == plain, 10, what="the old row plain again")
@@ -110,7 +113,8 @@ def test_a_row_selects_the_body_and_a_body_selects_the_row(lab, page):
             return False
 
     wait_until(click_ground, 20, 0.2, "a click on empty space to deselect")
-    wait_until(lambda: [color(i) for i in range(n)] == plain_body, 10, what="no body drawn selected")
+    wait_until(lambda: page.evaluate(HALO_JS, ["/lab/box", 0]) is None, 10, what="no body outlined")
+    assert [color(i) for i in range(n)] == plain_body
     assert not page.errors, page.errors
 
 

@@ -7,7 +7,7 @@ from itertools import combinations
 
 import numpy as np
 
-from app.viewer.style import ELITE_COLOR, GROUND_COLOR, MARK_COLORS, OUTCOME_COLORS
+from app.viewer.style import ELITE_COLOR, GROUND_COLOR, HALO_COLOR, MARK_COLORS, OUTCOME_COLORS
 
 LEAST = 40.0
 
@@ -29,7 +29,8 @@ def test_cielab_of_known_colours():
 
 def test_every_two_colours_a_person_must_tell_apart_differ():
     colours = {**{f"outcome {k}": v for k, v in OUTCOME_COLORS.items()}, "elite": ELITE_COLOR,
-               **{f"mark {k}": v for k, v in MARK_COLORS.items()}, "ground": GROUND_COLOR}
+               **{f"mark {k}": v for k, v in MARK_COLORS.items()}, "ground": GROUND_COLOR,
+               "selection outline": HALO_COLOR}
     close = [(a, b, round(float(np.linalg.norm(cielab(ca) - cielab(cb))), 1))
              for (a, ca), (b, cb) in combinations(colours.items(), 2)
              if np.linalg.norm(cielab(ca) - cielab(cb)) < LEAST]

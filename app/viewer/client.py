@@ -147,24 +147,26 @@ class ClientView:
 
     # ---- the stage ------------------------------------------------------------------------------------
     def _looks(self, tab):
-        """(colours, labels) of ``tab`` as this viewer sees it (its selection), or (None, None)."""
+        """(colours, labels, the selected track) of ``tab`` as this viewer sees it, or
+        (None, None, None) for a tableau that is not the current population."""
         live = self.hub.live
         if tab is None or tab.kind != "population" or live is None or live.run_id != tab.run_id \
                 or live.generation != tab.generation:
-            return None, None
+            return None, None, None
         sel = self.selected if self.selected_generation == live.generation else None
-        return tableaux.population_looks(live, tab, sel)
+        return (*tableaux.population_looks(live, tab), sel)
 
     def _recolor(self) -> None:
         tab = self.stage.tableau
-        colors, labels = self._looks(tab)
+        colors, labels, sel = self._looks(tab)
         if colors is not None:
             self.stage.set_colors(colors)
             self.stage.set_labels(labels)
+            self.stage.set_halo(sel)
 
     def _show(self, tab, frame: bool) -> None:
-        colors, labels = self._looks(tab)
-        self.stage.show(tab, colors, labels)
+        colors, labels, sel = self._looks(tab)
+        self.stage.show(tab, colors, labels, sel)
         if frame:
             self.frame(tab)
         self.gui.show_view(self.view)

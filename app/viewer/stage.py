@@ -8,8 +8,11 @@ assignment per batched mesh. Clicking a body reports it (viser 1.1.1 gives the b
 mesh's ``instance_index``; instance // segments-in-that-mesh is the track).
 
 Each browser tab has its own stage on its own ``client.scene``: the
-tableau it shows is shared (built once per generation), its colours and labels (the
-selection) are the stage's own. :meth:`Stage.hit` tells which track a ray from the camera
+tableau it shows is shared (built once per generation), its colours, labels and the
+selection's outline are the stage's own. The outline (:meth:`Stage.set_halo`) is the
+selected track's segments drawn again, each grown by :data:`HALO_MARGIN` on every side,
+back faces only, in :data:`~app.viewer.style.HALO_COLOR`: a rim around the body that keeps
+its own colour, replayed with it. :meth:`Stage.hit` tells which track a ray from the camera
 meets, so a click on empty ground can be told from a click on a body.
 """
 
@@ -23,7 +26,9 @@ import numpy as np
 from .meshes import ShapeGroup, shape_groups, signature
 from .framing import LABEL_SCALE
 from .tableaux import Tableau, stack_tracks
-from .style import GROUND_COLOR
+from .style import GROUND_COLOR, HALO_COLOR
+
+HALO_MARGIN = 0.025  # m the selection's outline stands out of each segment's surface
 
 
 class Stage:
@@ -38,6 +43,8 @@ class Stage:
         self.on_pick = on_pick  # fn(track_index, client)
         self._lock = threading.RLock()
         self._meshes: list[tuple[ShapeGroup, object]] = []
+        self._halo: list[tuple[ShapeGroup, object]] = []  # the selected track's outline, one mesh per group
+        self._halo_track: int | None = None
         self._labels: list = []
         self._label_scale = LABEL_SCALE  # viser's font_screen_scale of the tableau's labels
         self._sig = None
@@ -86,9 +93,11 @@ class Stage:
         quat = np.ascontiguousarray(sub[..., 3:].reshape(f, -1, 4))
         return pos, quat
 
-    def show(self, tab: Tableau, colors: np.ndarray | None = None, labels: list | None = None) -> None:
-        """Put ``tab`` on the stage with its own colours and labels, or the given ones (a
-        tableau may be shown by several stages: it is never modified here)."""
+    def show(self, tab: Tableau, colors: np.ndarray | None = None, labels: list | None = None,
+             halo: int | None = None) -> None:
+        """Put ``tab`` on the stage with its own colours and labels, or the given ones, and
+        track ``halo`` outlined (a tableau may be shown by several stages: it is never
+        modified here)."""
         groups = shape_groups(tab.geometry)
         n = len(tab.frames)
         stacked = stack_tracks(tab.frames, tab.offsets)
@@ -111,6 +120,7 @@ class Stage:
             self._set_colors(tab.colors if colors is None else colors)
             self._label_scale = float(tab.info.get("label_scale", LABEL_SCALE))
             self._set_labels(tab.labels if labels is None else labels)
+            self.set_halo(halo)
             lo, hi = tab.bounds
             c = (lo + hi) / 2.0
             self.ground.position = (float(c[0]), float(c[1]), 0.0)
@@ -125,6 +135,34 @@ class Stage:
     def set_colors(self, colors: np.ndarray) -> None:
         with self._lock:
             self._set_colors(colors)
+
+    @property
+    def halo_track(self) -> int | None:
+        """The track outlined as selected, or None."""
+        return self._halo_track
+
+    def set_halo(self, track: int | None) -> None:
+        """Outline track ``track`` of the tableau shown (None: no outline)."""
+        with self._lock:
+            for _, h in self._halo:
+                h.remove()
+            self._halo, self._halo_track = [], None
+            if track is None or not self._meshes or not 0 <= track < len(self.tableau.frames):
+                return
+            self._halo_track = track
+            k = max(self._last_k, 0)
+            for (g, _), pos, quat in zip(self._meshes, self._pos, self._quat):
+                n = len(g.segments)
+                sizes = g.scales if g.scales is not None else np.ptp(g.vertices, axis=0)[None, :].repeat(n, 0)
+                base = np.ones((n, 3), np.float32) if g.scales is None else np.asarray(g.scales, np.float32)
+                grow = base * (np.asarray(sizes, np.float32) + 2 * HALO_MARGIN) / np.maximum(sizes, 1e-6)
+                sl = slice(track * n, (track + 1) * n)
+                h = self.scene.add_batched_meshes_simple(
+                    f"/lab/halo/{g.key}", g.vertices, g.faces, batched_wxyzs=quat[k % len(quat)][sl],
+                    batched_positions=pos[k % len(pos)][sl], batched_scales=grow.astype(np.float32),
+                    batched_colors=HALO_COLOR, flat_shading=True, side="back", lod="off",
+                    cast_shadow=False, receive_shadow=False)
+                self._halo.append((g, h))
 
     def _set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
         while len(self._labels) > len(labels):
@@ -179,6 +217,11 @@ class Stage:
                 for (g, h), pos, quat in zip(self._meshes, self._pos, self._quat):
                     h.batched_positions = pos[k]
                     h.batched_wxyzs = quat[k]
+                if self._halo_track is not None:
+                    for ((g, h), pos, quat) in zip(self._halo, self._pos, self._quat):
+                        sl = slice(self._halo_track * len(g.segments), (self._halo_track + 1) * len(g.segments))
+                        h.batched_positions = pos[k][sl]
+                        h.batched_wxyzs = quat[k][sl]
             return True
 
     @property
@@ -191,5 +234,7 @@ class Stage:
                 h.remove()
             for h in self._labels:
                 h.remove()
-            self._meshes, self._labels, self._sig = [], [], None
+            for _, h in self._halo:
+                h.remove()
+            self._meshes, self._labels, self._sig, self._halo, self._halo_track = [], [], None, [], None
             self.ground.remove()

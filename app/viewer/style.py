@@ -1,7 +1,9 @@
 """How the lab draws and names individuals: outcome, elite and mark colours, the legend.
 
-The colours are told apart: every two of the outcomes, the elite, the marks and the ground
-plane differ by at least 40 in CIELAB (ΔE*ab; ``tests/test_colors.py``)."""
+The colours are told apart: every two of the outcomes, the elite, the marks, the selection's
+outline and the ground plane differ by at least 40 in CIELAB (ΔE*ab; ``tests/test_colors.py``).
+A selected body keeps its own colour (a lighter shade made a blue body look grey): it is
+drawn inside an outline of :data:`HALO_COLOR` (:meth:`app.viewer.stage.Stage.set_halo`)."""
 
 from __future__ import annotations
 
@@ -22,22 +24,23 @@ GROUND_COLOR = (236, 239, 241)  # the stage's ground plane
 NULL_COLOR = (150, 150, 150)
 MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.strategies.breeding.MARKS
 STANDING_WORDS = {"more": "more like", "less": "less like"}  # the standing preferences (docs/design.md §7, §10)
+HALO_COLOR = (0, 230, 230)  # the outline around the selected body: a cyan no outcome or mark uses
 PAIR_COLORS = ((40, 110, 220), (200, 60, 150))  # "A" (blue) and "B" (magenta) of a pairwise question
 LEGEND_ITEMS = (tuple(OUTCOME_COLORS.items()) + (("elite (best fitness)", ELITE_COLOR),)
                 + tuple((MARK_WORDS[m], c) for m, c in MARK_COLORS.items()))
 LEGEND = (" · ".join(f'<span style="color:rgb{c}">■</span> {name}' for name, c in LEGEND_ITEMS)
-          + " · lighter = selected")
+          + f' · <span style="color:rgb{HALO_COLOR}">□</span> selected (outlined)')
 
 
 def lighten(c, amount: float = 0.5) -> tuple[int, int, int]:
     return tuple(int(round(v + (255 - v) * amount)) for v in c)
 
 
-def individual_color(outcome: str, elite: bool, mark: str | None, selected: bool) -> tuple[int, int, int]:
-    """Outcome as base colour, the elite gold, a human mark overriding both; lighter when selected."""
+def individual_color(outcome: str, elite: bool, mark: str | None) -> tuple[int, int, int]:
+    """Outcome as base colour, the elite gold, a human mark overriding both."""
     c = OUTCOME_COLORS.get(outcome, NEUTRAL_COLOR)
     if elite:
         c = ELITE_COLOR
     if mark in MARK_COLORS:
         c = MARK_COLORS[mark]
-    return lighten(c) if selected else c
+    return c

@@ -173,7 +173,7 @@ def spacing(lo: np.ndarray, hi: np.ndarray) -> tuple[float, float]:
     return 2.0 * size[0], size[1] + max(0.08 * height, 0.08)
 
 
-def population(live, physics, selected: int | None = None) -> Tableau:
+def population(live, physics) -> Tableau:
     """The heads of ``live`` (a LiveGeneration) in a grid, coloured and labelled."""
     geometry = segment_geometry(live.body, physics)
     recorded = [h.evaluation.frames if h.evaluation is not None else None for h in live.heads]
@@ -202,12 +202,12 @@ def population(live, physics, selected: int | None = None) -> Tableau:
                   {"top": float(hi[2]), "center": (lo + hi) / 2.0, "columns": cols, "elevation": elevation,
                    "short_labels": short},
                   np.stack([offsets + lo, offsets + hi], axis=1))
-    tab.colors, tab.labels = population_looks(live, tab, selected)
+    tab.colors, tab.labels = population_looks(live, tab)
     return tab
 
 
-def population_looks(live, tab: Tableau, selected: int | None) -> tuple[np.ndarray, list]:
-    """Colours (outcome, elite, human mark, lighter when selected) and short labels."""
+def population_looks(live, tab: Tableau) -> tuple[np.ndarray, list]:
+    """Colours (outcome, elite, human mark) and short labels."""
     elite = live.elite_index
     colors, labels = [], []
     c = tab.info["center"]
@@ -216,7 +216,7 @@ def population_looks(live, tab: Tableau, selected: int | None) -> tuple[np.ndarr
         ev = h.evaluation
         mark = live.marks[i] if i < len(live.marks) else None
         outcome = ev.outcome.value if ev is not None else "failed"
-        colors.append(individual_color(outcome, i == elite, mark, i == selected))
+        colors.append(individual_color(outcome, i == elite, mark))
         fitness = None if tab.info.get("short_labels") else h.fitness
         labels.append((label_text(i, fitness, i == elite), tab.offsets[i] + np.array([c[0], c[1], lift])))
     return np.array(colors, np.uint8), labels
