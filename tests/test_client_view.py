@@ -24,7 +24,7 @@ from app.runs.store import Store
 from app.viewer import client as client_module
 from app.viewer import tableaux
 from app.viewer.gui import MESSAGE_SECONDS, eta_seconds, generations_text
-from app.viewer.style import MARK_COLORS, lighten
+from app.viewer.style import MARK_COLORS
 from app.viewer.view import LabView
 from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
@@ -183,8 +183,8 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     assert a.view == b.view == "population" and a.stage.tableau is b.stage.tableau is hub.population
     a.select(1)
     assert a.selected == 1 and b.selected is None
-    assert color_of(a.stage, 1) != color_of(b.stage, 1)  # a's selection is drawn in a's scene only
-    assert color_of(a.stage, 0) == color_of(b.stage, 0)
+    assert a.stage.halo_track == 1 and b.stage.halo_track is None  # a's selection is outlined in a's scene only
+    assert color_of(a.stage, 1) == color_of(b.stage, 1)  # in its own colour
     a.preview(SMALL)
     assert a.view == "preview" and b.view == "population" and b.stage.tableau is hub.population
     a.say("only for a")
@@ -197,7 +197,7 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
     assert "favoured" in b.mark_selected("favour")
     lab.flush_events()
     favoured = MARK_COLORS["favour"]
-    assert hub.live.marks[2] == "favour" and color_of(b.stage, 2) == lighten(favoured)  # b's own selection
+    assert hub.live.marks[2] == "favour" and color_of(b.stage, 2) == favoured and b.stage.halo_track == 2
     assert "generation 0, #2: favour" in a.gui.selection.history.content
     a.back_to_population()
     assert a.view == "population" and color_of(a.stage, 2) == favoured
@@ -323,7 +323,8 @@ def test_the_selection_survives_a_new_generation_and_a_mark_lands_on_what_was_se
     assert hub.live.generation == 1 and v.selected == 2 and v.selected_generation == 0
     assert "#2** of generation 0 — an earlier generation" in v.gui.selection.selected.content
     assert f"{picked.fitness:.4f}" in v.gui.selection.selected.content
-    assert color_of(v.stage, 2) == tuple(tableaux.population_looks(hub.live, v.stage.tableau, None)[0][2])
+    assert color_of(v.stage, 2) == tuple(tableaux.population_looks(hub.live, v.stage.tableau)[0][2])
+    assert v.stage.halo_track is None  # the new generation's #2 is not outlined: it is not the one selected
     said = v.mark_selected("favour")
     assert said.startswith("favoured #2 of generation 0 (an earlier generation)"), said
     acts = lab.actions(lab.current_run_id)
@@ -342,6 +343,13 @@ def test_the_list_says_what_the_persons_actions_did_to_the_generation_they_shape
     one_generation(lab)
     head = v.gui.selection.list_head.content
     assert "generation 1 was bred after you pressed favour on 0-0 and 0-1, veto on 0-3" in head, head
+    labels = [b.label for b in v.gui.selection.rows]
+    origins = [h.origin for h in hub.live.heads]
+    assert all(" · picked · " not in x and " · human-elite · " not in x for x in labels), labels
+    assert sum(" · your pick · " in x for x in labels) == origins.count("picked"), (labels, origins)
+    from app.viewer.gui.selection_tab import origin_words
+    assert origin_words("sample", True) == "sampled after your picks" and origin_words("sample", False) == "sample"
+    assert origin_words("human-elite", False) == "copy of your elite" and origin_words("child", True) == "child"
     one_generation(lab)
     assert "bred after you" not in v.gui.selection.list_head.content
     from app.viewer.gui.selection_tab import bred_after

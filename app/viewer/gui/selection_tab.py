@@ -29,18 +29,31 @@ ANSWERS = (("A is better", "A"), ("B is better", "B"), ("same", "same"))
 ROW_COLOR, ROW_PLAIN = "blue", "gray"  # the selected row, the others
 
 
+ORIGIN_WORDS = {"picked": "your pick", "human-elite": "copy of your elite"}  # origins a person's action made
+
+
+def origin_words(origin: str, shaped: bool) -> str:
+    """A head's origin in a person's words: what their action made ("your pick", "copy of
+    your elite"); a CMA-ES sample of a generation bred after their actions (``shaped``) is
+    "sampled after your picks" (the list's heading names them)."""
+    if origin == "sample" and shaped:
+        return "sampled after your picks"
+    return ORIGIN_WORDS.get(origin, origin)
+
+
 def row_text(i: int, head, mark: str | None, elite: bool, sort: str = "index", standing: str | None = None,
-             families: bool = True) -> str:
+             families: bool = True, shaped: bool = False) -> str:
     """One row of the list (also the button's label, which tests click by); sorted by a style
     measure, the row shows its value after the fitness; ``standing``: "more" / "less" like it;
     ``families``: the run's model has families (#i is the head of family i), else the row
-    names no family (the GA's and CMA-ES' individuals, docs/design.md §6)."""
+    names no family (the GA's and CMA-ES' individuals, docs/design.md §6); ``shaped``: the
+    generation was bred after the person's actions (:func:`origin_words`)."""
     ev = head.evaluation
     outcome = ev.outcome.value if ev is not None else "failed"
     key = sm.SORT_LABELS.get(sort)
     shown = "" if key is None else f" · {sm.text(key, sm.as_dict(ev.style) if ev is not None else None)}"
     family = f"family {i} · " if families else ""
-    return (f"#{i} · {family}{head.fitness:.3f}{shown} · {outcome} · {head.origin}"
+    return (f"#{i} · {family}{head.fitness:.3f}{shown} · {outcome} · {origin_words(head.origin, shaped)}"
             + (" · elite" if elite else "") + f" · {MARK_WORDS.get(mark, 'no mark') if mark else 'no mark'}"
             + (f" · {STANDING_WORDS[standing]} this" if standing in STANDING_WORDS else ""))
 
@@ -291,7 +304,7 @@ class SelectionTab:
         for b, i in zip(self.rows, self.order):
             mark = live.marks[i] if i < len(live.marks) else None
             b.label = row_text(i, heads[i], mark, i == elite, sort, self.kinds.get(f"{live.generation}-{i}"),
-                               words.families)
+                               words.families, self.shaped is not None)
         self._color_rows()
 
     def words(self, run_id: int) -> RunWords:
@@ -324,7 +337,7 @@ class SelectionTab:
             self.selected.content = (
                 f"selected: **#{i}** of generation {v.selected_generation} — an earlier generation, off the"
                 f" stage; a mark given now still applies to it, at the next breeding  \n"
-                + (f"fitness {h.fitness:.4f} · {ev.outcome.value if ev else '?'} · origin {h.origin}"
+                + (f"fitness {h.fitness:.4f} · {ev.outcome.value if ev else '?'} · origin {origin_words(h.origin, False)}"
                    if h is not None else ""))
             return
         mark = live.marks[i] if i < len(live.marks) else None
@@ -333,7 +346,7 @@ class SelectionTab:
         self.selected.content = (
             f"selected: **#{i}** of generation {live.generation}" + (" (elite)" if elite else "") + "  \n"
             f"fitness {h.fitness:.4f} · {ev.outcome.value if ev else '?'} · {ev.steps if ev else '?'} steps ·"
-            f" origin {h.origin} · mark: {MARK_WORDS.get(mark, 'none') if mark else 'none'}"
+            f" origin {origin_words(h.origin, self.shaped is not None)} · mark: {MARK_WORDS.get(mark, 'none') if mark else 'none'}"
             + (f" · {STANDING_WORDS[standing]} this" if standing else ""))
 
     def show_history(self) -> None:
