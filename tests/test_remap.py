@@ -8,7 +8,8 @@ import pytest
 from evolution.controllers.neural import NeuralController
 from evolution.controllers.network import unpack
 from evolution.controllers.output import NODES_PER_JOINT
-from evolution.remap.network import REMAPPABLE_VARIANTS, input_elements, joint_key, plan_remap, remap_genome, remap_population
+from evolution.remap.plan import REMAPPABLE_VARIANTS, plan_remap as plan_any
+from evolution.remap.network import NETWORK_VARIANTS, input_elements, joint_key, plan_remap, remap_genome, remap_population
 from evolution.settings import ANIMATION_VARIANTS, VARIANTS, ControllerSettings
 from evolution.controllers.inputs import Variant
 from sim.episode import Episode
@@ -57,17 +58,21 @@ def genome_for(body, variant, seed=0):
     return NeuralController(body, variant).random_genome(np.random.default_rng(seed))
 
 
-def test_every_variant_is_either_remapped_or_refused():
-    assert set(REMAPPABLE_VARIANTS) | set(ANIMATION_VARIANTS) == set(VARIANTS)
-    assert not set(REMAPPABLE_VARIANTS) & set(ANIMATION_VARIANTS)
+def test_every_variant_is_remapped():
+    assert set(REMAPPABLE_VARIANTS) == set(VARIANTS)
+    assert set(NETWORK_VARIANTS) | set(ANIMATION_VARIANTS) == set(VARIANTS)
+    assert not set(NETWORK_VARIANTS) & set(ANIMATION_VARIANTS)
 
 
 @pytest.mark.parametrize("variant", ANIMATION_VARIANTS)
-def test_the_animation_variants_are_refused_with_a_clear_message(variant):
-    with pytest.raises(ValueError, match=f"cannot remap variant '{variant}' genomes: only the thesis"):
+def test_the_animation_variants_remap_onto_a_body_but_not_onto_a_network_variant(variant):
+    assert plan_any(HUMANOID, NECK, variant).summary()["unit"] == "genes"  # tests/test_remap_cpg.py
+    with pytest.raises(ValueError, match=f"cannot remap variant '{variant}' genomes onto variant 'sin'"):
+        plan_any(HUMANOID, NECK, variant, new_variant="sin")
+    with pytest.raises(ValueError, match=f"cannot remap variant 'quant-joint' genomes onto variant '{variant}'"):
+        plan_any(HUMANOID, HUMANOID, "quant-joint", new_variant=variant)
+    with pytest.raises(ValueError, match=f"cannot remap variant '{variant}' genomes as a network"):
         plan_remap(HUMANOID, NECK, variant)
-    with pytest.raises(ValueError, match=f"cannot remap variant '{variant}'"):
-        plan_remap(HUMANOID, HUMANOID, "quant-joint", new_variant=variant)
 
 
 def test_the_edited_bodies_are_what_the_tests_say():
@@ -77,7 +82,7 @@ def test_the_edited_bodies_are_what_the_tests_say():
     assert all(j.child != 14 for j in HANDLESS.joints)
 
 
-@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
+@pytest.mark.parametrize("variant", NETWORK_VARIANTS)
 def test_identical_bodies_give_the_identical_genome(variant):
     g = genome_for(HUMANOID, variant)
     r = remap_genome(g, HUMANOID, HUMANOID, variant)
@@ -85,7 +90,7 @@ def test_identical_bodies_give_the_identical_genome(variant):
     assert np.array_equal(r.genome, g) and r.genome is not g
 
 
-@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
+@pytest.mark.parametrize("variant", NETWORK_VARIANTS)
 def test_a_geometry_only_edit_carries_every_weight(variant):
     g = genome_for(HUMANOID, variant, 1)
     plan = plan_remap(HUMANOID, NECK, variant)
@@ -95,7 +100,7 @@ def test_a_geometry_only_edit_carries_every_weight(variant):
     assert np.array_equal(r.genome, g)
 
 
-@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
+@pytest.mark.parametrize("variant", NETWORK_VARIANTS)
 def test_removing_a_hand_carries_every_weight_of_what_remains(variant):
     g = genome_for(HUMANOID, variant, 2)
     plan = plan_remap(HUMANOID, HANDLESS, variant)
@@ -178,7 +183,7 @@ def test_shared_inputs_mean_the_same_in_both_bodies(variant):
     assert len({round(float(x), 12) for x in new.values()}) > 10
 
 
-@pytest.mark.parametrize("variant", REMAPPABLE_VARIANTS)
+@pytest.mark.parametrize("variant", NETWORK_VARIANTS)
 def test_a_remapped_genome_drives_the_new_body(variant):
     physics = PhysicsSettings(episode_steps=20)
     g = genome_for(HUMANOID, variant, 4)

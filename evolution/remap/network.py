@@ -1,5 +1,7 @@
 """Body edits that keep what was learned: map a genome from one body's network onto another's.
 
+(The cpg and hybrid genomes: :mod:`evolution.remap.cpg`; every variant: :mod:`evolution.remap.plan`.)
+
 The network (§7.2.4, :mod:`evolution.controllers.network`) is input → hidden → 27 output nodes per joint
 (§7.2.3). Its genome is [W1 | b1 | W2 | b2]. After a body edit, each weight is either tied to
 body elements that exist in both bodies, and keeps its value, or it is new and starts from
@@ -44,12 +46,12 @@ from evolution.settings import THESIS_VARIANTS, ControllerSettings
 from sim.body import Body, JointType
 from sim.settings import PhysicsSettings
 
-__all__ = ["REMAPPABLE_VARIANTS", "GenomeMap", "Remapped", "plan_remap", "remap_genome", "remap_population",
+__all__ = ["NETWORK_VARIANTS", "GenomeMap", "Remapped", "plan_remap", "remap_genome", "remap_population",
            "input_elements", "network_shape", "normal_init"]
 
-#: The variants whose genome is the thesis network alone (§7.2.4); ``cpg`` and ``hybrid``
-#: carry per-leg gait genes (evolution.controllers.cpg) that this module does not map.
-REMAPPABLE_VARIANTS = THESIS_VARIANTS
+#: The variants whose genome is the thesis network alone (§7.2.4), mapped here; ``cpg`` and
+#: ``hybrid`` (gait genes, §8.6.4) are mapped by :mod:`evolution.remap.cpg`.
+NETWORK_VARIANTS = THESIS_VARIANTS
 #: Input parts that belong to no body element (the same input for every body).
 BODY_FREE_PARTS = ("sin stimulus",)
 #: Parts with one element per non-base segment, tree order (the vector variants).
@@ -210,12 +212,12 @@ def plan_remap(old_body: Body, new_body: Body, variant: str, settings: Controlle
     ``new_variant`` (a fork with another variant): the hidden and output layers are the same
     for every variant (§7.2.4), so b1, W2 and b2 carry over; of W1 only the columns of
     inputs both variants have with the same encoding (the previous output of two plain, or
-    of two qualitative, recurrent variants) carry, the rest is new."""
+    of two qualitative, recurrent variants) carry, the rest is new. (Any variant:
+    :func:`evolution.remap.plan.plan_remap`.)"""
     for v in (variant, new_variant or variant):
-        if v not in REMAPPABLE_VARIANTS:
-            raise ValueError(f"cannot remap variant {v!r} genomes: only the thesis' network variants "
-                             f"({', '.join(REMAPPABLE_VARIANTS)}) are mapped onto another body or variant; "
-                             f"{v!r} genomes hold body-specific gait genes (§8.6.4), start it fresh instead")
+        if v not in NETWORK_VARIANTS:
+            raise ValueError(f"cannot remap variant {v!r} genomes as a network: only the thesis' network variants"
+                             f" ({', '.join(NETWORK_VARIANTS)}) are; evolution.remap.plan maps every variant")
     settings = settings or ControllerSettings()
     physics = physics or PhysicsSettings()
     old_v = Variant(variant, old_body, physics, settings)

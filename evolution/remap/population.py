@@ -4,7 +4,8 @@ into a new run unchanged or mapped onto an edited body or another variant.
 Where nothing that decides an episode changed (body, variant, controller settings), the
 heads keep their genomes *and* their evaluations (the simulation is deterministic, docs/design.md §6,
 so re-running them would only repeat the same numbers). Otherwise every genome is remapped
-(:mod:`evolution.remap.network`: the weights of shared segments and joints keep their values) and
+(:mod:`evolution.remap.plan`; :mod:`evolution.remap.network`: the weights of shared segments and joints keep their values;
+:mod:`evolution.remap.cpg`: the gait genes of shared DOFs keep theirs, new ones are 0) and
 needs a new evaluation: even a geometry-only edit, which carries every weight, changes
 the episode. Each head's :class:`~evolution.lineage.Origin` points at the parent run's head.
 
@@ -21,7 +22,9 @@ import numpy as np
 
 from evolution.individual import Individual
 from evolution.lineage import Origin
-from evolution.remap.network import GenomeMap, Init, normal_init, plan_remap
+from evolution.remap.cpg import CpgGenomeMap
+from evolution.remap.network import GenomeMap, Init, normal_init
+from evolution.remap.plan import plan_remap
 from evolution.settings import ControllerSettings
 from sim.body import Body
 from sim.settings import PhysicsSettings
@@ -48,7 +51,7 @@ class ForkStart:
     heads: list[Individual]
     origins: list[Origin]
     reused_evaluations: int  # heads that keep their parent's evaluation
-    remap: GenomeMap | None  # the mapping when the body or the variant changed
+    remap: GenomeMap | CpgGenomeMap | None  # the mapping when the body or the variant changed
     prev_best: float | None  # the comparative early-out's reference for the fork's next generation
 
     def summary(self) -> dict:
