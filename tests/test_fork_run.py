@@ -224,7 +224,7 @@ def test_verify_run_checks_every_stored_elite(parent):
         verify_run(store, 999)
 
 
-def test_the_animation_variants_fork_unchanged_but_are_not_remapped(tmp_path):
+def test_the_animation_variants_fork_onto_an_edited_body_and_hybrid_but_not_a_network_variant(tmp_path):
     store = Store(tmp_path)
     cfg = RunConfig.from_preset("small", SMALL, "smoke", "cpg", seed=2, generations=1)
     pid = store.create_run(cfg)
@@ -233,7 +233,14 @@ def test_the_animation_variants_fork_unchanged_but_are_not_remapped(tmp_path):
     assert f.reused_evaluations == len(store.heads(pid, 0))
     drive(store, f.run_id)
     assert store.get_run(f.run_id).generations_done == 2
-    with pytest.raises(ValueError, match="cannot remap variant 'cpg'"):
+    edited = SMALL.replace("segmentDimension 0.8, 0.3, 1.6", "segmentDimension 0.8, 0.3, 1.4")
+    f = fork_run(store, pid, 0, body_text=edited, body_name="small-foot", generations=0)
+    assert f.remap["unit"] == "genes" and f.remap["new"] == 0 and "genes carried, 0 new" in f.describe()
+    assert [h.genome.tobytes() for h in store.heads(f.run_id, 0)] == [h.genome.tobytes() for h in store.heads(pid, 0)]
+    f = fork_run(store, pid, 0, variant="hybrid", generations=0)  # the network is added, silent
+    assert f.remap["carried"] == store.heads(pid, 0)[0].genome.size and f.remap["new"] > 0
+    assert all(not h.genome[f.remap["carried"]:].any() for h in store.heads(f.run_id, 0))
+    with pytest.raises(ValueError, match="cannot remap variant 'cpg' genomes onto variant 'quant-joint'"):
         fork_run(store, pid, 0, variant="quant-joint")
-    assert len(store.list_runs()) == 2  # the refused fork stored nothing
+    assert len(store.list_runs()) == 4  # the refused fork stored nothing
     store.close()

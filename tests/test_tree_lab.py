@@ -207,3 +207,29 @@ def test_the_current_runs_controls_answer_while_a_fork_is_made(client, lab, monk
     gate.set()
     t.join(60)
     assert result["view"].parent_run == parent and lab.current_run_id == result["view"].run_id
+
+
+@pytest.fixture
+def walk_lab(tmp_path):
+    store = Store(tmp_path / "walk")
+    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="walk", backend="serial",
+                                seed=3, variant="cpg", start_paused=True))
+    lab.start()
+    yield lab, store
+    lab.shutdown()
+    store.close()
+
+
+def test_keeping_the_population_under_walk_remaps_the_cpg_genes(walk_lab):
+    lab, store = walk_lab
+    with api_client(lab) as client:
+        parent = completed(client, 1)["id"]
+        r = client.put("/api/body", json={"name": "short-foot", "text": SHORT_FOOT, "keep_population": True})
+        assert r.status_code == 200, r.text
+        ack = r.json()
+        assert ack["run_id"] != parent and "genes carried, 0 new, 0 dropped" in ack["message"]
+        rec = store.get_run(ack["run_id"])
+        assert rec.config.variant == "cpg" and rec.config.evolution.model == "cmaes"
+        assert rec.fork["remap"]["unit"] == "genes" and rec.config.body_text == SHORT_FOOT
+        # a geometry edit carries every gene: the same genomes, simulated on the new body
+        assert [h.genome_key for h in store.heads(ack["run_id"], 0)] == [h.genome_key for h in store.heads(parent, 0)]

@@ -72,7 +72,7 @@ class Forks:
                 evaluator.close()
                 if isinstance(e, LookupError):
                     raise NotFound(str(e).strip("'\"")) from None
-                if isinstance(e, ValueError):  # cannot remap cpg/hybrid, CMA-ES with too few individuals ...
+                if isinstance(e, ValueError):  # cpg onto a network variant, CMA-ES with too few individuals ...
                     raise InvalidRequest(str(e)) from None
                 raise
             with s.lifecycle:

@@ -196,7 +196,7 @@ class ForkView:
     parent_generation: int
     continues_checkpoint: bool  # reproduces the parent's later generations
     reused_evaluations: int
-    remap: dict | None  # carried, new, dropped weights ... (evolution.remap.network.GenomeMap.summary)
+    remap: dict | None  # carried, new, dropped weights or cpg genes ... (GenomeMap / CpgGenomeMap .summary)
     message: str
 
 

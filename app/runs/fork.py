@@ -75,7 +75,8 @@ def describe_fork(run_id: int, parent_run: int, parent_generation: int, summary:
            f"continues the parent's checkpoint, without the parent's {later} human action{'s' * (later != 1)} and"
            f" answer{'s' * (later != 1)} from generation {parent_generation} on: its later generations differ"
            f" from the parent's" if summary.get("continues_checkpoint") else
-           f"remapped: {remap['carried']} weights carried, {remap['new']} new, {remap.get('dropped', 0)} dropped"
+           f"remapped: {remap['carried']} {remap.get('unit', 'weights')} carried, {remap['new']} new,"
+           f" {remap.get('dropped', 0)} dropped"
            if remap else f"{summary.get('reused_evaluations', 0)} evaluations kept, a fresh generator")
     return f"run {run_id}: fork of run {parent_run} at generation {parent_generation} ({how})"
 
