@@ -1,4 +1,5 @@
-"""What a genome is for a strategy: its length and initial spread; seeded RNG states.
+"""What a genome is for a strategy: its length and initial spread; seeded RNG states; a
+genome packed into text, bit-exact (a start genome in the settings).
 
 The RNG of every strategy is a ``numpy`` PCG64 Generator whose state (a JSON-able dict)
 is part of the strategy's state, hence of the run's checkpoint.
@@ -6,6 +7,7 @@ is part of the strategy's state, hence of the run's checkpoint.
 
 from __future__ import annotations
 
+import base64
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,3 +52,13 @@ def rng_from(state: dict) -> np.random.Generator:
 
 def new_rng(seed: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(seed))
+
+
+def pack_genome(genome: np.ndarray) -> str:
+    """A genome as text: its little-endian float64 bytes in base64 (bit-exact, unlike decimals)."""
+    return base64.b64encode(np.ascontiguousarray(genome, dtype="<f8").tobytes()).decode("ascii")
+
+
+def unpack_genome(text: str) -> np.ndarray:
+    """The genome :func:`pack_genome` packed."""
+    return np.frombuffer(base64.b64decode(text, validate=True), dtype="<f8").astype(np.float64)

@@ -79,7 +79,12 @@ class EvolutionSettings:
     bred in, §7.1.3) around 0, N(0, σ) per opinion: ``None`` is the variant's own — 1 for
     the thesis' variants (§6.2's N(0, 1)), :data:`evolution.controllers.cpg.CPG_INIT_SIGMA` for cpg
     and hybrid. A small value (e.g. 0.1) starts the thesis' networks near zero output:
-    near-zero desired velocities, i.e. a body that holds still and stands."""
+    near-zero desired velocities, i.e. a body that holds still and stands.
+
+    ``start`` (CMA-ES only; ``evolab run --from-genome``) is the search's mean at generation
+    0 (:func:`evolution.genome.pack_genome`: float64 bytes in base64, bit-exact), ``None`` the
+    all-zero genome; being a setting, it is stored with the run, so a resumed run starts
+    where the first one did."""
 
     model: str = "family"
     families: int = 100  # δ
@@ -93,6 +98,7 @@ class EvolutionSettings:
     generations: int = 300
     init_sigma: float | None = None
     cma_full_max: int = 400  # genome length up to which CMA-ES learns a full covariance
+    start: str | None = None  # CMA-ES' initial mean (evolution.genome.pack_genome), None: all zero
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -114,6 +120,10 @@ class EvolutionSettings:
                 and self.init_sigma > 0):
             raise ValueError(f"init_sigma must be a positive number or None, found {self.init_sigma!r}")
         _check_positive_int("cma_full_max", self.cma_full_max, 0)
+        if self.start is not None and (not isinstance(self.start, str) or self.model != "cmaes"):
+            raise ValueError(f"a start genome seeds CMA-ES' mean; model {self.model!r} has none: use model cmaes"
+                             f" (the walk preset)" if isinstance(self.start, str) else
+                             f"start must be a packed genome (a base64 string) or None, found {type(self.start).__name__}")
 
     @property
     def evaluation_budget(self) -> int:

@@ -1,20 +1,23 @@
-"""CLI commands about runs: ``run`` (headless), ``resume``, ``runs`` (the list), ``export``,
-``backup``. Each closes its store when it ends, however it ends (the WAL checkpointed: the
+"""CLI commands about runs: ``run`` (headless; ``--from-genome`` starts CMA-ES at a genome),
+``resume``, ``runs`` (the list), ``export``, ``backup``. Each closes its store when it ends, however it ends (the WAL checkpointed: the
 ``.sqlite`` file alone is then the store)."""
 
 from __future__ import annotations
 
 import json
 import sys
+from dataclasses import replace
 
 from evolution.evaluation.factory import BACKENDS
+from evolution.genome import pack_genome
 from evolution.settings import FITNESSES, MODELS, PRESETS, VARIANTS
 
 from ..runs.backup import backup
-from ..runs.bodies import load_body
+from ..runs.bodies import load_body, resolve_genome
 from ..runs.config import RunConfig
 from ..runs.errors import RunBusy, UserError
 from ..runs.export import export_genome
+from ..runs.genome_file import genome_on, read_genome_file
 from ..runs.headless import headless_runner
 from ..runs.runner import RunListener
 from ..runs.store import Store
@@ -56,6 +59,20 @@ def _drive(store: Store, run_id: int, args, generations: int | None, extra: dict
     return 0
 
 
+def from_genome(cfg: RunConfig, body, name: str) -> RunConfig:
+    """``--from-genome``: the run starts (CMA-ES' mean) at the file's genome remapped onto
+    the run's body, under the file's controller settings (they define what a gene means)."""
+    gf = read_genome_file(str(resolve_genome(name)))
+    if gf.variant != cfg.variant:
+        raise UserError(f"--from-genome {name} holds a {gf.variant!r} genome, this run is variant {cfg.variant!r}:"
+                        f" pass --variant {gf.variant}")
+    if cfg.evolution.model != "cmaes":
+        raise UserError(f"--from-genome seeds CMA-ES' mean; model {cfg.evolution.model!r} has none:"
+                        f" use --model cmaes or --preset walk")
+    genome, _ = genome_on(gf, body)
+    return replace(cfg, controller=gf.controller, evolution=replace(cfg.evolution, start=pack_genome(genome)))
+
+
 def cmd_run(args) -> int:
     body = load_body(args.body)
     try:
@@ -63,12 +80,15 @@ def cmd_run(args) -> int:
                                     args.generations, args.model, args.fitness, args.init_sigma)
     except ValueError as e:
         raise UserError(str(e)) from None
+    if args.from_genome is not None:
+        cfg = from_genome(cfg, body, args.from_genome)
     with Store(args.data) as store:
         run_id = store.create_run(cfg)
         if not args.json:
             print(f"run {run_id}: {body.name}, preset {args.preset}, variant {cfg.variant}, model"
                   f" {cfg.evolution.model}, {cfg.fitness.kind} fitness, seed {args.seed},"
-                  f" {cfg.evolution.generations} generations, backend {args.backend}", file=sys.stderr)
+                  f" {cfg.evolution.generations} generations, backend {args.backend}"
+                  + (f", from genome {args.from_genome}" if args.from_genome else ""), file=sys.stderr)
         return _drive(store, run_id, args, None)
 
 
@@ -150,6 +170,9 @@ def add_commands(sub) -> None:
                         " 0.1 starts them near zero output)")
     r.add_argument("--generations", type=int, default=None)
     r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--from-genome", default=None, metavar="FILE",
+                   help="start CMA-ES' mean at this genome file (`evolab export`; `walker`: the bundled one),"
+                        " remapped onto --body; its variant must be the run's")
     run_args(r)
     r.set_defaults(func=cmd_run)
 

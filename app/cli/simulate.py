@@ -8,7 +8,8 @@ early-out), which is exactly the value evolution recorded — the monitor never 
 the physics. An episode cut short by ``--seconds`` before the rule decided reports the
 outcome ``incomplete``. ``upright_s``, ``forward_m`` and ``gait`` (:mod:`sim.measure`)
 describe the whole simulated time. ``pushes`` ((T, DV), ...) shove the body's base
-backwards by DV m/s at T s (:meth:`sim.episode.Episode.push`).
+backwards by DV m/s at T s (:meth:`sim.episode.Episode.push`). A genome on a body other than
+its own is remapped onto it (:func:`app.runs.genome_file.genome_on`; ``remap`` in the summary).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from sim.rollout import run
 from sim.settings import PhysicsSettings
 
 from ..runs.bodies import resolve_genome
-from ..runs.genome_file import read_genome_file
+from ..runs.genome_file import genome_on, read_genome_file
 
 
 class _Frozen:
@@ -73,8 +74,10 @@ def simulate(
             "run_id": gf.run_id,
             "generation": gf.generation,
         }
-        if gf.body_text.strip() != body.source.strip():
-            meta["warning"] = "this body differs from the one the genome was evolved on"
+        genome, remap = genome_on(gf, body)
+        if remap is not None:
+            meta["warning"] = "this body differs from the one the genome was evolved on: the genome is remapped"
+            meta["remap"] = remap
     elif controller is None:
         raise UserError("choose --controller none|hold|random or --genome FILE")
     if variant not in VARIANTS:
@@ -94,12 +97,10 @@ def simulate(
     if genome_file is not None or controller == "random":
         ctl = make_controller(body, variant, physics, cs)
         if genome_file is not None:
-            if gf.genome.shape[0] != ctl.genome_length:
-                raise UserError(
-                    f"the genome has {gf.genome.shape[0]} opinions but variant {variant} on this body needs"
-                    f" {ctl.genome_length}"
-                )
-            ctl.set_genome(gf.genome)
+            if genome.shape[0] != ctl.genome_length:
+                raise UserError(f"the genome has {genome.shape[0]} opinions but variant {variant} on this body"
+                                f" needs {ctl.genome_length}")
+            ctl.set_genome(genome)
         else:
             ctl.set_genome(ctl.random_genome(np.random.default_rng(seed)))
             meta = {"controller": "random", "variant": variant, "seed": seed}

@@ -86,7 +86,8 @@ def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | No
                 model: str | None = None) -> RunConfig:
     """The fork's configuration: the parent's, with what is given replaced (a preset or a
     model takes that preset's evolution, physics and fitness, as ``evolab run`` would: a
-    preset alone brings its own model; a model alone applies to the parent's preset)."""
+    preset alone brings its own model; a model alone applies to the parent's preset). A
+    parent's start genome (``run --from-genome``) is kept only on the parent's body and variant."""
     cfg = parent
     if preset is not None or model is not None:
         fresh = RunConfig.from_preset(parent.body_name, parent.body_text, preset or parent.preset,
@@ -97,6 +98,8 @@ def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | No
         cfg = replace(cfg, body_text=body_text, body_name=body_name or parent.body_name)
     if variant is not None:
         cfg = replace(cfg, variant=variant)
+    if cfg.evolution.start is not None and (cfg.body_text, cfg.variant) != (parent.body_text, parent.variant):
+        cfg = replace(cfg, evolution=replace(cfg.evolution, start=None))  # the parent's genome: its population leads
     if seed is not None:
         cfg = replace(cfg, seed=int(seed))
     return cfg

@@ -8,6 +8,8 @@ evaluation (fitness, outcome, steps and the comparative early-out's reference
 itself as little-endian float64 bytes in base64 (``genome_b64``, ``genome_length``
 values): bit-exact, unlike decimal text. Files of format ``evolab-genome/1`` (flat body,
 variant, physics, controller and ``fitness_rule`` keys) are still read.
+:func:`genome_on` maps a file's genome onto another body (``simulate --genome`` on an edited
+body, ``run --from-genome``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,11 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
+
+from evolution.remap.plan import plan_remap
+from evolution.remap.population import same_body
+from sim.body import Body
+from sim.parser import parse_body
 
 from .config import RunConfig
 from .errors import UserError
@@ -95,3 +102,17 @@ def read_genome_file(path: str) -> GenomeFile:
                           generation=d.get("generation"), index=d.get("index"))
     except (KeyError, TypeError, ValueError) as e:
         raise UserError(f"{path}: malformed genome file ({type(e).__name__}: {e})") from None
+
+
+def genome_on(gf: GenomeFile, body: Body) -> tuple[np.ndarray, dict | None]:
+    """The file's genome on ``body``: as it is on the body it was evolved on, else remapped
+    (:func:`evolution.remap.plan.plan_remap`: shared joints keep their genes, new genes as a
+    remap of its variant makes them: 0 for cpg and hybrid) with the remap's summary."""
+    old = parse_body(gf.body_text, gf.body_name)
+    if same_body(old, body):
+        return gf.genome, None
+    try:
+        plan = plan_remap(old, body, gf.variant, gf.controller, gf.physics)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    return plan.apply(gf.genome, np.random.default_rng(0)).genome, plan.summary()

@@ -3,7 +3,8 @@
 A generation is one CMA-ES iteration: ``ask`` λ = ``families`` genomes, evaluate them,
 and — at the *next* generation's start, when the human marks on them are known — ``tell``
 their ranking. The search starts at the all-zero genome (the thesis networks' zero
-output; the cpg/hybrid ``hold``) with step size σ₀ = the variant's initial spread
+output; the cpg/hybrid ``hold``), or at ``EvolutionSettings.start`` (a genome remapped onto
+the run's body: ``evolab run --from-genome``), with step size σ₀ = the variant's initial spread
 (``EvolutionSettings.init_sigma``) and each gene's relative share of it
 (``CMA_stds``). Genomes longer than ``cma_full_max`` use the separable CMA-ES (a diagonal
 covariance, ``CMA_diagonal``: linear cost per sample; the thesis networks and the hybrid
@@ -47,7 +48,7 @@ import zlib
 
 import numpy as np
 
-from evolution.genome import GenomeSpace, new_rng, rng_from
+from evolution.genome import GenomeSpace, new_rng, rng_from, unpack_genome
 from evolution.individual import Individual
 from evolution.settings import EvolutionSettings
 from evolution.strategies.family import Generation
@@ -109,8 +110,17 @@ class CmaesStrategy:
         }
         if self.space.scale is not None:
             opts["CMA_stds"] = list(map(float, self.space.scale))
-        es = cma.CMAEvolutionStrategy(np.zeros(self.space.length), self.space.sigma, opts)
+        es = cma.CMAEvolutionStrategy(self._start(), self.space.sigma, opts)
         return self._state(es, rng)
+
+    def _start(self) -> np.ndarray:
+        """The initial mean: the settings' start genome, else all zero."""
+        if self.settings.start is None:
+            return np.zeros(self.space.length)
+        x0 = unpack_genome(self.settings.start)
+        if x0.shape != (self.space.length,):
+            raise ValueError(f"the start genome has {x0.shape[0]} genes, this run's genome {self.space.length}")
+        return x0
 
     def _state(self, es, rng) -> dict:
         for name in _WRITE_ONLY:
