@@ -91,6 +91,13 @@ def _cpg_source(old: CpgLayout, new: CpgLayout) -> tuple[np.ndarray, np.ndarray,
     source, factor = np.full(new.length, -1, dtype=np.intp), np.ones(new.length)
     source[:2] = (0, 1)  # frequency, servo gain
     old_keys, new_keys = dof_keys(old), dof_keys(new)
+    carried = _oscillator_source(old, new, old_keys, new_keys, source, factor)
+    _gain_source(old, new, old_keys, new_keys, source)
+    return source, factor, carried
+
+
+def _oscillator_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source, factor) -> int:
+    """Fill the oscillators' genes of ``source`` / ``factor``; how many took an old motion."""
     where = {k: i for i, k in enumerate(old_keys)}
     motions = dof_motions(old)
     carried = 0
@@ -105,15 +112,20 @@ def _cpg_source(old: CpgLayout, new: CpgLayout) -> tuple[np.ndarray, np.ndarray,
         for gene, slot in zip(o.genes, (0, 1, 2)[3 - len(o.genes):]):
             if m.genes[slot] >= 0:
                 source[gene], factor[gene] = m.genes[slot], m.signs[slot] * ratio
+    return carried
+
+
+def _gain_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source) -> None:
+    """Fill the reflex gains' and the turn gene's ``source``: carried where they drive a DOF
+    they drove before (a reflex that drives none in either body: an inert gene, carried too)."""
     for r in range(min(old.n_reflex, new.n_reflex)):
         was = _driven(old_keys, old.reflex_dofs, old.reflex_matrix[:, r] != 0)
         now = _driven(new_keys, new.reflex_dofs, new.reflex_matrix[:, r] != 0)
-        if was & now or not (was or now):  # the same DOFs, or none in either body (an inert gene)
+        if was & now or not (was or now):
             source[new.reflex_genes[r]] = old.reflex_genes[r]
     if old.turn_gene is not None and new.turn_gene is not None and \
             _driven(old_keys, old.turn_dofs) & _driven(new_keys, new.turn_dofs):
         source[new.turn_gene] = old.turn_gene
-    return source, factor, carried
 
 
 @dataclass(frozen=True)
