@@ -75,7 +75,8 @@ def describe_fork(run_id: int, parent_run: int, parent_generation: int, summary:
            f"continues the parent's checkpoint, without the parent's {later} human action{'s' * (later != 1)} and"
            f" answer{'s' * (later != 1)} from generation {parent_generation} on: its later generations differ"
            f" from the parent's" if summary.get("continues_checkpoint") else
-           f"remapped: {remap['carried']} weights carried, {remap['new']} new, {remap.get('dropped', 0)} dropped"
+           f"remapped: {remap['carried']} {remap.get('unit', 'weights')} carried, {remap['new']} new,"
+           f" {remap.get('dropped', 0)} dropped"
            if remap else f"{summary.get('reused_evaluations', 0)} evaluations kept, a fresh generator")
     return f"run {run_id}: fork of run {parent_run} at generation {parent_generation} ({how})"
 
@@ -85,7 +86,8 @@ def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | No
                 model: str | None = None) -> RunConfig:
     """The fork's configuration: the parent's, with what is given replaced (a preset or a
     model takes that preset's evolution, physics and fitness, as ``evolab run`` would: a
-    preset alone brings its own model; a model alone applies to the parent's preset)."""
+    preset alone brings its own model; a model alone applies to the parent's preset). A
+    parent's start genome (``run --from-genome``) is kept only on the parent's body and variant."""
     cfg = parent
     if preset is not None or model is not None:
         fresh = RunConfig.from_preset(parent.body_name, parent.body_text, preset or parent.preset,
@@ -96,6 +98,8 @@ def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | No
         cfg = replace(cfg, body_text=body_text, body_name=body_name or parent.body_name)
     if variant is not None:
         cfg = replace(cfg, variant=variant)
+    if cfg.evolution.start is not None and (cfg.body_text, cfg.variant) != (parent.body_text, parent.variant):
+        cfg = replace(cfg, evolution=replace(cfg.evolution, start=None))  # the parent's genome: its population leads
     if seed is not None:
         cfg = replace(cfg, seed=int(seed))
     return cfg
