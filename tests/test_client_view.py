@@ -371,3 +371,22 @@ def test_the_page_says_what_is_on_screen_until_dismissed_and_keeps_the_colours_i
     assert b.gui.intro.visible  # the other tab still has them
     for name, _ in LEGEND_ITEMS:
         assert name in a.gui.legend.content and a.gui.legend.visible
+
+
+def test_show_elite_says_what_it_simulates_while_it_runs_and_then_how_long_it_took(hub, lab, monkeypatch):
+    v = hub.connect(FakeClient(hub.server, 1))
+    lab.start()
+    one_generation(lab)
+    seen = []
+    real = v.showcase
+
+    def showcase(g, run_id=None):
+        seen.append(v.gui.showcase.info.content)  # what the tab says while the elite is simulated
+        return real(g, run_id)
+
+    monkeypatch.setattr(v, "showcase", showcase)
+    click(v.gui.showcase.show_elite)
+    wait_until(lambda: v.view == "showcase" and v.gui.showcase.info.content.endswith(" s)"), 120,
+               what="the showcase and its message")
+    assert seen == ["simulating generation 0's elite and the null-AI over the whole episode in DART…"]
+    assert re.search(r"\(\d+\.\d s\)$", v.gui.showcase.info.content), v.gui.showcase.info.content
