@@ -18,6 +18,31 @@ SLOW_FILES = frozenset({
     "test_elite_full.py", "test_engine.py", "test_fork_run.py", "test_hostile_api.py", "test_hostile_cli.py",
     "test_hostile_serve.py", "test_lifecycle.py", "test_ray_cluster.py", "test_replay_export.py",
     "test_serve.py", "test_signals.py", "test_steering.py", "test_store_file.py", "test_walking.py",
+    # in-process labs and viewers that run real generations, humanoid episodes through the CLI, grids of 100
+    "test_client_view.py", "test_controller.py", "test_framing.py", "test_lineage_api.py", "test_resume_run.py",
+    "test_runs_tab.py", "test_steering_view.py", "test_tree_lab.py",
+})
+#: Single tests of other files that take seconds (real humanoid episodes, evolution, child
+#: processes, property tests with many examples), measured with ``pytest --durations``.
+SLOW_TESTS = frozenset({
+    "test_cpg.py::test_amplitude_zero_reproduces_hold_exactly",
+    "test_cpg.py::test_cpg_and_hybrid_work_on_every_bundled_body",
+    "test_cpg.py::test_every_model_evolves_every_variant",
+    "test_cpg.py::test_the_hybrid_with_zero_correction_equals_cpg",
+    "test_datadir.py::test_a_killed_holder_leaves_no_stale_lock",
+    "test_datadir.py::test_a_store_a_missing_or_an_empty_file_passes",
+    "test_datadir.py::test_one_server_per_data_directory",
+    "test_encoding.py::test_batched_vectors",
+    "test_encoding.py::test_components_properties",
+    "test_encoding.py::test_spatial_properties",
+    "test_measure.py::test_a_push_changes_the_whole_body_velocity_backwards_at_its_time",
+    "test_parser.py::test_arbitrary_text_only_body_file_errors",
+    "test_parser.py::test_mutated_humanoid",
+    "test_probe.py::test_a_genomes_replay_in_a_child_equals_the_in_process_episode",
+    "test_run_words.py::test_the_tabs_speak_the_current_and_the_opened_runs_model",
+    "test_store.py::test_a_store_of_main_8c37aa8_opens_migrated_and_resumes_exactly",
+    "test_style.py::test_run_json_statistics_and_the_store_carry_every_heads_style",
+    "test_world.py::test_joint_limits_hold_when_driven_past_them",
 })
 
 
@@ -27,5 +52,6 @@ def pytest_report_header(config):
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if item.path.name in SLOW_FILES or item.get_closest_marker("browser"):
+        name = f"{item.path.name}::{item.originalname}"
+        if item.path.name in SLOW_FILES or name in SLOW_TESTS or item.get_closest_marker("browser"):
             item.add_marker(pytest.mark.slow)
