@@ -390,3 +390,30 @@ def test_show_elite_says_what_it_simulates_while_it_runs_and_then_how_long_it_to
                what="the showcase and its message")
     assert seen == ["simulating generation 0's elite and the null-AI over the whole episode in DART…"]
     assert re.search(r"\(\d+\.\d s\)$", v.gui.showcase.info.content), v.gui.showcase.info.content
+
+
+def test_a_row_clicked_as_the_next_generation_arrives_acts_on_the_individual_it_showed(hub, lab):
+    """The rows are bound to the individual they show: a new generation brings new rows and
+    hides the old ones; a click on an old row (sent before the browser had the new list)
+    selects, and a mark then lands on, that row's individual of the earlier generation — not
+    the new generation's individual of the same number."""
+    v = hub.connect(FakeClient(hub.server, 1))
+    lab.start()
+    one_generation(lab)
+    sel = v.gui.selection
+    old_rows, old_order, first = list(sel.rows), list(sel.order), hub.live
+    one_generation(lab)
+    assert hub.live.generation == first.generation + 1
+    assert all(not b.visible for b in old_rows) and all(b.visible for b in sel.rows)
+    assert not set(map(id, old_rows)) & set(map(id, sel.rows))  # new rows, not the old ones relabelled
+    k = 3
+    click(old_rows[k])  # the click was on the old list's row k
+    assert (v.selected, v.selected_generation) == (old_order[k], first.generation)
+    assert v.selected_head.key == first.heads[old_order[k]].key
+    v.mark_selected("favour")
+    lab.flush_events()
+    acts = lab.actions(lab.current_run_id)
+    assert [(a.generation, a.index, a.action) for a in acts][-1] == (first.generation, old_order[k], "favour")
+    one_generation(lab)  # the next change removes them
+    kept = set(map(id, sel.rows)) | set(map(id, sel._retired))
+    assert not set(map(id, old_rows)) & kept

@@ -211,9 +211,22 @@ class ClientView:
         if self.view == "population" and self.stage.hit(event.ray_origin, event.ray_direction) is None:
             self.select(None)
 
-    def select(self, index: int | None) -> None:
-        """Select individual ``index`` of the shown generation (None: deselect)."""
+    def select(self, index: int | None, live=None) -> None:
+        """Select individual ``index`` of the shown generation, or of ``live`` (a generation
+        that was shown: a row clicked as the next one arrived acts on what it showed);
+        None: deselect."""
         with self._lock:
+            if live is not None and (self.hub.live is None or live.run_id != self.hub.live.run_id
+                                     or live.generation > self.hub.live.generation):
+                return
+            if live is not None and live.generation != self.hub.live.generation:
+                if self.view != "population" or not 0 <= index < len(live.heads):
+                    return
+                self.selected, self.selected_generation = index, live.generation
+                self.selected_head = live.heads[index]
+                self._recolor()
+                self.gui.show_selected()
+                return
             live = self.hub.live
             if index is None:
                 if self.selected is None:

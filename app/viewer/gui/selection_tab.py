@@ -167,8 +167,10 @@ class SelectionTab:
         with self.list_folder:
             self.list_head = gui.add_markdown("no generation complete yet")
             self.shaped: str | None = None  # what the person did that shaped the generation shown (bred_after)
-        self.rows: list = []  # one button per row
+        self.rows: list = []  # one button per row, bound to the individual it shows
         self.order: list[int] = []  # individual shown by each row
+        self._rows_key = None  # (run, generation, order) the rows were made for
+        self._retired: list = []  # the rows they replaced: hidden, removed at the next change
         self.history = gui.add_markdown("no human actions yet")
 
     def _note(self, text: str | None, where=None) -> None:
@@ -277,22 +279,27 @@ class SelectionTab:
             self.mode.value = mode
 
     # ---- the list ---------------------------------------------------------------------------
-    def _row_clicked(self, k: int) -> None:
-        if k < len(self.order):
-            self.panel.view.select(self.order[k])
-
     def show_list(self) -> None:
-        """The current generation's heads, one row each (rebuilt only when their number changes)."""
+        """The current generation's heads, one row each. A row is bound to the individual it
+        shows: when the generation or the order changes, new rows replace the old ones, which
+        are hidden at once and removed at the next change, so a click sent on an old row (as
+        the new generation arrived) still acts on the individual that row showed."""
         live = self.panel.view.live
         heads = live.heads if live is not None else ()
-        self.order = row_order(heads, self.sort.value)
-        while len(self.rows) > len(heads):
-            self.rows.pop().remove()
-        with self.list_folder:
-            while len(self.rows) < len(heads):
-                b = self.gui.add_button(f"row {len(self.rows)}", color=ROW_PLAIN)
-                b.on_click(lambda e, k=len(self.rows): self._row_clicked(k))
-                self.rows.append(b)
+        order = row_order(heads, self.sort.value)
+        key = (live.run_id, live.generation, tuple(order)) if live is not None else None
+        if key != self._rows_key:
+            for b in self._retired:
+                b.remove()
+            for b in self.rows:
+                b.visible = False
+            self._retired, self.rows, self._rows_key = self.rows, [], key
+            with self.list_folder:
+                for i in order:
+                    b = self.gui.add_button(f"#{i}", color=ROW_PLAIN)
+                    b.on_click(lambda e, i=i, shown=live: self.panel.view.select(i, shown))
+                    self.rows.append(b)
+        self.order = order
         if live is None:
             self.list_head.content = "no generation complete yet"
             return
