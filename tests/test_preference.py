@@ -148,3 +148,34 @@ def test_the_pull_points_the_search_along_the_genes_that_make_the_taste():
     fallen = [[Individual(i.genome, Evaluation(1.0, Outcome.DROPPED, 100, 0.1, style=i.evaluation.style)) for i in g]
               for g in groups]
     assert taste_pull(fallen, taste, 0.5) is None
+    assert taste_pull([fallen[0]] + groups[1:], taste, 0.5) is None  # the newest generation stopped standing
+
+
+def test_a_pull_against_the_fitness_is_shortened_by_one_minus_the_weight():
+    """Bent knees (gene 3) make the walk worse (fitness falls with gene 3): at weight 0.5 the
+    pull along gene 3 is half as long, at weight 1 full; a taste along a gene the fitness does
+    not care about (gene 40) keeps its whole length."""
+    from evolution.evaluation.fitness import Outcome
+    from evolution.individual import Evaluation, Individual
+    from evolution.strategies.preference import PULL, taste_pull
+    from sim.measure import Style
+
+    rng = np.random.default_rng(5)
+    knees, hang = STYLE_KEYS.index("knee_flexion_deg"), STYLE_KEYS.index("arm_hang_deg")
+
+    def generation(n=24):
+        out = []
+        for _ in range(n):
+            x = rng.standard_normal(20) * 0.1
+            s = dict.fromkeys(STYLE_KEYS, 0.0) | {"knee_flexion_deg": 100 * x[3], "arm_hang_deg": 60 + 40 * x[14]}
+            out.append(Individual(x, Evaluation(5.0 - 30 * x[3] + rng.normal(0, 0.1), Outcome.COMPLETED, 100, 0.1,
+                                                style=Style(**s))))
+        return out
+
+    groups = [generation() for _ in range(3)]
+    for key, gene, sign, weight, length in ((knees, 3, 1, 0.5, 0.25), (knees, 3, 1, 1.0, 1.0), (hang, 14, -1, 0.5, 0.5)):
+        taste = Taste()
+        taste.stand("0-1", np.eye(K)[key], sign)
+        pull = taste_pull(groups, taste, weight)
+        assert sign * pull[gene] > 0.9 * np.linalg.norm(pull)
+        assert np.linalg.norm(pull) == pytest.approx(length * PULL, rel=0.05), (key, weight, np.linalg.norm(pull))

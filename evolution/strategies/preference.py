@@ -283,37 +283,62 @@ def steer(groups: list[list[Individual]], taste: Taste, weight: float) -> dict[s
     return {i.key: float(s) for i, s in zip(inds, scores)}
 
 
+def _gene_direction(ys: list[np.ndarray], vs: list[np.ndarray]) -> np.ndarray | None:
+    """Each gene's correlation with a value over groups already centred on their own means,
+    soft-thresholded at :data:`SIGNIFICANT` standard errors (1/√n); None if nothing is left."""
+    if not ys or sum(len(v) for v in vs) < 4:
+        return None
+    y, v = np.concatenate(ys), np.concatenate(vs)
+    sd_y, sd_v = np.sqrt((y * y).mean(axis=0)), float(np.sqrt((v * v).mean()))
+    if sd_v <= 1e-12:
+        return None
+    c = (v @ y) / len(v) / (np.where(sd_y > 1e-12, sd_y, np.inf) * sd_v)
+    g = np.sign(c) * np.maximum(np.abs(c) - SIGNIFICANT / math.sqrt(len(v)), 0.0)  # noise (~1/√n) shrunk away
+    return g if float(np.linalg.norm(g)) > 1e-12 else None
+
+
 def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step: float = PULL) -> np.ndarray | None:
     """The step (gene units, length ``weight · step``) that moves a search's centre along the
-    taste's utility, estimated from ``groups`` (each one generation's individuals; their
-    upright heads count, each generation centred on its own mean genome and utility); None
-    without a taste, a weight, four upright heads or a gene clearly linked to the utility."""
-    if not taste or weight <= 0.0:
+    taste's utility, estimated from ``groups`` (each one generation's individuals, the newest
+    first; each generation centred on its own mean genome, utility and fitness).
+
+    The taste's direction comes from the upright heads (a fallen head's style describes a
+    fall); the fitness's from every head with a finite fitness. Where the two disagree, the
+    part of the taste's step that goes against the fitness is shortened by ``1 − weight``
+    (at weight 1 the taste alone decides; at 0.5 a taste straight against the fitness
+    moves half as far). None without a taste, a
+    weight, a gene clearly linked to the utility, or two upright heads in the newest
+    generation (a population that has stopped standing is not pulled further)."""
+    if not taste or weight <= 0.0 or not groups:
         return None
     beta = taste.beta()
     if not np.any(beta):
         return None
-    ys, us = [], []
-    for group in groups:
+    ys, us, yf, fs = [], [], [], []
+    for n, group in enumerate(groups):
         if not group:
             continue
         z, eligible = features(group)
         idx = np.flatnonzero(eligible)
+        if n == 0 and len(idx) < 2:
+            return None
+        genomes = np.array([i.genome for i in group], float)
+        fit = np.array([i.fitness for i in group], float)
+        ok = np.isfinite(fit)
+        if ok.sum() >= 2:
+            yf.append(genomes[ok] - genomes[ok].mean(axis=0))
+            fs.append(fit[ok] - fit[ok].mean())
         if len(idx) < 2:
             continue
-        y = np.array([group[i].genome for i in idx], float)
         u = z[idx] @ beta
-        ys.append(y - y.mean(axis=0))
+        ys.append(genomes[idx] - genomes[idx].mean(axis=0))
         us.append(u - u.mean())
-    if not ys or sum(len(u) for u in us) < 4:
+    g = _gene_direction(ys, us)
+    if g is None:
         return None
-    y, u = np.concatenate(ys), np.concatenate(us)
-    sd_y, sd_u = np.sqrt((y * y).mean(axis=0)), float(np.sqrt((u * u).mean()))
-    if sd_u <= 1e-12:
-        return None
-    c = (u @ y) / len(u) / (np.where(sd_y > 1e-12, sd_y, np.inf) * sd_u)  # each gene's correlation with the utility
-    g = np.sign(c) * np.maximum(np.abs(c) - SIGNIFICANT / math.sqrt(len(u)), 0.0)  # noise (~1/√n) shrunk away
-    norm = float(np.linalg.norm(g))
-    if norm <= 1e-12:
-        return None
-    return weight * step * g / norm
+    length = weight * step / float(np.linalg.norm(g))
+    f = _gene_direction(yf, fs)
+    if f is not None:
+        f = f / np.linalg.norm(f)
+        g = g - (1.0 - min(weight, 1.0)) * min(float(g @ f), 0.0) * f
+    return length * g if float(np.linalg.norm(g)) > 1e-12 else None
