@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evolution.controllers.cpg import GROUPS, CpgLayout
-from evolution.remap.network import GenomeMap, Init, Remapped, joint_key, normal_init, plan_remap
+from evolution.remap.network import GenomeMap, Init, Remapped, SourceCounts, joint_key, normal_init, plan_remap
 from evolution.settings import ANIMATION_VARIANTS, ControllerSettings
 from sim.body import Body
 from sim.settings import PhysicsSettings
@@ -129,7 +129,7 @@ def _gain_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source) -> 
 
 
 @dataclass(frozen=True)
-class CpgGenomeMap:
+class CpgGenomeMap(SourceCounts):
     """Where each gene of the new body's cpg (or hybrid) genome comes from: ``source[k]`` the
     old gene (-1: new, 0), ``factor[k]`` what multiplies it. The counterpart of
     :class:`~evolution.remap.network.GenomeMap` (same :meth:`apply` and :meth:`summary`)."""
@@ -140,14 +140,6 @@ class CpgGenomeMap:
     oscillators_carried: int  # oscillators of the new body that move their DOF as the old genome did
     oscillators_new: int
     network: GenomeMap | None = None  # the hybrid's network part (None: no network on either side)
-
-    @property
-    def carried(self) -> int:
-        return int(np.count_nonzero(self.source >= 0))
-
-    @property
-    def new(self) -> int:
-        return int(self.source.shape[0] - self.carried)
 
     @property
     def dropped(self) -> int:

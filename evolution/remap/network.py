@@ -140,8 +140,23 @@ class Remapped:
         return self.carried / total if total else 1.0
 
 
+class SourceCounts:
+    """``carried`` and ``new`` genes of a map whose ``source`` gives, per new gene, the old
+    gene it takes its value from (−1: none)."""
+
+    source: np.ndarray
+
+    @property
+    def carried(self) -> int:
+        return int(np.count_nonzero(self.source >= 0))
+
+    @property
+    def new(self) -> int:
+        return int(self.source.shape[0] - self.carried)
+
+
 @dataclass(frozen=True)
-class GenomeMap:
+class GenomeMap(SourceCounts):
     """Where each gene of the new body's genome comes from in the old body's genome.
 
     ``source[k]`` is the old genome index of new gene k, or -1 for a new gene. Plan once with
@@ -156,14 +171,6 @@ class GenomeMap:
     joints_carried: int
     joints_new: int
     joints_dropped: int
-
-    @property
-    def carried(self) -> int:
-        return int(np.count_nonzero(self.source >= 0))
-
-    @property
-    def new(self) -> int:
-        return int(self.source.shape[0] - self.carried)
 
     @property
     def dropped(self) -> int:
