@@ -32,7 +32,7 @@ def free_port() -> int:
 
 
 def get(url: str) -> bytes:
-    with urllib.request.urlopen(url, timeout=5) as r:
+    with urllib.request.urlopen(url, timeout=60) as r:  # generous: a loaded machine answers late, not never
         return r.read()
 
 

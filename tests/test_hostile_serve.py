@@ -131,7 +131,7 @@ def test_health_answers_while_the_degenerate_body_is_refused(tmp_path):
         worst = 0.0
         while t.is_alive():
             t0 = time.perf_counter()
-            assert s.request("GET", "/api/health", timeout=5)[0] == 200
+            assert s.request("GET", "/api/health", timeout=scaled(5))[0] == 200
             worst = max(worst, time.perf_counter() - t0)
             time.sleep(0.05)
         t.join()

@@ -149,6 +149,11 @@ def test_the_pull_points_the_search_along_the_genes_that_make_the_taste():
               for g in groups]
     assert taste_pull(fallen, taste, 0.5) is None
     assert taste_pull([fallen[0]] + groups[1:], taste, 0.5) is None  # the newest generation stopped standing
+    from evolution.strategies.preference import KEEP
+    worse = [Individual(i.genome, Evaluation(KEEP * 0.9, i.evaluation.outcome, 100, 0.1, style=i.evaluation.style))
+             for i in groups[0]]
+    assert taste_pull([worse] + groups[1:], taste, 0.5) is None  # the taste cost the walk: the search first
+    assert taste_pull([worse], taste, 0.5) is not None  # measured against the recent generations only
 
 
 def test_a_pull_against_the_fitness_is_shortened_by_one_minus_the_weight():
