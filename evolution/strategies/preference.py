@@ -53,6 +53,7 @@ from sim.measure import STYLE_KEYS, Style
 PRIOR = 1.0  # L2 precision of β's Gaussian prior (per standardised style unit)
 PULL = 0.3  # gene units per generation the search's centre moves along the taste at weight 1 (taste_pull)
 PULL_GENERATIONS = 4  # the latest generations whose heads estimate the taste's direction in gene space
+KEEP = 0.8  # the pull waits while the newest generation's best fitness is below this fraction of the recent best
 SIGNIFICANT = 2.0  # a gene's correlation with the utility counts beyond this many standard errors (1/√n)
 STANDING = 2.0  # utility per standardised unit along a standing preference's direction
 NEWTON_STEPS = 25
@@ -308,12 +309,17 @@ def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step
     (at weight 1 the taste alone decides; at 0.5 a taste straight against the fitness
     moves half as far). None without a taste, a
     weight, a gene clearly linked to the utility, or two upright heads in the newest
-    generation (a population that has stopped standing is not pulled further)."""
+    generation (a population that has stopped standing is not pulled further), and while the
+    newest generation's best fitness is below :data:`KEEP` of the best of ``groups`` (the
+    taste has cost the walk: the search wins it back before the next step)."""
     if not taste or weight <= 0.0 or not groups:
         return None
     beta = taste.beta()
     if not np.any(beta):
         return None
+    bests = [max(i.fitness for i in g) for g in groups if g]
+    if groups[0] and bests and max(bests) > 0 and bests[0] < KEEP * max(bests):
+        return None  # the taste cost the fitness: let the search win it back first
     ys, us, yf, fs = [], [], [], []
     for n, group in enumerate(groups):
         if not group:
