@@ -311,7 +311,8 @@ def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step
     weight, a gene clearly linked to the utility, or two upright heads in the newest
     generation (a population that has stopped standing is not pulled further), and while the
     newest generation's best fitness is below :data:`KEEP` of the best of ``groups`` (the
-    taste has cost the walk: the search wins it back before the next step)."""
+    taste has cost the walk: the search wins it back before the next step; a rule for a
+    positive best, as the walking fitness's is)."""
     if not taste or weight <= 0.0 or not groups:
         return None
     beta = taste.beta()
