@@ -20,7 +20,7 @@ SLOW_FILES = frozenset({
     "test_serve.py", "test_signals.py", "test_steering.py", "test_store_file.py", "test_walking.py",
     # in-process labs and viewers that run real generations, humanoid episodes through the CLI, grids of 100
     "test_client_view.py", "test_controller.py", "test_framing.py", "test_lineage_api.py", "test_resume_run.py",
-    "test_runs_tab.py", "test_steering_view.py", "test_tree_lab.py",
+    "test_runs_tab.py", "test_steering_view.py", "test_tree_lab.py", "test_tree_tab.py",
 })
 #: Single tests of other files that take seconds (real humanoid episodes, evolution, child
 #: processes, property tests with many examples), measured with ``pytest --durations``.
@@ -43,6 +43,11 @@ SLOW_TESTS = frozenset({
     "test_store.py::test_a_store_of_main_8c37aa8_opens_migrated_and_resumes_exactly",
     "test_style.py::test_run_json_statistics_and_the_store_carry_every_heads_style",
     "test_world.py::test_joint_limits_hold_when_driven_past_them",
+    "test_remap_cpg.py::test_run_from_genome_starts_at_it_and_is_deterministic",
+    "test_remap_cpg.py::test_fork_body_on_a_cpg_run",
+    "test_remap_cpg.py::test_the_bundled_walker_walks_on_legs_ten_percent_longer",
+    "test_api.py::test_restart_and_put_body",
+    "test_probe.py::test_a_body_too_slow_to_simulate_is_stopped_at_the_limit",
 })
 
 
