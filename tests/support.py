@@ -76,9 +76,9 @@ def wait_until(fn, timeout: float = 30.0, interval: float = 0.1, what: str = "co
                                                                                    if last_exc else ""))
 
 
-def get(url: str, timeout=5.0):
-    """The JSON answer of a GET."""
-    with urllib.request.urlopen(url, timeout=timeout) as r:
+def get(url: str, timeout: float | None = None):
+    """The JSON answer of a GET (timeout: 5 s scaled by the machine's slowdown)."""
+    with urllib.request.urlopen(url, timeout=scaled(5.0) if timeout is None else timeout) as r:
         return json.loads(r.read())
 
 

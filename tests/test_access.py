@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 from app.lab.access import AccessPolicy, is_loopback
 from app.web.guard import AccessGuard
-from support import free_port
+from support import free_port, scaled
 
 API, VIEWER = 8000, 8080
 
@@ -146,7 +146,7 @@ def viser_server():
 
 
 def _get(port: int, host_header: str) -> int:
-    c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    c = http.client.HTTPConnection("127.0.0.1", port, timeout=scaled(10))
     try:
         c.request("GET", "/", headers={"Host": host_header})
         return c.getresponse().status
@@ -161,14 +161,14 @@ def test_viser_refuses_a_foreign_origin_and_accepts_its_own(viser_server):
     port = viser_server.get_port()
     uri = f"ws://127.0.0.1:{port}"
     with pytest.raises(InvalidStatus) as e:
-        connect(uri, origin="http://evil.example", subprotocols=["viser-v1.1.1"], open_timeout=10)
+        connect(uri, origin="http://evil.example", subprotocols=["viser-v1.1.1"], open_timeout=scaled(10))
     assert e.value.response.status_code == 403
     with pytest.raises(InvalidStatus) as e:
-        connect(uri, origin="null", subprotocols=["viser-v1.1.1"], open_timeout=10)
+        connect(uri, origin="null", subprotocols=["viser-v1.1.1"], open_timeout=scaled(10))
     assert e.value.response.status_code == 403
-    with connect(uri, origin=f"http://127.0.0.1:{port}", subprotocols=["viser-v1.1.1"], open_timeout=10) as ws:
+    with connect(uri, origin=f"http://127.0.0.1:{port}", subprotocols=["viser-v1.1.1"], open_timeout=scaled(10)) as ws:
         assert ws.subprotocol == "viser-v1.1.1"  # the handshake reached viser
-    with connect(uri, origin=f"http://localhost:{API}", subprotocols=["viser-v1.1.1"], open_timeout=10):
+    with connect(uri, origin=f"http://localhost:{API}", subprotocols=["viser-v1.1.1"], open_timeout=scaled(10)):
         pass  # the lab's API page is one of the lab's own origins
 
 

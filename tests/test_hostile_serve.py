@@ -39,7 +39,7 @@ class Serve:
                 out, err = self.proc.communicate()
                 raise AssertionError(f"evolab serve exited {self.proc.returncode}: {out} {err}")
             try:
-                if self.request("GET", "/api/health", timeout=1)[0] == 200:
+                if self.request("GET", "/api/health", timeout=scaled(1))[0] == 200:
                     return
             except OSError:
                 pass
@@ -103,15 +103,15 @@ def test_foreign_origin_and_host_are_refused_on_the_api_port(serve):
 def test_foreign_origin_and_host_are_refused_on_the_viser_port(serve):
     url = f"ws://127.0.0.1:{serve.vport}"
     with pytest.raises(websockets.exceptions.InvalidStatus) as e:
-        websockets.sync.client.connect(url, origin="http://evil.example", open_timeout=10).close()
+        websockets.sync.client.connect(url, origin="http://evil.example", open_timeout=scaled(10)).close()
     assert e.value.response.status_code == 403
     with pytest.raises(websockets.exceptions.InvalidStatus) as e:
-        websockets.sync.client.connect(url, additional_headers={"Host": "evil.example"}, open_timeout=10).close()
+        websockets.sync.client.connect(url, additional_headers={"Host": "evil.example"}, open_timeout=scaled(10)).close()
     assert e.value.response.status_code == 403
     status, _ = serve.request("GET", "/", headers={"Host": f"evil.example:{serve.vport}"}, port=serve.vport)
     assert status == 403
     # the lab's own page may connect
-    ws = websockets.sync.client.connect(url, origin=f"http://127.0.0.1:{serve.vport}", open_timeout=10)
+    ws = websockets.sync.client.connect(url, origin=f"http://127.0.0.1:{serve.vport}", open_timeout=scaled(10))
     ws.close()
     assert serve.request("GET", "/", port=serve.vport)[0] == 200
 
