@@ -165,6 +165,47 @@ def evolab(*args, check: bool = True, timeout: float = 300):
     return r
 
 
+def kill_9_mid_run_then_resume(tmp_path, args: list, generations: int, seen: int) -> tuple[dict, dict]:
+    """``evolab run ARGS --json`` to its end (the reference), then again in another data
+    directory, killed with SIGKILL (the run and its workers) once ``seen`` generations are
+    complete — looked at only while the process group is stopped (SIGSTOP), so what is seen is
+    what is killed — then ``evolab resume`` with the run's backend and workers. Checks that the
+    killed run was stored interrupted where it was seen, with whole generations only; returns
+    the reference's and the resumed run's JSON. ``args`` must give ``--generations GENERATIONS``,
+    ``--backend process`` and ``--workers 2``."""
+    from app.runs.store import Store
+
+    reference = json.loads(evolab("run", *args, "--data", tmp_path / "ref").stdout)
+    data = tmp_path / "killed"
+    repo = Path(__file__).resolve().parent.parent
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "run", *[str(a) for a in args], "--data", str(data)],
+                            cwd=repo, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + scaled(120)
+        done = 0
+        while time.monotonic() < deadline:
+            os.killpg(proc.pid, signal.SIGSTOP)
+            done = newest_run_done(data / "evolab.sqlite")
+            if done >= seen:
+                break
+            os.killpg(proc.pid, signal.SIGCONT)
+            time.sleep(0.02)
+        assert seen <= done < generations, f"the run was seen at {done} complete generations"
+        os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, mid-run
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    s = Store(data)
+    rec = s.list_runs()[0]
+    assert rec.status == "running" and rec.generations_done == done  # interrupted where seen, nothing finished
+    assert len(s.generations(rec.id)) == done  # whole generations only
+    s.close()
+    resumed = json.loads(evolab("resume", rec.id, "--data", data, "--backend", "process", "--workers", 2,
+                                "--json").stdout)
+    return reference, resumed
+
+
 def stats_without_time(gens) -> list[dict]:
     """Generation statistics (dicts, or records with ``to_dict``) without their wall-clock
     ``seconds``: what must be identical between two runs of one seed."""

@@ -4,11 +4,6 @@ its state JSON in the checkpoint, human marks honoured (evolution.strategies.cma
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from dataclasses import replace
 
 import numpy as np
@@ -27,10 +22,9 @@ from evolution.individual import Evaluation, Individual
 from evolution.settings import EvolutionSettings
 from sim.parser import load_body
 from sim.settings import PhysicsSettings
-from support import evolab, REPO, scaled, stats_without_time
+from support import kill_9_mid_run_then_resume, REPO, stats_without_time
 
 SMALL = REPO / "bodies" / "small.body"
-EVOLAB = [sys.executable, "-m", "app.cli"]
 SETTINGS = EvolutionSettings(model="cmaes", families=6, members=1, rounds=1, generations=4)
 
 
@@ -84,34 +78,7 @@ def test_numpys_global_rng_does_not_change_a_run(tmp_path):
 def test_kill_9_mid_run_then_resume_gives_the_uninterrupted_statistics(tmp_path):
     args = ["--body", SMALL, "--preset", "smoke", "--model", "cmaes", "--variant", "cpg", "--generations", 6,
             "--seed", 9, "--backend", "process", "--workers", 2, "--json"]
-    reference = json.loads(evolab("run", *args, "--data", tmp_path / "ref").stdout)
-    data = tmp_path / "killed"
-    proc = subprocess.Popen(EVOLAB + ["run"] + [str(a) for a in args] + ["--data", str(data)],
-                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
-        deadline = time.monotonic() + scaled(120)
-        done = 0
-        while time.monotonic() < deadline:
-            if (data / "evolab.sqlite").exists():
-                s = Store(data)
-                runs = s.list_runs()
-                done = runs[0].generations_done if runs else 0
-                s.close()
-                if done >= 2:
-                    break
-            time.sleep(0.02)
-        assert done >= 2, "the run never got going"
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    s = Store(data)
-    rec = s.list_runs()[0]
-    assert rec.status == "running" and rec.generations_done < 6
-    s.close()
-    resumed = json.loads(evolab("resume", rec.id, "--data", data, "--backend", "process", "--workers", 2,
-                                "--json").stdout)
+    reference, resumed = kill_9_mid_run_then_resume(tmp_path, args, 6, seen=2)
     assert resumed["status"] == "finished" and len(resumed["generations"]) == 6
     assert stats_without_time(resumed["generations"]) == stats_without_time(reference["generations"])
 

@@ -3,10 +3,7 @@
 import json
 import os
 import signal
-import subprocess
-import sys
 import threading
-import time
 from dataclasses import asdict
 
 import numpy as np
@@ -18,10 +15,9 @@ from evolution.evaluation.episode import EpisodeEvaluator
 from evolution.evaluation.pool import ProcessEvaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import evolab, newest_run_done, REPO, scaled, stats_without_time
+from support import evolab, kill_9_mid_run_then_resume, REPO, stats_without_time
 
 SMALL = REPO / "bodies" / "small.body"
-EVOLAB = [sys.executable, "-m", "app.cli"]
 
 
 
@@ -94,35 +90,7 @@ def test_a_dead_worker_is_replaced_and_its_individuals_evaluated_again():
 def test_kill_9_mid_run_then_resume_gives_the_uninterrupted_statistics(tmp_path):
     args = ["--body", SMALL, "--preset", "smoke", "--generations", 7, "--seed", 9, "--backend", "process",
             "--workers", 2, "--json"]
-    reference = json.loads(evolab("run", *args, "--data", tmp_path / "ref").stdout)
-    data = tmp_path / "killed"
-    proc = subprocess.Popen(EVOLAB + ["run"] + [str(a) for a in args] + ["--data", str(data)],
-                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
-        # look only while the run and its workers are stopped (SIGSTOP): what we see is what we kill
-        deadline = time.monotonic() + scaled(120)
-        done = 0
-        while time.monotonic() < deadline:
-            os.killpg(proc.pid, signal.SIGSTOP)
-            done = newest_run_done(data / "evolab.sqlite")
-            if done >= 3:
-                break
-            os.killpg(proc.pid, signal.SIGCONT)
-            time.sleep(0.02)
-        assert 3 <= done < 7, f"the run was seen at {done} complete generations"
-        os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, mid-run
-        proc.wait(10)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-    s = Store(data)
-    rec = s.list_runs()[0]
-    assert rec.status == "running" and rec.generations_done == done  # interrupted where seen, nothing finished
-    partial = rec.generations_done
-    assert len(s.generations(rec.id)) == partial  # whole generations only
-    s.close()
-    resumed = json.loads(evolab("resume", rec.id, "--data", data, "--backend", "process", "--workers", 2,
-                                "--json").stdout)
+    reference, resumed = kill_9_mid_run_then_resume(tmp_path, args, 7, seen=3)
     assert resumed["status"] == "finished" and len(resumed["generations"]) == 7
     assert stats_without_time(resumed["generations"]) == stats_without_time(reference["generations"])
 
