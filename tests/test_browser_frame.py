@@ -169,16 +169,20 @@ def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page)
     # it, and is inside the free canvas all along
     start = rest[:, :3][None, :, :] + layout.offsets[:, None, :]  # (N, S, 3): every body at the loop's start
     nearest = np.full(N, np.inf)
-    deadline = time.monotonic() + scaled(60)
-    while nearest.max() >= 0.15 and time.monotonic() < deadline:  # a loaded machine may lag a loop
+    checked = 0
+    deadline = time.monotonic() + scaled(120)
+    # a loaded machine may lag a loop, and its page may run its timers a few times a second:
+    # the draws are gathered until there are enough of them, not counted per 7 s
+    while (nearest.max() >= 0.15 or checked <= 20) and time.monotonic() < deadline:
         snaps = page.evaluate(SNAPSHOTS_JS, 7000)
-        assert len(snaps) > 20, len(snaps)
+        checked += len(snaps)
         for data in snaps:
             pos = np.array(data["positions"]).reshape(N, SEGMENTS, 3)
             nearest = np.minimum(nearest, np.median(np.linalg.norm(pos - start, axis=2), axis=1))
             px = pinhole(box_corners(data["positions"], data["wxyzs"], sizes).reshape(-1, 3), cam)
             assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (px[:, 0].min(), px[:, 0].max())
             assert px[:, 1].min() >= 0 and px[:, 1].max() <= VIEWPORT["height"]
+    assert checked > 20, f"only {checked} draws read in {scaled(120):.0f} s"
     # body i was seen at place i (the places are >= 0.8 m apart) in nearly its rest pose (arms swing)
     assert nearest.max() < 0.15, nearest
     # each body as it stands at the loop's start (its rest pose, as DART builds it), projected
