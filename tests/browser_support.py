@@ -35,6 +35,12 @@ CHROMIUM_ARGS = [
 VIEWPORT = {"width": 1280, "height": 800}
 
 from support import REPO, free_port, scaled, slowdown, wait_until  # noqa: E402,F401  (re-exported for the browser tests)
+from app.viewer.framing import PANEL_FRACTION  # noqa: E402
+from sim.parser import load_body  # noqa: E402
+
+PANEL_LEFT = round(VIEWPORT["width"] * (1 - PANEL_FRACTION))  # viser's GUI panel covers the canvas right of this
+SMALL_SEGMENTS = len(load_body(REPO / "bodies" / "small.body").segments)
+HUMANOID_SEGMENTS = len(load_body(REPO / "bodies" / "humanoid.body").segments)
 
 
 class LabServer:
@@ -115,6 +121,17 @@ class LabServer:
         return wait_until(lambda: (lambda r: r if r["status"] in ("paused", "finished", "stopped") else None)(
             self.run()), timeout, 0.1, "the run to be idle")
 
+    def paused_with_generation_0(self) -> dict:
+        """Pause the current run once its generation 0 is complete (stepping it if the run
+        was paused before it began: ``--paused``); the run, idle."""
+        self.post("/api/run/pause")  # a generation in flight completes, then the run waits
+        run = self.wait_idle()
+        if not self.generations(run["id"]):
+            self.post("/api/run/step")
+            wait_until(lambda: self.generations(run["id"]), 60, what="generation 0")
+            run = self.wait_idle()
+        return run
+
     def stop(self, timeout: float = 30.0) -> None:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
@@ -127,6 +144,16 @@ class LabServer:
 
 
 # ---- screenshots ----------------------------------------------------------------------------
+@contextmanager
+def serve_small(data: Path, *extra: str):
+    """``evolab serve`` of the small body on the ``smoke`` preset, healthy and paused with
+    its generation 0 complete."""
+    with LabServer(data, body="small", preset="smoke", extra=extra) as srv:
+        srv.wait_healthy()
+        srv.paused_with_generation_0()
+        yield srv
+
+
 def decode_png(data: bytes) -> np.ndarray:
     """(height, width, 3) uint8 RGB pixels of a PNG (Pillow)."""
     with Image.open(io.BytesIO(data)) as im:

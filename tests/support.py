@@ -343,6 +343,15 @@ def old_store_with_one_head(data) -> None:
     con.close()
 
 
+def watching(hub, lab, *client_ids: int):
+    """Tabs (``FakeClient`` ids, default one tab, id 1) connected to the viewer ``hub``, then
+    ``lab`` started and its generation 0 complete: their views (one view for one id)."""
+    views = [hub.connect(FakeClient(hub.server, i)) for i in (client_ids or (1,))]
+    lab.start()
+    one_generation(lab)
+    return views[0] if len(views) == 1 else views
+
+
 def one_generation(lab) -> None:
     """Step a paused lab one generation and wait until it is complete and its events delivered."""
     n = lab.snapshot().generation

@@ -16,28 +16,18 @@ import re
 import pytest
 
 from app.viewer.style import MARK_COLORS
-from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, PROJECT_JS, REPO, VIEWPORT, LabServer, chart, click_button,
-                             dismiss_notifications, field, chromium, open_lab, open_tab, outlined, region_stats,
-                             wait_until)
+from browser_support import (COLOR_JS, HUMANOID_SEGMENTS, INSTANCES_JS, LABELS_JS, PANEL_LEFT, PROJECT_JS, REPO,
+                             SMALL_SEGMENTS, VIEWPORT, chart, chromium, click_button, dismiss_notifications, field,
+                             open_lab, open_tab, outlined, region_stats, serve_small, wait_until)
 from support import scaled
 
 browser = pytest.mark.browser
 
-SMALL_SEGMENTS = 4
-HUMANOID_SEGMENTS = 18
-PANEL_LEFT = 870  # the GUI panel covers the canvas right of this (1280 px wide viewport)
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    with LabServer(tmp_path_factory.mktemp("lab"), body="small", preset="smoke") as srv:
-        srv.wait_healthy()
-        srv.post("/api/run/pause")  # generation 0 (in flight) completes, then the run waits for us
-        run = srv.wait_idle()
-        if not srv.generations(run["id"]):  # paused before generation 0 began: run exactly one
-            srv.post("/api/run/step")
-            wait_until(lambda: srv.generations(run["id"]), 60, what="generation 0")
-            srv.wait_idle()
+    with serve_small(tmp_path_factory.mktemp("lab")) as srv:
         yield srv
 
 

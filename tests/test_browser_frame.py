@@ -15,14 +15,13 @@ import time
 import numpy as np
 import pytest
 
-from browser_support import REPO, scaled, VIEWPORT, LabServer, dismiss_notifications, chromium, open_lab, wait_until
+from browser_support import (HUMANOID_SEGMENTS as SEGMENTS, PANEL_LEFT, REPO, VIEWPORT, chromium, dismiss_notifications,
+                             LabServer, open_lab, scaled, wait_until)
 from support import box_corners
 
 pytestmark = pytest.mark.browser
 
 N = 12
-SEGMENTS = 18
-PANEL_LEFT = 870  # viser's floating GUI panel covers the canvas right of this
 
 CAMERA_JS = """() => {
   // the page's camera in viser's world (the scene root maps z-up into three's y-up)

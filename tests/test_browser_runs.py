@@ -14,31 +14,19 @@ import re
 
 import pytest
 
-from browser_support import (scaled, REPO, VIEWPORT, LabServer, chart, click_button, dismiss_notifications, chromium, open_lab,
-                             open_tab, region_stats, wait_until)
+from browser_support import (REPO, VIEWPORT, chart, chromium, click_button, dismiss_notifications, open_lab, open_tab,
+                             region_stats, scaled, serve_small, wait_until)
 
 browser = pytest.mark.browser
 
 
-def _one_generation_then_pause(srv: LabServer) -> dict:
-    srv.post("/api/run/pause")
-    run = srv.wait_idle()
-    if not srv.generations(run["id"]):
-        srv.post("/api/run/step")
-        wait_until(lambda: srv.generations(run["id"]), 60, what=f"generation 0 of run {run['id']}")
-        run = srv.wait_idle()
-    return run
-
-
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    with LabServer(tmp_path_factory.mktemp("runs"), body="small", preset="smoke") as srv:
-        srv.wait_healthy()
-        _one_generation_then_pause(srv)
+    with serve_small(tmp_path_factory.mktemp("runs")) as srv:
         srv.post("/api/run/restart", {"seed": 1, "variant": "quant-joint"})
-        _one_generation_then_pause(srv)
+        srv.paused_with_generation_0()
         srv.post("/api/run/restart", {"seed": 2})
-        _one_generation_then_pause(srv)
+        srv.paused_with_generation_0()
         yield srv
 
 

@@ -13,23 +13,18 @@ import re
 import pytest
 
 from app.viewer.style import MARK_COLORS
-from browser_support import COLOR_JS, INSTANCES_JS, LABELS_JS, LabServer, chromium, open_lab, open_tab, wait_until
+from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, chromium, open_lab, open_tab,
+                             serve_small, wait_until)
 
 pytestmark = pytest.mark.browser
 
-SMALL_SEGMENTS = 4
 SLOW = 60  # s: a deadline for anything the page has to draw
 SLOW_MS = SLOW * 1000
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    with LabServer(tmp_path_factory.mktemp("steering"), body="small", preset="smoke", extra=("--paused",)) as srv:
-        srv.wait_healthy(90)
-        run = srv.run()
-        srv.post("/api/run/step")
-        wait_until(lambda: srv.generations(run["id"]), SLOW, what="generation 0")
-        srv.wait_idle(SLOW)
+    with serve_small(tmp_path_factory.mktemp("steering"), "--paused") as srv:
         yield srv
 
 

@@ -12,13 +12,12 @@ import re
 
 import pytest
 
-from browser_support import (scaled, COLOR_JS, HALO_JS, INSTANCES_JS, outlined, LABELS_JS, PROJECT_JS, VIEWPORT, LabServer, click_button,
-                             chromium, open_lab, open_tab, wait_until)
+from browser_support import (COLOR_JS, HALO_JS, INSTANCES_JS, LABELS_JS, PANEL_LEFT, PROJECT_JS, SMALL_SEGMENTS,
+                             VIEWPORT, chromium, click_button, open_lab, open_tab, outlined, scaled, serve_small,
+                             wait_until)
 
 pytestmark = pytest.mark.browser
 
-SMALL_SEGMENTS = 4
-PANEL_LEFT = 870  # the GUI panel covers the canvas right of this (1280 px wide viewport)
 
 ROW_COLOR_JS = """(prefix) => {
   const b = [...document.querySelectorAll('button')].find(x => x.innerText.trim().startsWith(prefix));
@@ -28,12 +27,7 @@ ROW_COLOR_JS = """(prefix) => {
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    with LabServer(tmp_path_factory.mktemp("views"), body="small", preset="smoke", extra=("--paused",)) as srv:
-        srv.wait_healthy()
-        run = srv.run()
-        srv.post("/api/run/step")
-        wait_until(lambda: srv.generations(run["id"]), 60, what="generation 0")
-        srv.wait_idle()
+    with serve_small(tmp_path_factory.mktemp("views"), "--paused") as srv:
         yield srv
 
 

@@ -30,7 +30,7 @@ from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import FakeClient, free_port, one_generation, REPO, scaled, wait_until
+from support import FakeClient, free_port, one_generation, REPO, scaled, wait_until, watching
 
 SMALL = load_body(REPO / "bodies" / "small.body")
 EMOJI = re.compile("[\U0001F300-\U0001FAFF\u2600-\u2604\u2606-\u27BF]")  # ★ (U+2605) is a text symbol every font has
@@ -176,10 +176,7 @@ def test_a_pending_pause_and_the_schedule_are_reported(lab):
 
 # ---- per-viewer views -----------------------------------------------------------------------------
 def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
-    a = hub.connect(FakeClient(hub.server, 1))
-    b = hub.connect(FakeClient(hub.server, 2))
-    lab.start()
-    one_generation(lab)
+    a, b = watching(hub, lab, 1, 2)
     assert a.view == b.view == "population" and a.stage.tableau is b.stage.tableau is hub.population
     a.select(1)
     assert a.selected == 1 and b.selected is None
@@ -212,9 +209,7 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
 
 
 def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
-    v = hub.connect(FakeClient(hub.server, 1))
-    lab.start()
-    one_generation(lab)
+    v = watching(hub, lab)
     sel = v.gui.selection
     live = hub.live
     assert len(sel.rows) == len(live.heads) and sel.rows[0].label.startswith("#0 · family 0 · ")
@@ -240,10 +235,7 @@ def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
 
 def test_the_camera_frames_each_generation_unless_the_viewer_moved_it(hub, lab, monkeypatch):
     monkeypatch.setattr(client_module, "CAMERA_SETTLE", 0.0)
-    moved = hub.connect(FakeClient(hub.server, 1))
-    still = hub.connect(FakeClient(hub.server, 2))
-    lab.start()
-    one_generation(lab)
+    moved, still = watching(hub, lab, 1, 2)
     framed = tableaux.camera_for(hub.population)
     assert tuple(moved.client.camera.position) == framed[0] and tuple(still.client.camera.look_at) == framed[1]
     assert tuple(hub.server.initial_camera.position) == pytest.approx(framed[0])  # a new browser's camera
@@ -314,9 +306,7 @@ def test_the_selection_survives_a_new_generation_and_a_mark_lands_on_what_was_se
     favour is recorded on #2 of generation 0 (what the person saw), not on the new #2; the
     Selection tab keeps showing it, off the stage; the new generation's #2 is not drawn
     selected."""
-    v = hub.connect(FakeClient(hub.server, 1))
-    lab.start()
-    one_generation(lab)
+    v = watching(hub, lab)
     v.select(2)
     picked = hub.live.heads[2]
     one_generation(lab)
@@ -334,9 +324,7 @@ def test_the_selection_survives_a_new_generation_and_a_mark_lands_on_what_was_se
 def test_the_list_says_what_the_persons_actions_did_to_the_generation_they_shaped(hub, lab):
     """Favour 0-0 and 0-1, veto 0-3: generation 1's list says it was bred after them;
     generation 2 (no actions) says nothing of the kind."""
-    v = hub.connect(FakeClient(hub.server, 1))
-    lab.start()
-    one_generation(lab)
+    v = watching(hub, lab)
     for i, action in ((0, "favour"), (1, "favour"), (3, "veto")):
         v.select(i)
         v.mark_selected(action)
@@ -374,9 +362,7 @@ def test_the_page_says_what_is_on_screen_until_dismissed_and_keeps_the_colours_i
 
 
 def test_show_elite_says_what_it_simulates_while_it_runs_and_then_how_long_it_took(hub, lab, monkeypatch):
-    v = hub.connect(FakeClient(hub.server, 1))
-    lab.start()
-    one_generation(lab)
+    v = watching(hub, lab)
     seen = []
     real = v.showcase
 
@@ -397,9 +383,7 @@ def test_a_row_clicked_as_the_next_generation_arrives_acts_on_the_individual_it_
     hides the old ones; a click on an old row (sent before the browser had the new list)
     selects, and a mark then lands on, that row's individual of the earlier generation — not
     the new generation's individual of the same number."""
-    v = hub.connect(FakeClient(hub.server, 1))
-    lab.start()
-    one_generation(lab)
+    v = watching(hub, lab)
     sel = v.gui.selection
     old_rows, old_order, first = list(sel.rows), list(sel.order), hub.live
     one_generation(lab)

@@ -14,10 +14,10 @@ import pytest
 from app.viewer import framing, tableaux
 from sim.parser import parse_body
 from sim.settings import PhysicsSettings
+from browser_support import PANEL_LEFT, VIEWPORT
 from support import REPO, box_corners
 
-W, H = 1280, 800
-PANEL_LEFT = 870  # viser's floating GUI panel covers the canvas right of this
+W, H = VIEWPORT["width"], VIEWPORT["height"]
 VISER_FOV = math.radians(75.0)
 
 

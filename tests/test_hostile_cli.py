@@ -130,17 +130,17 @@ def test_sigint_stops_a_backgrounded_run_and_resume_gives_the_uninterrupted_stat
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.05)
         assert newest_run_done(data / DB_NAME) < 6, "the run finished before it could be interrupted"
-        t0 = time.monotonic()
+        at_signal = newest_run_done(data / DB_NAME)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=scaled(30))
-        stopped_in = time.monotonic() - t0
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130 and "interrupted" in err and stopped_in < scaled(10), (proc.returncode, err, stopped_in)
+    assert proc.returncode == 130 and "interrupted" in err, (proc.returncode, err)
     s = Store(data)
     rec = s.list_runs()[0]
-    assert rec.status == "stopped" and 2 <= rec.generations_done < 6
+    # stopped at once: the generation in flight at the signal is the last one (none begun after it)
+    assert rec.status == "stopped" and 2 <= rec.generations_done <= at_signal + 1 and rec.generations_done < 6
     s.close()
     r = evolab("resume", rec.id, "--data", data, "--backend", "process", "--workers", 1, "--json", timeout=300)
     resumed = json.loads(r.stdout)

@@ -128,14 +128,14 @@ def test_health_answers_while_the_degenerate_body_is_refused(tmp_path):
 
         t = threading.Thread(target=apply)
         t.start()
-        worst = 0.0
+        during = 0  # health answers received while the body was still being applied (its probe runs 4 s)
         while t.is_alive():
-            t0 = time.perf_counter()
             assert s.request("GET", "/api/health", timeout=scaled(5))[0] == 200
-            worst = max(worst, time.perf_counter() - t0)
+            during += t.is_alive()
             time.sleep(0.05)
         t.join()
-        assert worst < scaled(1.0), f"/api/health took {worst:.2f} s while a body was being applied"
+        # a server busy with the apply would answer once, after it
+        assert during >= 3, f"/api/health answered {during} times while a body was being applied"
         status, body = result["r"]
         assert 400 <= status < 500 and "did not finish within" in body["detail"], body
         after = s.request("GET", "/api/run")[1]

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
-import time
+import signal
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
+from app.runs import probe as probe_module
 from app.runs.probe import ProbeFailed, ProbeTimeout, probe
 from evolution.evaluation.episode import EpisodeEvaluator, EvalContext
 from sim.settings import PhysicsSettings
-from support import degenerate_body, scaled
+from support import degenerate_body
 
 SMALL = (Path(__file__).resolve().parent.parent / "bodies" / "small.body").read_text()
 
@@ -26,12 +27,15 @@ def test_probe_equals_the_in_process_null_ai():
     assert r.null_evaluation.frames is not None and r.null_evaluation.frames.shape == null.frames.shape
 
 
-def test_a_body_too_slow_to_simulate_is_stopped_at_the_limit():
+def test_a_body_too_slow_to_simulate_is_stopped_at_the_limit(monkeypatch):
+    started = []
+    real = probe_module.start_with_sigint_blocked
+    monkeypatch.setattr(probe_module, "start_with_sigint_blocked", lambda p: (started.append(p), real(p))[1])
     ctx = EvalContext(degenerate_body(), "degenerate")
-    t0 = time.monotonic()
     with pytest.raises(ProbeTimeout, match="did not finish within 3 s"):
         probe(ctx, timeout=3)
-    assert time.monotonic() - t0 < scaled(10)  # killed, not waited for
+    (child,) = started
+    assert child.exitcode == -signal.SIGKILL  # killed at the limit, not waited for
 
 
 def test_a_controller_that_cannot_be_built_is_one_line():

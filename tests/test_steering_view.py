@@ -26,7 +26,7 @@ from app.viewer.view import LabView
 from evolution.evaluation.fitness import Outcome
 from sim.measure import Style
 from sim.parser import load_body
-from support import FakeClient, free_port, one_generation, REPO
+from support import FakeClient, free_port, one_generation, REPO, watching
 
 SMALL = load_body(REPO / "bodies" / "small.body")
 
@@ -154,9 +154,7 @@ def drag(handle, value, client):
 
 
 def test_more_like_this_marks_and_stands_until_stopped(hub, lab):
-    v = hub.connect(FakeClient(hub.server, 1))
-    lab.start()
-    one_generation(lab)
+    v = watching(hub, lab)
     sel = v.gui.selection
     live = hub.live
     v.select(1)

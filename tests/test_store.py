@@ -7,7 +7,6 @@ import json
 import shutil
 import sqlite3
 import threading
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -164,16 +163,16 @@ def test_reads_do_not_wait_behind_a_write(tmp_path):
             with store.transaction() as db:
                 db.execute("UPDATE runs SET status='running' WHERE id=?", (rid,))
                 writing.set()
-                release.wait(scaled(10))
+                release.wait(scaled(60))
 
         t = threading.Thread(target=long_commit)
         t.start()
         try:
             assert writing.wait(10)
-            t0 = time.monotonic()
             runs = store.list_runs()  # the writer holds the write connection's lock all along
-            assert time.monotonic() - t0 < scaled(1.0)  # it did not wait for the writer
-            assert runs[0].status == "created"  # the last committed state
+            # the last committed state, read while the writer still waits for ``release``: a read
+            # queued behind the writer would return only after its commit ("running")
+            assert runs[0].status == "created" and t.is_alive() and not release.is_set()
         finally:
             release.set()
             t.join()

@@ -54,7 +54,7 @@ class Forks:
             if body_text is not None:
                 base = rec.config
                 body = parse_body_input(body_text, edited_name(body_name or base.body_name, body_text, base.body_name,
-                                                               base.body_text, (r.body for r in s.store.list_runs())))
+                                                               base.body_text, s.store.body_names()))
             changed = dict(seed=seed, variant=variant, body_text=None if body is None else body.source,
                            body_name=None if body is None else body.name, preset=preset, model=model)
             try:

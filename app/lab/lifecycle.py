@@ -93,7 +93,7 @@ class Lifecycle:
             old = cur.runner.config if cur is not None else None
             cur_name, cur_text = (cur.body.name, cur.body.source) if cur else (s.options.body_name, s.options.body_text)
             text = body_text if body_text is not None else cur_text
-            name = edited_name(body_name or cur_name, text, cur_name, cur_text, (r.body for r in s.store.list_runs()))
+            name = edited_name(body_name or cur_name, text, cur_name, cur_text, s.store.body_names())
             body = parse_body_input(text, name)
             config = run_config(body, preset or (old.preset if old else s.options.preset),
                                 variant or (old.variant if old else s.options.variant),

@@ -209,6 +209,10 @@ class Store:
         """Newest first."""
         return [self._summary(r) for r in self._q("SELECT * FROM runs ORDER BY id DESC")]
 
+    def body_names(self) -> list[str]:
+        """Every stored run's body name, once each."""
+        return [r[0] for r in self._q("SELECT DISTINCT body_name FROM runs")]
+
     def run_overview(self) -> list[tuple[RunSummary, str, float | None]]:
         """(summary, model, best fitness of any generation or None) of every run, newest
         first: the run browser's rows in two queries, whatever the number of runs."""

@@ -216,18 +216,11 @@ class ClientView:
         that was shown: a row clicked as the next one arrived acts on what it showed);
         None: deselect."""
         with self._lock:
-            if live is not None and (self.hub.live is None or live.run_id != self.hub.live.run_id
-                                     or live.generation > self.hub.live.generation):
-                return
-            if live is not None and live.generation != self.hub.live.generation:
-                if self.view != "population" or not 0 <= index < len(live.heads):
-                    return
-                self.selected, self.selected_generation = index, live.generation
-                self.selected_head = live.heads[index]
-                self._recolor()
-                self.gui.show_selected()
-                return
-            live = self.hub.live
+            shown = self.hub.live
+            if live is None:
+                live = shown
+            elif shown is None or live.run_id != shown.run_id or live.generation > shown.generation:
+                return  # another run's generation, or one not shown yet
             if index is None:
                 if self.selected is None:
                     return

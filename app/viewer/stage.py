@@ -153,9 +153,11 @@ class Stage:
             k = max(self._last_k, 0)
             for (g, _), pos, quat in zip(self._meshes, self._pos, self._quat):
                 n = len(g.segments)
-                sizes = g.scales if g.scales is not None else np.ptp(g.vertices, axis=0)[None, :].repeat(n, 0)
-                base = np.ones((n, 3), np.float32) if g.scales is None else np.asarray(g.scales, np.float32)
-                grow = base * (np.asarray(sizes, np.float32) + 2 * HALO_MARGIN) / np.maximum(sizes, 1e-6)
+                if g.scales is not None:  # unit meshes scaled to each segment: the margin adds to its size
+                    grow = np.asarray(g.scales, np.float32) + 2 * HALO_MARGIN
+                else:  # meshes at their own size (capsules): scaled by the margin's share of their extent
+                    extent = np.ptp(g.vertices, axis=0)
+                    grow = np.tile((extent + 2 * HALO_MARGIN) / np.maximum(extent, 1e-6), (n, 1))
                 sl = slice(track * n, (track + 1) * n)
                 h = self.scene.add_batched_meshes_simple(
                     f"/lab/halo/{g.key}", g.vertices, g.faces, batched_wxyzs=quat[k % len(quat)][sl],

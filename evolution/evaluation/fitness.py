@@ -111,6 +111,14 @@ class FitnessMonitor:
         if height < self.h_min:
             self.h_min = height
         self.fitness += r.increment(self.h_min, distance)
+        return self._stops(steps)
+
+    def __call__(self, episode) -> bool:
+        return self.observe(episode.steps, episode.height, episode.distance, episode.blown_up)
+
+    def _stops(self, steps: int) -> bool:
+        """After a step's fitness is added (both fitnesses): the comparative early-out, or the
+        episode's end; True = stopped."""
         if self._early_out(steps):
             return True
         if steps >= self.total:
@@ -118,11 +126,8 @@ class FitnessMonitor:
             return True
         return False
 
-    def __call__(self, episode) -> bool:
-        return self.observe(episode.steps, episode.height, episode.distance, episode.blown_up)
-
     def _early_out(self, steps: int) -> bool:
-        """The comparative early-out (shared by both fitnesses); True = stopped."""
+        """The comparative early-out; True = stopped."""
         r = self.rule
         if self.prev_best is not None and steps >= self.early_from_step and steps < self.total:
             limit = r.early_out_ratio * self.prev_best * (steps / self.total)
@@ -173,12 +178,7 @@ class WalkingMonitor(FitnessMonitor):
             vmax = episode.settings.max_joint_speed
             gain -= r.control_weight * dt * float(np.dot(v, v)) / (v.shape[0] * vmax * vmax)
         self.fitness += gain
-        if self._early_out(steps):
-            return True
-        if steps >= self.total:
-            self.outcome = Outcome.COMPLETED
-            return True
-        return False
+        return self._stops(steps)
 
 
 def make_monitor(total_steps: int, prev_best: float | None, rule: FitnessRule) -> FitnessMonitor:

@@ -34,6 +34,17 @@ from sim.parser import load_body
 REPO = Path(__file__).resolve().parents[2]
 
 
+def control_steps(ep: Episode, c, genomes: int):
+    """Yields before every control step of full episodes of ``genomes`` random genomes
+    (seeds 0, 1, …); the loop's body steps the episode."""
+    for seed in range(genomes):
+        c.set_genome(c.random_genome(np.random.default_rng(seed)))
+        ep.reset()
+        c.reset(ep)
+        while ep.steps < ep.settings.episode_steps and not ep.blown_up:
+            yield
+
+
 def bench_variant(body, variant_id: str, genomes: int) -> dict:
     """Time every part of every control step of full episodes (cold caches, as in evolution)."""
     ep = Episode(body)
@@ -41,25 +52,21 @@ def bench_variant(body, variant_id: str, genomes: int) -> dict:
     v, pol = c.variant, c.policy
     t_read, t_enc, t_pol, t_phys = [], [], [], []
     pc = time.perf_counter
-    for seed in range(genomes):
-        c.set_genome(c.random_genome(np.random.default_rng(seed)))
-        ep.reset()
-        c.reset(ep)
-        while ep.steps < ep.settings.episode_steps and not ep.blown_up:
-            t0 = pc()
-            v.read(ep, c._prev)  # exactly what NeuralController.act does, timed part by part
-            t1 = pc()
-            v.encode(c._x)
-            t2 = pc()
-            vel = pol()
-            c._prev[:] = vel
-            t3 = pc()
-            ep.step(vel)
-            t4 = pc()
-            t_read.append(t1 - t0)
-            t_enc.append(t2 - t1)
-            t_pol.append(t3 - t2)
-            t_phys.append(t4 - t3)
+    for _ in control_steps(ep, c, genomes):
+        t0 = pc()
+        v.read(ep, c._prev)  # exactly what NeuralController.act does, timed part by part
+        t1 = pc()
+        v.encode(c._x)
+        t2 = pc()
+        vel = pol()
+        c._prev[:] = vel
+        t3 = pc()
+        ep.step(vel)
+        t4 = pc()
+        t_read.append(t1 - t0)
+        t_enc.append(t2 - t1)
+        t_pol.append(t3 - t2)
+        t_phys.append(t4 - t3)
     med = lambda xs: statistics.median(xs) * 1e6  # noqa: E731
     read, enc, policy, physics = med(t_read), med(t_enc), med(t_pol), med(t_phys)
     controller = enc + policy
@@ -84,17 +91,13 @@ def bench_animation(body, variant_id: str, genomes: int) -> dict:
     c = make_controller(body, variant_id)
     t_act, t_phys = [], []
     pc = time.perf_counter
-    for seed in range(genomes):
-        c.set_genome(c.random_genome(np.random.default_rng(seed)))
-        ep.reset()
-        c.reset(ep)
-        while ep.steps < ep.settings.episode_steps and not ep.blown_up:
-            t0 = pc()
-            vel = c.act(ep)
-            t1 = pc()
-            ep.step(vel)
-            t_act.append(t1 - t0)
-            t_phys.append(pc() - t1)
+    for _ in control_steps(ep, c, genomes):
+        t0 = pc()
+        vel = c.act(ep)
+        t1 = pc()
+        ep.step(vel)
+        t_act.append(t1 - t0)
+        t_phys.append(pc() - t1)
     med = lambda xs: statistics.median(xs) * 1e6  # noqa: E731
     act, physics = med(t_act), med(t_phys)
     return {
