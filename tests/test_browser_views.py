@@ -4,11 +4,12 @@ individuals selects its body, a click on a body on the canvas selects its row an
 on empty ground deselects; a preview in tab A leaves tab B's scene as it was; the
 "applies when generation N is bred" of a favour is the ``applied_generation`` the API
 reports once it is bred; *breed from picks* without a pick says so and changes nothing;
-marks are idempotent through the API."""
+marks are idempotent through the API; *download elite replay* is one click."""
 
 from __future__ import annotations
 
 import re
+import zipfile
 
 import pytest
 
@@ -178,6 +179,19 @@ def test_marks_are_idempotent_through_the_api(lab):
               == (g, 0, "veto")]
     assert len(vetoes) == 1
     assert first["applies_at"] == run["generation"]  # nothing in flight: the next generation takes it
+
+
+def test_download_elite_replay_is_one_click(lab, page):
+    """*download elite replay* saves the zip at once: the click alone starts the browser's
+    download (no link in a notification to click again), and the file is the playable replay."""
+    open_tab(page, "Tree")
+    with page.expect_download(timeout=scaled(120) * 1000) as got:
+        click_button(page, "download elite replay")
+    d = got.value
+    run = lab.run()["id"]
+    assert d.suggested_filename == f"evolab-run{run}-gen0-elite.zip"
+    names = zipfile.ZipFile(d.path()).namelist()
+    assert "index.html" in names and any(n.endswith(".viser") for n in names), names
 
 
 def test_the_camera_follows_new_generations_until_the_viewer_moves_it(browser, page, other, tmp_path):

@@ -53,7 +53,8 @@ class Client:
     def __init__(self):
         self.files = []
 
-    def send_file_download(self, name, data):
+    def send_file_download(self, name, data, save_immediately=False):
+        assert save_immediately  # one click saves the file (no link in a notification to click again)
         self.files.append((name, data))
 
 

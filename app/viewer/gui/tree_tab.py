@@ -58,7 +58,7 @@ class TreeTab:
             self._say(f"cannot export: {e}")
             return
         name, data = replay_zip(src)
-        event.client.send_file_download(name, data)
+        event.client.send_file_download(name, data, save_immediately=True)  # one click: saved, no link to click
         self._say(f"sent {name} ({len(data) / 1e6:.1f} MB): unzip it and serve the directory with"
                   " `python -m http.server`, then open /")
 
