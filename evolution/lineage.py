@@ -27,8 +27,9 @@ __all__ = ["ORIGINS", "Origin", "Ref", "generation_origins", "ancestor_tree", "d
 Ref = tuple[int, int]  # (generation, index) of a stored head
 
 #: How a family's start individual came to be (the words breeding already uses, plus
-#: "forked" / "remapped" for a fork's first generation).
-ORIGINS = ("initial", "elite", "human-elite", "carried", "picked", "child", "random", "forked", "remapped")
+#: "forked" / "remapped" for a fork's first generation, and "sample": a CMA-ES sample, whose
+#: parents are the told heads its mean was recombined from, the highest-weighted first).
+ORIGINS = ("initial", "elite", "human-elite", "carried", "picked", "child", "random", "forked", "remapped", "sample")
 #: Origins that are an unchanged copy of their one parent.
 COPIES = ("elite", "human-elite", "carried", "picked", "forked")
 
@@ -57,6 +58,8 @@ class Origin:
         want = {"child": 2, "initial": 0, "random": 0}.get(self.kind, 1)
         if self.kind == "child" and len(self.parents) == 1:
             want = 1  # a crossover of a pool with one individual (§7.1.3 draws distinct parents)
+        if self.kind == "sample" and self.parents:
+            want = len(self.parents)  # the μ heads of CMA-ES' weighted recombination
         if len(self.parents) != want and not (self.kind == "remapped" and not self.parents):
             raise ValueError(f"an origin {self.kind!r} has {want} parent(s), got {len(self.parents)}")
         if self.mimicked and not self.member:
@@ -89,6 +92,10 @@ def describe(o: Origin) -> str:
                 else f"crossover of {p[0]} with itself{where}")
     elif o.kind == "remapped" and not p:
         text = "remapped onto an edited body"
+    elif o.kind == "sample":
+        more = f" and {len(p) - 2} more" if len(p) > 2 else ""
+        text = (f"a CMA-ES sample around the mean recombined from {', '.join(p[:2])}{more}"
+                f" (ranked first){where}")
     else:
         text = {"elite": f"the elite {p[0]}{where}, carried over",
                 "human-elite": f"{p[0]}{where}, made elite by a person",

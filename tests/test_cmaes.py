@@ -89,8 +89,9 @@ def evaluated(genome, fitness):
 
 
 def told_ranking(strategy, heads, marks, mode="fitness"):
-    solutions, ranks = strategy._ranking(heads, marks, mode)
-    return [next(h for h in heads + marks.favour + marks.elite if h.genome is g) for g in solutions], ranks
+    told, ranks = strategy._ranking(heads, marks, mode)
+    assert all(any(t is h for h in heads + marks.favour + marks.elite) for t in told)
+    return told, ranks
 
 
 def test_favour_ranks_first_veto_last_and_elite_is_carried_unchanged():

@@ -84,3 +84,35 @@ def test_the_lineage_endpoint_returns_the_ancestor_tree(stored):
         assert c.get(f"/api/runs/{run}/individuals/2-0/lineage?depth=99").status_code == 422
     assert app.state.internal_errors == 0
     lab.shutdown()
+
+
+def test_a_cmaes_sample_names_the_heads_its_mean_was_recombined_from(tmp_path):
+    """CMA-ES (docs/design.md §6): every sample of generation g ≥ 1 has the told heads of
+    g − 1 with positive recombination weights (μ = λ/2) as parents, ranked first first: with
+    no marks, the fitter half in order of fitness; the lineage endpoint walks them."""
+    store = Store(tmp_path)
+    cfg = RunConfig.from_preset(SMALL.name, SMALL.source, "smoke", "quant-joint", seed=2, generations=3, model="cmaes")
+    run = store.create_run(cfg)
+    assert run_headless(store, run, cfg) == "finished"
+    lam = cfg.evolution.families
+    assert {h.lineage["kind"] for h in store.heads(run, 0)} == {"initial"}
+    for g in (1, 2):
+        prev = store.heads(run, g - 1)
+        fitter = sorted(range(lam), key=lambda i: -prev[i].fitness)[: lam // 2]
+        for h in store.heads(run, g):
+            assert h.lineage["kind"] == "sample" and h.lineage["parents"] == [[g - 1, i] for i in fitter]
+    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
+                                start_paused=True))
+    try:
+        tree = lab.lineage(run, 2, 3)
+        assert "a CMA-ES sample around the mean recombined from" in tree["text"]
+        assert [(p["generation"], p["index"]) for p in tree["parents"]] == [tuple(x) for x in
+                                                                             store.heads(run, 2)[3].lineage["parents"]]
+        assert all(p["origin"]["kind"] == "sample" or p.get("seen") for p in tree["parents"])
+        anc = lab.ancestors(run, 2, 3)  # the view: the first two parents of each (shared ones once), replayed
+        assert [m.relation for m in anc.members] == ["selected", "parent", "grandparent", "grandparent", "parent"]
+        first = tree["parents"][0]
+        assert (anc.members[1].generation, anc.members[1].index) == (first["generation"], first["index"])
+    finally:
+        lab.shutdown()
+        store.close()

@@ -22,6 +22,7 @@ from .views import AncestorReplay, Ancestors, LiveGeneration, Replay, ReplaySour
 REPLAY_TIMEOUT = 120.0  # s for a genome's replay and the null-AI's fall (a 10 s humanoid episode takes ~4 s)
 
 _RELATIONS = ("selected", "parent", "grandparent")
+SHOWN_PARENTS = 2  # parents per individual in the ancestors view: a crossover's two, a CMA-ES sample's first two of μ
 
 
 class Replays:
@@ -59,6 +60,8 @@ class Replays:
         return replay_source(self.s.store, run_id, generation, elite, self.s.options.probe_timeout)
 
     def ancestors(self, run_id: int, generation: int, index: int, depth: int = 2) -> Ancestors:
+        """The individual and its ancestors ``depth`` generations back, each with at most
+        :data:`SHOWN_PARENTS` parents (the first ones: dominant or ranked first), replayed."""
         store = self.s.store
         tree = self.queries.lineage(run_id, generation, index, depth)
         cfg = store.get_run(run_id).config
@@ -68,7 +71,7 @@ class Replays:
             r = node.get("run", run)
             if not node.get("seen"):
                 nodes.append((_RELATIONS[level] if level < 3 else f"ancestor (-{level})", node, r))
-            for p in node.get("parents", ()):
+            for p in node.get("parents", ())[:SHOWN_PARENTS]:
                 walk(p, level + 1, r)
 
         walk(tree, 0, run_id)

@@ -151,11 +151,14 @@ class CmaesStrategy:
     def generation(self, state: dict, heads: list[Individual] | None, marks: Marks, mode: str):
         es, rng = self._restore(state)
         elites: list[Individual] = []
+        parents: tuple[str, ...] = ()  # the told heads the new mean is recombined from, best first (lineage)
         if heads is not None:
             if es.gp.isidentity:  # what ask archived and _state dropped: the population it sent
                 for h in heads:
                     es.sent_solutions.insert(h.genome, geno=h.genome, iteration=es.countiter)
-            solutions, ranks = self._ranking(heads, marks, mode)
+            told, ranks = self._ranking(heads, marks, mode)
+            solutions = [i.genome for i in told]
+            parents = tuple(dict.fromkeys(i.key for i in told[: es.sp.weights.mu]))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 es.tell(solutions, ranks)
@@ -179,21 +182,21 @@ class CmaesStrategy:
         pop = []
         for k, x in enumerate(xs):
             if k < len(elites):  # injected: the very genome, not its round trip through cma
-                pop.append(Individual(elites[k].genome.copy(), None, "human-elite"))
+                pop.append(Individual(elites[k].genome.copy(), None, "human-elite", (elites[k].key,)))
             else:
-                pop.append(Individual(np.array(x, dtype=np.float64), None, "initial" if heads is None else "sample"))
+                pop.append(Individual(np.array(x, dtype=np.float64), None, "initial" if heads is None else "sample",
+                                      parents))
         gen = Generation(pop, self.settings, rng, 1, 1)
         return gen, self._state(es, rng)
 
     def _ranking(self, heads: list[Individual], marks: Marks, mode: str):
-        """The told population and its ranks (0 = best: ``cma`` minimises), marks applied."""
+        """The told individuals and their ranks (0 = best: ``cma`` minimises), marks applied."""
         lam = len(heads)
         if mode == "aesthetic":
             picks = list(marks.favour) + list(marks.elite)
             if not picks:
                 raise NoPicks("aesthetic mode: favour (pick) at least one individual, then breed")
-            told = [picks[k % len(picks)] for k in range(lam)]
-            return [i.genome for i in told], list(range(lam))
+            return [picks[k % len(picks)] for k in range(lam)], list(range(lam))
         fav = {i.key for i in marks.favour}
         veto = {i.key for i in marks.veto}
         keyed = {h.key for h in heads}
@@ -207,4 +210,4 @@ class CmaesStrategy:
         if outsiders:  # favoured from an earlier generation: they replace the worst-ranked
             pop = sorted(outsiders, key=order) + pop[: lam - len(outsiders)]
             pop = sorted(pop, key=order)
-        return [i.genome for i in pop], list(range(len(pop)))
+        return pop, list(range(len(pop)))
