@@ -346,6 +346,33 @@ def test_the_list_says_what_the_persons_actions_did_to_the_generation_they_shape
     assert bred_after(6, acts) is None
 
 
+def test_your_picks_say_what_followed_them(hub, lab):
+    """Favour 0-2 and veto 0-3, then sort by a style measure: "your picks"
+    names the buttons pressed and generation 1's best and mean against generation 0's, and,
+    sorted by a style measure, the picked individual's value against its generation's."""
+    from app.viewer.gui import style_measures as sm
+    from app.viewer.gui.selection_tab import pick_effects
+
+    v = watching(hub, lab)
+    sel = v.gui.selection
+    for i, action in ((2, "favour"), (3, "veto")):
+        v.select(i)
+        v.mark_selected(action)
+    one_generation(lab)
+    gens = lab.generations(lab.current_run_id)
+    text = sel.history.content
+    assert "**your picks**" in text and f"- favour on 0-2, veto on 0-3 → generation 1: best {gens[1].best:.3f}" \
+        f" (was {gens[0].best:.3f}), mean {gens[1].mean:.3f} (was {gens[0].mean:.3f})" in text, text
+    label = next(k for k in sm.SORT_LABELS if sm.SORT_LABELS[k] == "speed_mps")
+    sel.sort.value = label
+    sel._sorted(None)
+    picked = lab.individuals(lab.current_run_id, 0)[2].style
+    want = sm.number("speed_mps", sm.value("speed_mps", picked))
+    assert f"{sm.name('speed_mps')}: your picks {want}" in sel.history.content, sel.history.content
+    acts = [SimpleNamespace(generation=0, index=2, action="favour", applied_generation=1)]
+    assert pick_effects(acts, gens[:1], lambda g: []) == []  # the generation bred after is not complete
+
+
 def test_the_page_says_what_is_on_screen_until_dismissed_and_keeps_the_colours_in_view(hub, lab):
     """Two plain lines in the header say what the bodies are and what a person can do; *got it*
     hides them in that tab only; the colour legend stays in the header (not only in a tab)."""
@@ -401,3 +428,32 @@ def test_a_row_clicked_as_the_next_generation_arrives_acts_on_the_individual_it_
     one_generation(lab)  # the next change removes them
     kept = set(map(id, sel.rows)) | set(map(id, sel._retired))
     assert not set(map(id, old_rows)) & kept
+
+
+def test_the_labels_follow_their_bodies_through_the_replay(hub, lab):
+    """A population's label i stays over body i in every frame of the loop: it moves by the
+    body's horizontal move since the loop's start (to within the 1 cm it may lag before it is
+    sent), at its own height; the ★ label moves with the elite."""
+    import numpy as np
+
+    from app.viewer.stage import LABEL_STEP, Stage
+
+    watching(hub, lab)
+    tab = tableaux.population(hub.live, lab.physics())
+    stage = Stage(hub.server.scene, hub.server.atomic, lambda *a: None)  # no animation loop: ticked here
+    try:
+        stage.show(tab)
+        start = np.array([h.position for h in stage._labels])
+        assert np.allclose(start, [p for _, p in tab.labels])
+        centre = tableaux.stack_tracks(tab.frames, tab.offsets)[:, :, :, :2].mean(axis=2)  # (F, N, 2)
+        drift = np.abs(centre - centre[:1]).max(axis=(1, 2))
+        assert drift.max() > 0.05, "no body moved: nothing to follow"
+        for k in (int(np.argmax(drift)), len(centre) // 2, len(centre) - 1, 0):
+            stage.tick(stage._t0 + (k + 0.5) * stage._dt)
+            now = np.array([h.position for h in stage._labels])
+            assert np.allclose(now[:, :2], start[:, :2] + centre[k] - centre[0], atol=LABEL_STEP + 1e-6), k
+            assert np.array_equal(now[:, 2], start[:, 2])
+        elite = hub.live.elite_index
+        assert stage._labels[elite].text.endswith("★")
+    finally:
+        stage.close()

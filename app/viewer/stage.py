@@ -12,8 +12,11 @@ tableau it shows is shared (built once per generation), its colours, labels and 
 selection's outline are the stage's own. The outline (:meth:`Stage.set_halo`) is the
 selected track's segments drawn again, each grown by :data:`HALO_MARGIN` on every side,
 back faces only, in :data:`~app.viewer.style.HALO_COLOR`: a rim around the body that keeps
-its own colour, replayed with it. :meth:`Stage.hit` tells which track a ray from the camera
-meets, so a click on empty ground can be told from a click on a body.
+its own colour, replayed with it. In a population (``info["labels_follow"]``) label i
+follows track i: every tick moves it by the track's horizontal move since the loop's start
+(its height stays), so the ★ and the fitness stay over their walker. :meth:`Stage.hit`
+tells which track a ray from the camera meets, so a click on empty ground can be told from
+a click on a body.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from .tableaux import Tableau, stack_tracks
 from .style import GROUND_COLOR, HALO_COLOR
 
 HALO_MARGIN = 0.025  # m the selection's outline stands out of each segment's surface
+LABEL_STEP = 0.01  # m a following label moves before its new place is sent
 
 
 class Stage:
@@ -47,6 +51,9 @@ class Stage:
         self._halo_track: int | None = None
         self._labels: list = []
         self._label_scale = LABEL_SCALE  # viser's font_screen_scale of the tableau's labels
+        self._label_at: np.ndarray | None = None  # (N, 3) where each label stands at the loop's start
+        self._label_drift: np.ndarray | None = None  # (F, N, 2) each track's horizontal move since frame 0
+        self._label_sent: np.ndarray | None = None  # (N, 3) the positions last sent
         self._sig = None
         self._pos: list[np.ndarray] = []
         self._quat: list[np.ndarray] = []
@@ -119,6 +126,8 @@ class Stage:
             self.instances = n * sum(len(g.segments) for g in groups)
             self._set_colors(tab.colors if colors is None else colors)
             self._label_scale = float(tab.info.get("label_scale", LABEL_SCALE))
+            centre = stacked[:, :, :, :2].mean(axis=2)  # (F, N, 2): each track's horizontal centre
+            self._label_drift = (centre - centre[:1]) if tab.info.get("labels_follow") else None
             self._set_labels(tab.labels if labels is None else labels)
             self.set_halo(halo)
             lo, hi = tab.bounds
@@ -167,10 +176,18 @@ class Stage:
                 self._halo.append((g, h))
 
     def _set_labels(self, labels: list[tuple[str, np.ndarray]]) -> None:
+        """Labels at their places of the loop's start; with a tableau whose labels follow
+        their tracks (label i over track i), where track i is in the frame on screen."""
         while len(self._labels) > len(labels):
             self._labels.pop().remove()
-        for i, (text, pos) in enumerate(labels):
-            p = tuple(float(v) for v in pos)
+        self._label_at = np.array([np.asarray(pos, float) for _, pos in labels]).reshape(-1, 3)
+        follow = self._label_drift is not None and self._label_drift.shape[1] == len(labels)
+        shown = self._label_at.copy()
+        if follow and self._last_k >= 0:
+            shown[:, :2] += self._label_drift[self._last_k % len(self._label_drift)]
+        self._label_sent = shown
+        for i, (text, _) in enumerate(labels):
+            p = tuple(float(v) for v in shown[i])
             if i < len(self._labels):
                 h = self._labels[i]
                 h.text = text
@@ -224,7 +241,21 @@ class Stage:
                         sl = slice(self._halo_track * len(g.segments), (self._halo_track + 1) * len(g.segments))
                         h.batched_positions = pos[k][sl]
                         h.batched_wxyzs = quat[k][sl]
+                self._move_labels(k)
             return True
+
+    def _move_labels(self, k: int) -> None:
+        """Each label over its track in frame ``k`` (a tableau whose labels follow), sent only
+        for a label that moved more than :data:`LABEL_STEP` since it was last sent."""
+        drift = self._label_drift
+        if drift is None or self._label_at is None or drift.shape[1] != len(self._labels):
+            return
+        want = self._label_at.copy()
+        want[:, :2] += drift[k % len(drift)]
+        moved = np.abs(want - self._label_sent).max(axis=1) > LABEL_STEP
+        for i in np.flatnonzero(moved):
+            self._labels[i].position = tuple(float(v) for v in want[i])
+        self._label_sent[moved] = want[moved]
 
     @property
     def loop_seconds(self) -> float:

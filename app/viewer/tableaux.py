@@ -56,7 +56,7 @@ class Tableau:
     bounds: tuple[np.ndarray, np.ndarray]  # (lo, hi) xyz of the whole layout, for grid and camera
     run_id: int | None = None
     generation: int | None = None
-    info: dict = field(default_factory=dict)  # e.g. "elevation" of its camera, "label_scale" of its labels
+    info: dict = field(default_factory=dict)  # e.g. "elevation" of its camera, "label_scale", "labels_follow"
     boxes: np.ndarray | None = None  # (B, 2, 3) the rest box (lo, hi) of each body shown, where it stands: the camera frames them
 
 
@@ -200,7 +200,7 @@ def population(live, physics) -> Tableau:
     tab = Tableau("population", geometry, frames, offsets, np.zeros((n, 3), np.uint8), [], dt,
                   (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), live.run_id, live.generation,
                   {"top": float(hi[2]), "center": (lo + hi) / 2.0, "columns": cols, "elevation": elevation,
-                   "short_labels": short},
+                   "short_labels": short, "labels_follow": True},
                   np.stack([offsets + lo, offsets + hi], axis=1))
     tab.colors, tab.labels = population_looks(live, tab)
     return tab

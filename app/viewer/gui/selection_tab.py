@@ -84,20 +84,55 @@ def list_heading(generation: int, n: int, words: RunWords, sort_key: str | None 
             + (f" · {sm.name(sort_key)}" if sort_key else "") + " · outcome · origin · mark")
 
 
-def bred_after(generation: int, actions) -> str | None:
-    """What a person did that shaped ``generation``: the actions its breeding took, named by
-    the buttons pressed ("bred after you pressed favour on 3-1 and 3-4, veto on 3-7"); None
-    when it took none."""
+def pressed(generation: int, actions) -> str | None:
+    """The actions the breeding of ``generation`` took, named by the buttons pressed
+    ("favour on 3-1 and 3-4, veto on 3-7"); None when it took none."""
     by: dict[str, list[str]] = {}
     for a in actions:
         if a.applied_generation == generation and a.action != "clear":
             by.setdefault(a.action, []).append(f"{a.generation}-{a.index}")
     if not by:
         return None
-    pressed = {action: label for label, action, *_ in MARK_BUTTONS}
-    parts = [f"{pressed[k]} on {' and '.join(v) if len(v) < 3 else ', '.join(v[:-1]) + ' and ' + v[-1]}"
-             for k, v in by.items()]
-    return f"generation {generation} was bred after you pressed " + ", ".join(parts)
+    label = {action: label for label, action, *_ in MARK_BUTTONS}
+    return ", ".join(f"{label[k]} on {' and '.join(v) if len(v) < 3 else ', '.join(v[:-1]) + ' and ' + v[-1]}"
+                     for k, v in by.items())
+
+
+def bred_after(generation: int, actions) -> str | None:
+    """What a person did that shaped ``generation`` ("generation 4 was bred after you pressed
+    favour on 3-1 and 3-4, veto on 3-7"); None when its breeding took no action."""
+    said = pressed(generation, actions)
+    return None if said is None else f"generation {generation} was bred after you pressed {said}"
+
+
+def pick_effects(actions, gens, individuals, key: str | None = None, most: int = 5) -> list[str]:
+    """"Your picks" and what followed, newest first (at most ``most``): for each generation
+    bred after a person's actions, what they pressed, and that generation's best and mean
+    fitness against the generation they picked in; with a style measure ``key`` (the one
+    the list is sorted by), the picked individuals' mean value against their generation's
+    upright heads, and the upright heads' mean in the generation bred after.
+    ``gens``: the run's GenerationStats; ``individuals(g)``: generation g's IndividualViews."""
+    bred = sorted({a.applied_generation for a in actions if a.applied_generation is not None
+                   and a.action != "clear" and 0 < a.applied_generation < len(gens)}, reverse=True)[:most]
+    lines = []
+    for g in bred:
+        picked = [a for a in actions if a.applied_generation == g and a.action in ("favour", "elite", "more")]
+        before = gens[g - 1]
+        line = (f"- {pressed(g, actions)} → generation {g}: best {gens[g].best:.3f}"
+                f" (was {before.best:.3f}), mean {gens[g].mean:.3f} (was {before.mean:.3f})")
+        if key is not None and picked:
+            vals = []
+            for pg in sorted({a.generation for a in picked}):
+                views = individuals(pg)
+                idx = {a.index for a in picked if a.generation == pg}
+                vals += [sm.value(key, v.style) for v in views if v.index in idx]
+            vals = [v for v in vals if v is not None]
+            up = (gens[g - 1].upright_style or {}).get(key), (gens[g].upright_style or {}).get(key)
+            if vals:
+                line += (f"; {sm.name(key)}: your picks {sm.number(key, sum(vals) / len(vals))}, their generation's"
+                         f" upright heads {sm.number(key, up[0])}, generation {g}'s {sm.number(key, up[1])}")
+        lines.append(line)
+    return lines
 
 
 def standing_kinds(standing, actions) -> dict[str, str]:
@@ -179,6 +214,7 @@ class SelectionTab:
 
     def _sorted(self, event) -> None:
         self.show_list()
+        self.show_history()  # "your picks" shows the measure sorted by
         key = sm.SORT_LABELS.get(self.sort.value)
         if key is not None:  # the Graphs tab's style graph follows a sort by a style measure
             self.panel.graphs.show_style(key)
@@ -368,7 +404,13 @@ class SelectionTab:
         if not acts:
             self.history.content = "no human actions yet"
             return
-        lines = ["**history** (generation, individual, action, applied at)"]
+        lines = []
+        effects = pick_effects(acts, lab.generations(run_id), lambda g: lab.individuals(run_id, g),
+                               sm.SORT_LABELS.get(self.sort.value))
+        if effects:
+            lines += ["**your picks** and the generation bred after them (sort by a style measure to see it here)",
+                      *effects, ""]
+        lines.append("**history** (generation, individual, action, applied at)")
         for a in acts[-30:]:
             applied = (f"applied when generation {a.applied_generation} was bred" if a.applied_generation is not None
                        else "pending")
