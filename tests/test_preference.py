@@ -70,6 +70,22 @@ def test_a_standing_preference_adds_its_direction_until_cleared():
     assert again.unstand("4-3") and not again and not again.unstand("4-3")
 
 
+def test_a_standing_preference_follows_what_sets_the_head_apart():
+    """*More like this* on a head that stands out in its arms (−2.5 and +2 SD) and is ordinary
+    elsewhere (|z| < 1) steers the arms only; a head ordinary in every measure, its whole style."""
+    hang, swing = STYLE_KEYS.index("arm_hang_deg"), STYLE_KEYS.index("arm_swing_deg")
+    z = np.full(K, 0.8) * np.where(np.arange(K) % 2, 1, -1)
+    z[hang], z[swing] = -2.5, 2.0
+    t = Taste()
+    t.stand("2-5", z, +1)
+    d = t.directions["2-5"]
+    assert np.count_nonzero(d) == 2 and d[hang] < 0 < d[swing] and np.linalg.norm(d) == pytest.approx(1.0)
+    assert -d[hang] / d[swing] == pytest.approx(1.5 / 1.0)  # each beyond 1 SD by this much
+    plain = Taste()
+    plain.stand("2-6", np.full(K, 0.5), -1)
+    assert np.allclose(plain.directions["2-6"], -np.full(K, 0.5) / np.linalg.norm(np.full(K, 0.5)))
+
+
 def test_standardise_per_generation_ignores_missing_and_ineligible():
     raw = style_matrix([{"knee_flexion_deg": 10.0}, {"knee_flexion_deg": 20.0}, None,
                         {"knee_flexion_deg": 1000.0}])
@@ -114,7 +130,8 @@ def test_pairs_are_informative():
 def test_the_pull_points_the_search_along_the_genes_that_make_the_taste():
     """A hidden link: knee flexion is gene 3 (spread 0.06) plus noise, arm hang gene 40
     (spread 0.45); a person who likes bent knees pulls the centre along gene 3, one who likes
-    hanging arms along −gene 40, each w·PULL gene units; fallen heads and no taste do not pull."""
+    hanging arms along −gene 40, each w·PULL of the gene's spread; fallen heads and no taste do
+    not pull."""
     from evolution.evaluation.fitness import Outcome
     from evolution.individual import Evaluation, Individual
     from evolution.strategies.preference import PULL, taste_pull
@@ -141,7 +158,9 @@ def test_the_pull_points_the_search_along_the_genes_that_make_the_taste():
         taste = Taste()
         taste.stand("0-1", np.eye(K)[key], sign)
         pull = taste_pull(groups, taste, 0.5)
-        assert np.linalg.norm(pull) == pytest.approx(0.5 * PULL)
+        # in the search's own spread: the gene's step is most of w·PULL of its spread (0.06 or 0.45;
+        # the rest of the step goes to genes that chance correlates with the taste)
+        assert 0.5 < sign * pull[gene] / (0.5 * PULL * stds[gene]) < 1.2, (gene, pull[gene])
         assert sign * pull[gene] > 0.8 * np.linalg.norm(pull), (gene, pull[gene], np.linalg.norm(pull))
     assert taste_pull(groups, Taste(), 0.5) is None
     assert taste_pull(groups, taste, 0.0) is None
@@ -183,4 +202,5 @@ def test_a_pull_against_the_fitness_is_shortened_by_one_minus_the_weight():
         taste.stand("0-1", np.eye(K)[key], sign)
         pull = taste_pull(groups, taste, weight)
         assert sign * pull[gene] > 0.9 * np.linalg.norm(pull)
-        assert np.linalg.norm(pull) == pytest.approx(length * PULL, rel=0.05), (key, weight, np.linalg.norm(pull))
+        # every gene spreads 0.1: the step is length · PULL spreads of 0.1
+        assert np.linalg.norm(pull) == pytest.approx(length * PULL * 0.1, rel=0.15), (key, weight, np.linalg.norm(pull))

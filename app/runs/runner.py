@@ -392,7 +392,8 @@ class Runner:
                 if taste and self.strategy.takes_pull:
                     recent = [self.heads] + [self._heads_of(g) for g in range(self.next_generation - 2,
                                                                                max(self.next_generation - PULL_GENERATIONS - 1, -1), -1)]
-                    self.marks.pull = taste_pull(recent, taste, self.steer_weight)
+                    best = max((s.best for s in self.store.generations(self.run_id)), default=None)
+                    self.marks.pull = taste_pull(recent, taste, self.steer_weight, best=best)
             gen, state = self.strategy.generation(self.state, self.heads, self.marks, mode)
             state = {**state, "taste": taste.to_dict(), "steer_weight": self.steer_weight}
             if self.heads is not None:

@@ -15,9 +15,10 @@ a person's actions train a *model* of their taste on the style measures of the e
   log-likelihood with a Gaussian prior (L2, :data:`PRIOR`) by Newton's method (a dozen
   11 × 11 solves: hand-written, no optimiser library needed for a convex problem this small,
   and bit-reproducible for the checkpoint);
-* **standing preferences** — *more like this* on A adds A's direction ẑ_A (unit length)
-  × :data:`STANDING` to β until cleared, *less like this* subtracts it: a person states a
-  direction once instead of re-picking every generation;
+* **standing preferences** — *more like this* on A adds A's direction (unit length: the
+  measures where A stands out from its generation by more than :data:`DISTINCT` SD, or all
+  of ẑ_A if it stands out in none) × :data:`STANDING` to β until cleared, *less like this*
+  subtracts it: a person states a direction once instead of re-picking every generation;
 * **the blend** — a head's score is (1 − w)·fitness rank + w·utility rank (ranks as
   fractions in [0, 1]); w = 0 is fitness alone, w = 1 the model alone. A head that is not
   *eligible* (it fell: its style describes a fall, not a gait) has the lowest utility rank.
@@ -28,9 +29,10 @@ a person's actions train a *model* of their taste on the style measures of the e
   the latest :data:`PULL_GENERATIONS` generations (each generation centred on itself: an
   evolution-strategy gradient estimate), soft-thresholded at :data:`SIGNIFICANT` standard
   errors (with ~50 heads and ~90 genes most chance correlations would otherwise outweigh
-  the few genes that make the style), and the step is
-  w · :data:`PULL` gene units long (the genome's units, where 1 is a large but plausible
-  value). Fitness still ranks the samples around the moved centre, which keeps the walk.
+  the few genes that make the style), and the step is w · :data:`PULL` long measured in
+  the search's own spread (each gene's step is its share of the direction times that
+  gene's spread over the heads: a natural-gradient step). Fitness still ranks the samples
+  around the moved centre, which keeps the walk.
 
 :func:`informative_pair` chooses the next "A or B" question: before any answer the two heads
 farthest apart in style among the fitter half; afterwards the pair the model finds closest in
@@ -51,11 +53,12 @@ from evolution.individual import Individual
 from sim.measure import STYLE_KEYS, Style
 
 PRIOR = 1.0  # L2 precision of β's Gaussian prior (per standardised style unit)
-PULL = 0.3  # gene units per generation the search's centre moves along the taste at weight 1 (taste_pull)
+PULL = 1.0  # the search's spreads per generation its centre moves along the taste at weight 1 (taste_pull)
 PULL_GENERATIONS = 4  # the latest generations whose heads estimate the taste's direction in gene space
-KEEP = 0.8  # the pull waits while the newest generation's best fitness is below this fraction of the recent best
+KEEP = 0.8  # the pull waits while the newest generation's best fitness is below this fraction of the run's best
 SIGNIFICANT = 2.0  # a gene's correlation with the utility counts beyond this many standard errors (1/√n)
 STANDING = 2.0  # utility per standardised unit along a standing preference's direction
+DISTINCT = 1.0  # a standing preference keeps the part of a head's style beyond this many SD of its generation
 NEWTON_STEPS = 25
 
 
@@ -135,10 +138,17 @@ class Taste:
                 self.compare(z[index], z[j])
 
     def stand(self, label: str, z_of: np.ndarray, sign: float) -> None:
-        """A standing preference along this head's standardised style (sign +1 more, −1 less)."""
-        n = float(np.linalg.norm(z_of))
+        """A standing preference along what sets this head apart (sign +1 more, −1 less):
+        its standardised style soft-thresholded at :data:`DISTINCT` (the measures in which it
+        stands out from its generation; one example cannot say which of its measures is
+        liked, and the ones where it is ordinary are most likely not), or, for a head
+        ordinary in every measure, its whole standardised style."""
+        z = np.asarray(z_of, float)
+        distinct = np.sign(z) * np.maximum(np.abs(z) - DISTINCT, 0.0)
+        d = distinct if float(np.linalg.norm(distinct)) > 1e-12 else z
+        n = float(np.linalg.norm(d))
         if n > 1e-12:
-            self.directions[label] = sign * np.asarray(z_of, float) / n
+            self.directions[label] = sign * d / n
 
     def unstand(self, label: str) -> bool:
         return self.directions.pop(label, None) is not None
@@ -284,9 +294,10 @@ def steer(groups: list[list[Individual]], taste: Taste, weight: float) -> dict[s
     return {i.key: float(s) for i, s in zip(inds, scores)}
 
 
-def _gene_direction(ys: list[np.ndarray], vs: list[np.ndarray]) -> np.ndarray | None:
+def _gene_direction(ys: list[np.ndarray], vs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
     """Each gene's correlation with a value over groups already centred on their own means,
-    soft-thresholded at :data:`SIGNIFICANT` standard errors (1/√n); None if nothing is left."""
+    soft-thresholded at :data:`SIGNIFICANT` standard errors (1/√n), and each gene's spread
+    over those groups; None if nothing is left."""
     if not ys or sum(len(v) for v in vs) < 4:
         return None
     y, v = np.concatenate(ys), np.concatenate(vs)
@@ -295,13 +306,17 @@ def _gene_direction(ys: list[np.ndarray], vs: list[np.ndarray]) -> np.ndarray | 
         return None
     c = (v @ y) / len(v) / (np.where(sd_y > 1e-12, sd_y, np.inf) * sd_v)
     g = np.sign(c) * np.maximum(np.abs(c) - SIGNIFICANT / math.sqrt(len(v)), 0.0)  # noise (~1/√n) shrunk away
-    return g if float(np.linalg.norm(g)) > 1e-12 else None
+    return (g, sd_y) if float(np.linalg.norm(g)) > 1e-12 else None
 
 
-def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step: float = PULL) -> np.ndarray | None:
-    """The step (gene units, length ``weight · step``) that moves a search's centre along the
-    taste's utility, estimated from ``groups`` (each one generation's individuals, the newest
-    first; each generation centred on its own mean genome, utility and fitness).
+def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step: float = PULL,
+               best: float | None = None) -> np.ndarray | None:
+    """The step that moves a search's centre along the taste's utility, estimated from
+    ``groups`` (each one generation's individuals, the newest first; each generation centred
+    on its own mean genome, utility and fitness). It is ``weight · step`` long in the
+    search's own spread: each gene moves by its share of the direction times its spread
+    over the upright heads (a natural-gradient step: a gene the search spreads widely — the
+    arms' — moves as far in its units as a narrowly spread one — a leg's — does in its own).
 
     The taste's direction comes from the upright heads (a fallen head's style describes a
     fall); the fitness's from every head with a finite fitness. Where the two disagree, the
@@ -310,16 +325,17 @@ def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step
     moves half as far). None without a taste, a
     weight, a gene clearly linked to the utility, or two upright heads in the newest
     generation (a population that has stopped standing is not pulled further), and while the
-    newest generation's best fitness is below :data:`KEEP` of the best of ``groups`` (the
-    taste has cost the walk: the search wins it back before the next step; a rule for a
-    positive best, as the walking fitness's is)."""
+    newest generation's best fitness is below :data:`KEEP` of ``best`` (the run's best so
+    far; default the best of ``groups``): the taste has cost the walk, and the search wins it
+    back before the next step (a rule for a positive best, as the walking fitness's is)."""
     if not taste or weight <= 0.0 or not groups:
         return None
     beta = taste.beta()
     if not np.any(beta):
         return None
     bests = [max(i.fitness for i in g) for g in groups if g]
-    if groups[0] and bests and max(bests) > 0 and bests[0] < KEEP * max(bests):
+    best = max([*bests, *([] if best is None else [best])], default=0.0)
+    if groups[0] and bests and best > 0 and bests[0] < KEEP * best:
         return None  # the taste cost the fitness: let the search win it back first
     ys, us, yf, fs = [], [], [], []
     for n, group in enumerate(groups):
@@ -340,12 +356,13 @@ def taste_pull(groups: list[list[Individual]], taste: Taste, weight: float, step
         u = z[idx] @ beta
         ys.append(genomes[idx] - genomes[idx].mean(axis=0))
         us.append(u - u.mean())
-    g = _gene_direction(ys, us)
-    if g is None:
+    taste_dir = _gene_direction(ys, us)
+    if taste_dir is None:
         return None
+    g, spread = taste_dir
     length = weight * step / float(np.linalg.norm(g))
-    f = _gene_direction(yf, fs)
-    if f is not None:
-        f = f / np.linalg.norm(f)
+    fit_dir = _gene_direction(yf, fs)
+    if fit_dir is not None:
+        f = fit_dir[0] / np.linalg.norm(fit_dir[0])
         g = g - (1.0 - min(weight, 1.0)) * min(float(g @ f), 0.0) * f
-    return length * g if float(np.linalg.norm(g)) > 1e-12 else None
+    return length * g * spread if float(np.linalg.norm(g)) > 1e-12 else None

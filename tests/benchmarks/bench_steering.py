@@ -173,19 +173,23 @@ def pick(lab: Lab, method: str, taste: str, g: int, inds: list[dict], state: dic
 def one_run(seed: int, taste: str, method: str, generations: int, weight: float, workers: int, tmp: Path) -> dict:
     lab = Lab(tmp / f"{seed}-{taste}-{method}", seed, workers)
     state: dict = {}
+    measure = TASTES[taste][1]
+    trace = []  # per generation: the elite's forward m, the upright heads' mean of the measure, their number
     try:
         if method != "control":
             lab.post("/api/run/steering", {"weight": weight})
         for g in range(generations + 1):
             lab.step(g + 1)
             inds = lab.individuals(g)
+            best = next(i for i in inds if i["elite"])
+            vals = [i["style"][measure] for i in upright(inds) if i["style"].get(measure) is not None]
+            trace.append([round(best["forward_m"], 2), round(float(np.mean(vals)), 2) if vals else None, len(vals)])
             if method != "control" and g < generations:
                 pick(lab, method, taste, g, inds, state)
-        last = lab.individuals(generations)
+        last = inds
     finally:
         lab.close()
     elite = next(i for i in last if i["elite"])
-    measure = TASTES[taste][1]
     ups = upright(last)
     return {"seed": seed, "taste": taste, "method": method, "actions": lab.actions,
             "elite": (elite.get("style") or {}).get(measure), "elite_upright_s": elite["upright_s"],
@@ -195,7 +199,7 @@ def one_run(seed: int, taste: str, method: str, generations: int, weight: float,
             "upright_values": [i["style"][measure] for i in ups if i["style"].get(measure) is not None],
             "all_upright": {m: [i["style"][m] for i in ups if i["style"].get(m) is not None]
                             for _, m, _ in TASTES.values()},
-            "n_upright": len(ups)}
+            "n_upright": len(ups), "trace": trace}
 
 
 def main() -> None:
