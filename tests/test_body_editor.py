@@ -32,7 +32,9 @@ class _Panel:
 
     def __init__(self, lab):
         self.lab = lab
-        self.view = SimpleNamespace(submit=lambda fn, *a: fn(*a), preview=lambda body: f"preview {body.name}")
+        self.previews: list = []
+        self.view = SimpleNamespace(submit=lambda fn, *a: fn(*a), allowed=lambda: True,
+                                    preview=lambda body: self.previews.append(body) or f"preview {body.name}")
         self.said: list[str] = []
 
     def shared(self, handle):
@@ -59,6 +61,11 @@ class _Lab:
 
     def validate_body(self, text, name):
         return parse_body(text, name)
+
+    def physics(self):
+        from sim.settings import PhysicsSettings
+
+        return PhysicsSettings()
 
 
 @pytest.fixture
@@ -96,3 +103,29 @@ def test_the_editor_is_tall_and_the_current_body_downloads(tab):
     tab._download(SimpleNamespace(client=client, client_id=1))
     assert sent == [("small.body", SMALL.encode())]  # the current run's body, not the editor's text
     assert "sent small.body" in tab.status.content
+
+
+def test_a_segment_resized_with_its_sliders_rewrites_the_text_and_the_preview_follows(tab):
+    """Choose the small body's segment 1, make it 25 % longer with the length slider: the
+    editor's text is resize_segment's (dimension, position and child joints together), it is
+    validated and the preview shows the new body; picking
+    segment 0 (a click in the preview) moves the sliders to its size."""
+    from sim.body_edit import resize_segment, segment_dims
+
+    unit = tab.panel.lab.physics().unit_length
+    option = next(o for o in tab.segment.options if o.split(" ", 1)[0] == "1")
+    tab.segment.value = option
+    tab._show_sizes()
+    dims = segment_dims(SMALL)[1]
+    assert [h.value for h in tab.sizes] == [round(2 * d * unit, 3) for d in dims]
+    width, length, depth = tab.sizes
+    length.value = round(2 * dims[1] * unit * 1.25, 3)
+    tab._resized(SimpleNamespace(client=None))
+    want = resize_segment(SMALL, 1, [h.value / (2 * unit) for h in tab.sizes])
+    assert tab.text.value == want != SMALL
+    assert tab.status.content.startswith("valid:")  # the preview validated the new text
+    assert tab.panel.previews and tab.panel.previews[-1].source == want
+    assert parse_body(want, "small").segment(1).half_extents[1] == pytest.approx(1.25 * dims[1], abs=1e-3)
+    tab.pick_segment(0)
+    assert tab.segment.value.split(" ", 1)[0] == "0"
+    assert [h.value for h in tab.sizes] == [round(2 * d * unit, 3) for d in segment_dims(want)[0]]

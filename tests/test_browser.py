@@ -208,6 +208,41 @@ def test_showcase_and_preview_replace_the_view_and_come_back(lab, page):
 
 
 @browser
+def test_a_segment_slider_rewrites_the_text_and_the_preview_follows(lab, page):
+    """Body tab → segment sizes: four steps of the length slider (keyboard, 5 mm each) make
+    the first segment 2 cm longer in the editor's text, its joints moved with it
+    (sim/body_edit.py), and the preview shows the edited body."""
+    from sim.body_edit import resize_segment, segment_dims
+    from sim.parser import parse_body
+    from sim.settings import PhysicsSettings
+
+    open_tab(page, "Body")
+    before = field(page, "body file").input_value()
+    first = next(iter(segment_dims(before)))
+    old = segment_dims(before)[first]
+    unit = PhysicsSettings().unit_length
+    row = page.locator("div.mantine-Flex-root").filter(has=page.locator("label:text-is('length (y, m)')"))
+    thumb = row.get_by_role("slider").first
+    thumb.focus()
+    for _ in range(4):
+        page.keyboard.press("ArrowRight")
+
+    def grown():
+        text = field(page, "body file").input_value()
+        dims = segment_dims(text)[first]
+        return (text, dims) if dims[1] > old[1] + 0.015 / (2 * unit) else None  # at least three steps arrived
+
+    text, dims = wait_until(grown, 30, what="the text rewritten by the slider")
+    assert dims[0] == old[0] and dims[2] == old[2] and dims[1] <= old[1] + 0.0251 / (2 * unit)
+    # the position and the child joints moved with it, as resize_segment moves them
+    got, ref = (parse_body(t, "small") for t in (text, resize_segment(before, first, dims)))
+    for a, b in zip(got.segments + got.joints, ref.segments + ref.joints):
+        assert a.position == pytest.approx(b.position, abs=2e-4)
+    wait_until(lambda: any(t.startswith("edited: ") for t in page.evaluate(LABELS_JS)), 30, what="the preview")
+    click_button(page, "back to the population")
+
+
+@browser
 def test_humanoid_screenshot_for_the_readme(lab, page, tmp_path):
     old = lab.run()["id"]
     text = (REPO / "bodies" / "humanoid.body").read_text()

@@ -457,3 +457,26 @@ def test_the_labels_follow_their_bodies_through_the_replay(hub, lab):
         assert stage._labels[elite].text.endswith("★")
     finally:
         stage.close()
+
+
+def test_a_segment_clicked_in_the_preview_is_chosen_in_the_body_tab(hub, lab):
+    """In the preview (the current body, then the edited one) a click on a segment chooses
+    that segment in the Body tab's segment sizes; in the population a click selects the body."""
+    from sim.body_edit import resize_segment
+
+    v = watching(hub, lab)
+    current = lab.current_body()
+    from sim.parser import parse_body
+
+    body = parse_body(resize_segment(current.source, current.order[1], (0.5, 0.5, 0.5)), "small")
+    v.preview(body)
+    assert v.view == "preview"
+    k = len(current.order) + 2  # the edited body's third segment in tree order
+    v._on_pick(0, None, k)
+    assert v.gui.body.segment.value.split(" ", 1)[0] == str(body.order[2])
+    v._on_pick(0, None, 1)  # the current body's second
+    assert v.gui.body.segment.value.split(" ", 1)[0] == str(current.order[1])
+    assert v.selected is None  # a preview click selects no individual
+    v.back_to_population()
+    v._on_pick(2, None, 0)
+    assert v.selected == 2

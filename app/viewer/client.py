@@ -202,8 +202,29 @@ class ClientView:
             self._show(tab, frame=True)
 
     # ---- selection ------------------------------------------------------------------------------------
-    def _on_pick(self, index: int, client=None) -> None:
+    def _on_pick(self, index: int, client=None, segment: int | None = None) -> None:
+        """A body clicked: in the population it is selected; in the preview the clicked
+        segment is chosen in the Body tab's segment sizes (the edited body's, or the current
+        one's, whose ids are the same where the edit kept the tree)."""
+        if self.view == "preview" and segment is not None:
+            body = self._preview_segment(segment)
+            if body is not None:
+                self.gui.body.pick_segment(body)
+            return
         self.select(index)
+
+    def _preview_segment(self, k: int) -> int | None:
+        """The segment id of geometry index ``k`` of the preview shown (the current body's
+        segments first, then the edited one's, each in tree order)."""
+        tab = self.stage.tableau
+        bodies = tab.info.get("bodies") if tab is not None else None
+        if not bodies:
+            return None
+        for order in bodies:
+            if k < len(order):
+                return order[k]
+            k -= len(order)
+        return None
 
     def _on_scene_click(self, event) -> None:
         """A click anywhere in this viewer's scene: on empty ground it deselects (a click on a

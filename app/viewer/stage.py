@@ -44,7 +44,7 @@ class Stage:
     def __init__(self, scene, atomic, on_pick):
         self.scene = scene  # viser's SceneApi: one browser tab's client.scene
         self.atomic = atomic  # the matching server.atomic / client.atomic
-        self.on_pick = on_pick  # fn(track_index, client)
+        self.on_pick = on_pick  # fn(track_index, client, segment: tree-order index in the geometry)
         self._lock = threading.RLock()
         self._meshes: list[tuple[ShapeGroup, object]] = []
         self._halo: list[tuple[ShapeGroup, object]] = []  # the selected track's outline, one mesh per group
@@ -80,15 +80,19 @@ class Stage:
                 f"/lab/{g.key}", g.vertices, g.faces, batched_wxyzs=quat[0], batched_positions=pos[0],
                 batched_scales=scales, batched_colors=np.repeat(colors, len(g.segments), axis=0),
                 flat_shading=g.flat_shading, lod="off", cast_shadow=True, receive_shadow=True)
-            h.on_click(self._click_handler(len(g.segments)))
+            h.on_click(self._click_handler(g))
             self._meshes.append((g, h))
 
-    def _click_handler(self, per_individual: int):
+    def _click_handler(self, g: ShapeGroup):
+        """A click on instance i of this mesh: track i // segments-per-track, and the segment
+        (its tree-order index in the tableau's geometry) that was clicked."""
+        per_individual = len(g.segments)
+
         def handler(event) -> None:
             idx = event.instance_index
             if idx is None:
                 return
-            self.on_pick(int(idx) // per_individual, event.client)
+            self.on_pick(int(idx) // per_individual, event.client, g.segments[int(idx) % per_individual])
 
         return handler
 

@@ -250,7 +250,7 @@ def preview(body, physics, current=None) -> tuple[Tableau, str]:
     if current is None:
         tab = Tableau("preview", geometry, [rest[None]], np.zeros((1, 3)), np.array([NEUTRAL_COLOR], np.uint8),
                       [(text, np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] * (1 + LABEL_LIFT)]))],
-                      0.02, (lo, hi))
+                      0.02, (lo, hi), info={"bodies": [list(body.order)]})
         return tab, text
     c_rest = rest_pose(current, physics)
     c_geometry = segment_geometry(current, physics)
@@ -266,7 +266,8 @@ def preview(body, physics, current=None) -> tuple[Tableau, str]:
               (f"edited: {body.name}, {len(body.segments)} segments, {hi[2]:.2f} m",
                np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, hi[2] * (1 + LABEL_LIFT)]) + shift)]
     tab = Tableau("preview", c_geometry + geometry, [frame], np.zeros((1, 3)), np.array([NEUTRAL_COLOR], np.uint8),
-                  labels, 0.02, (all_lo, all_hi), info={"segments": (len(c_geometry), len(geometry))},
+                  labels, 0.02, (all_lo, all_hi), info={"segments": (len(c_geometry), len(geometry)),
+                                                        "bodies": [list(current.order), list(body.order)]},
                   boxes=np.array([(c_lo, c_hi), (lo + shift, hi + shift)]))
     return tab, text + f", next to the current body ({current.name})"
 

@@ -1,12 +1,16 @@
 """The Body tab (docs/design.md §1, §2): the body file in a tall editor; validate (the first error's
 LINE:COLUMN and a numbered excerpt around it with the line marked, nothing changes),
 preview (the edited body at rest next to the current one, DART output), apply & restart
-(a new run with it), upload a ``.body`` file, download the current run's body file."""
+(a new run with it), upload a ``.body`` file, download the current run's body file; and
+the direct way: choose a segment (in the list, or by clicking it in the preview) and set its
+width, length and depth with sliders — the file's numbers that must change with it change
+in the text (:mod:`sim.body_edit`), and the preview follows."""
 
 from __future__ import annotations
 
 import re
 
+from sim.body_edit import AXES, resize_segment, segment_dims, segment_names
 from sim.errors import BodyFileError
 
 EDITOR_HEIGHT = "30em"  # viser's multiline text is 2..6 rows; a body file is hundreds of lines
@@ -67,6 +71,18 @@ class BodyTab:
         self.upload.on_upload(self._upload)
         self.download = gui.add_button("download .body", icon="download", hint="the current run's body file")
         self.download.on_click(self._download)
+        self._setting = False  # the sliders are being set to the text's sizes (not a person's move)
+        with gui.add_folder("segment sizes"):
+            self.segment = gui.add_dropdown("segment", self._segment_options(body.text) or ("none",),
+                                            hint="or click a segment in the preview")
+            self.segment.on_update(lambda e: self._show_sizes())
+            self.sizes = []
+            for axis, what in zip(AXES, ("width", "length", "depth")):
+                h = gui.add_slider(f"{what} ({axis}, m)", min=0.02, max=2.0, step=0.005, initial_value=0.1)
+                h.on_update(lambda e: self._resized(e))
+                self.sizes.append(h)
+            self.size_note = gui.add_markdown("mass follows the volume (§7.1.1)")
+        self._show_sizes()
 
     def _say(self, text: str) -> None:
         self.panel.say(text, self.status)
@@ -141,6 +157,73 @@ class BodyTab:
             n = self.text.value.count("\n") + 1
             self._say(f"edited ({n} lines): not validated yet")
 
+    # ---- segment sizes: the direct way ------------------------------------------------------
+    @staticmethod
+    def _segment_options(text: str) -> tuple[str, ...]:
+        try:
+            names = segment_names(text)
+        except (BodyFileError, ValueError):
+            return ()
+        return tuple(f"{sid} · {name}" if name else str(sid) for sid, name in names.items())
+
+    def _segment_id(self) -> int | None:
+        head = self.segment.value.split(" ", 1)[0]
+        return int(head) if head.isdigit() else None
+
+    def _unit(self) -> float:
+        return self.panel.lab.physics().unit_length
+
+    def _show_sizes(self) -> None:
+        """The sliders at the chosen segment's size in the editor's text (full extents, m)."""
+        sid = self._segment_id()
+        try:
+            dims = segment_dims(self.text.value).get(sid) if sid is not None else None
+        except (BodyFileError, ValueError):
+            dims = None
+        if dims is None:
+            self.size_note.content = "the editor's text does not parse: validate it to see where"
+            return
+        self._setting = True
+        try:
+            for h, d in zip(self.sizes, dims):
+                size = round(2.0 * d * self._unit(), 3)
+                h.max = max(2.0, round(3.0 * size, 1))  # room to grow a large segment threefold
+                h.value = size
+        finally:
+            self._setting = False
+        self.size_note.content = "mass follows the volume (§7.1.1)"
+
+    def _resized(self, event) -> None:
+        """A slider moved: the segment's size, its position and its children's joint positions
+        change in the text (sim/body_edit.py), and the preview follows."""
+        if self._setting:
+            return
+        if event.client is not None and not self.panel.view.allowed():
+            self.panel.refuse(event)
+            self._show_sizes()
+            return
+        sid = self._segment_id()
+        if sid is None:
+            return
+        unit = self._unit()
+        try:
+            text = resize_segment(self.text.value, sid, [h.value / (2.0 * unit) for h in self.sizes])
+        except (BodyFileError, ValueError) as e:
+            self._say(f"error: {e}")
+            return
+        if text != self.text.value:
+            self.text.value = text
+            self._edited(None)
+            self.panel.view.submit(self.panel.guard(self._preview))
+
+    def pick_segment(self, segment_id: int) -> None:
+        """A segment clicked in the preview: choose it in the list."""
+        for option in self.segment.options:
+            if option.split(" ", 1)[0] == str(segment_id):
+                self.segment.value = option
+                self._show_sizes()
+                return
+
     def follow(self, body) -> None:
         """Follow the current run's body (a BodyView) unless the user is editing."""
         if body.text != self._loaded and self.text.value == self._loaded:
@@ -149,3 +232,7 @@ class BodyTab:
             self.text.value = body.text
             self._say("the current run's body")
             self.excerpt.visible = False
+            options = self._segment_options(body.text)
+            if options and tuple(self.segment.options) != options:
+                self.segment.options = options
+            self._show_sizes()
