@@ -214,7 +214,14 @@ def main() -> None:
     ap.add_argument("--controls", default=None,
                     help="take the control runs' rows from this earlier --rows file (a control has no picks: it"
                          " depends only on the seed, the generations and the code outside the taste model)")
+    ap.add_argument("--report", nargs="+", default=None, metavar="ROWS",
+                    help="run nothing: print the tables of these --rows files together (e.g. one per seed)")
     args = ap.parse_args()
+    if args.report:
+        rows = [r for f in args.report for r in json.loads(Path(f).read_text())]
+        args.seeds = sorted({r["seed"] for r in rows})
+        report(rows, args)
+        return
     rows: list[dict] = []
     known = [r for r in json.loads(Path(args.controls).read_text()) if r["method"] == "control"] if args.controls else []
     t0 = time.perf_counter()
@@ -239,9 +246,33 @@ def main() -> None:
     report(rows, args)
 
 
+def moved_sd(r: dict, rows: list[dict]) -> float:
+    """How far run ``r``'s upright heads' mean moved towards its taste from the same seed's
+    control, in SD of the measure over every control run's upright heads."""
+    _, measure, sign = TASTES[r["taste"]]
+    ctrl = next(c for c in rows if c["method"] == "control" and c["seed"] == r["seed"])
+    pooled = [v for c in rows if c["method"] == "control" for v in c["all_upright"][measure]]
+    sd = float(np.std(pooled)) if len(pooled) > 1 else float("nan")
+    cvals = ctrl["all_upright"][measure]
+    mean = float(np.mean(r["upright_values"])) if r["upright_values"] else float("nan")
+    cmean = float(np.mean(cvals)) if cvals else float("nan")
+    return sign * (mean - cmean) / sd if sd and sd == sd else float("nan")
+
+
 def report(rows: list[dict], args) -> None:
     print(f"steering benchmark: walk preset, humanoid, {args.generations} generations, steering weight"
           f" {args.weight:g}, seeds {' '.join(map(str, args.seeds))}")
+    print("| taste | method | moved per seed (SD) | seeds ≥ 2 SD | seeds whose elite walks | most actions |")
+    print("|---|---|---|---|---|---|")
+    for taste in args.tastes:
+        for method in args.methods:
+            rs = sorted((r for r in rows if r["taste"] == taste and r["method"] == method), key=lambda r: r["seed"])
+            if not rs:
+                continue
+            moved = [moved_sd(r, rows) for r in rs]
+            print(f"| {taste} | {method} | {', '.join(f'{m:+.1f}' for m in moved)} | {sum(m >= 2 for m in moved)} of"
+                  f" {len(rs)} | {sum(r['elite_walks'] for r in rs)} of {len(rs)} | {max(r['actions'] for r in rs)} |")
+    print()
     print("| taste | measure | method | seed | actions | elite value | upright heads' mean | control mean |"
           " moved (SD of the controls' upright heads) | elite walks (10 s, ≥ 1.5 m) | heads that walk |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -252,12 +283,10 @@ def report(rows: list[dict], args) -> None:
                 if r["taste"] != taste or r["method"] != method:
                     continue
                 ctrl = next(c for c in rows if c["method"] == "control" and c["seed"] == r["seed"])
-                pooled = [v for c in rows if c["method"] == "control" for v in c["all_upright"][measure]]
-                sd = float(np.std(pooled)) if len(pooled) > 1 else float("nan")
                 cvals = ctrl["all_upright"][measure]
                 mean = float(np.mean(r["upright_values"])) if r["upright_values"] else float("nan")
                 cmean = float(np.mean(cvals)) if cvals else float("nan")
-                moved = sign * (mean - cmean) / sd if sd and sd == sd else float("nan")
+                moved = moved_sd(r, rows)
                 ev = "—" if r["elite"] is None else f"{r['elite']:.2f}"
                 print(f"| {taste} | `{measure}` | {method} | {r['seed']} | {r['actions']} | {ev} | {mean:.2f} |"
                       f" {cmean:.2f} | {moved:+.1f} | {'yes' if r['elite_walks'] else 'no'}"
