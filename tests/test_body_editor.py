@@ -120,8 +120,8 @@ def test_a_segment_resized_with_its_sliders_rewrites_the_text_and_the_preview_fo
     assert [h.value for h in tab.sizes] == [round(2 * d * unit, 3) for d in dims]
     width, length, depth = tab.sizes
     length.value = round(2 * dims[1] * unit * 1.25, 3)
-    tab._resized(SimpleNamespace(client=None))
-    want = resize_segment(SMALL, 1, [h.value / (2 * unit) for h in tab.sizes])
+    tab._resized(SimpleNamespace(client=None, target=length))
+    want = resize_segment(SMALL, 1, (dims[0], length.value / (2 * unit), dims[2]))  # the other axes as written
     assert tab.text.value == want != SMALL
     assert tab.status.content.startswith("valid:")  # the preview validated the new text
     assert tab.panel.previews and tab.panel.previews[-1].source == want

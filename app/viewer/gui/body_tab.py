@@ -206,9 +206,13 @@ class BodyTab:
         if sid is None:
             return
         unit = self._unit()
-        try:
-            text = resize_segment(self.text.value, sid, [h.value / (2.0 * unit) for h in self.sizes])
-        except (BodyFileError, ValueError) as e:
+        try:  # only the moved slider's axis changes (the others keep the text's numbers, unrounded)
+            dims = list(segment_dims(self.text.value)[sid])
+            for k, h in enumerate(self.sizes):
+                if h is getattr(event, "target", h):
+                    dims[k] = h.value / (2.0 * unit)
+            text = resize_segment(self.text.value, sid, dims)
+        except (BodyFileError, ValueError, KeyError) as e:
             self._say(f"error: {e}")
             return
         if text != self.text.value:
