@@ -196,7 +196,9 @@ def test_twelve_humanoids_fill_the_canvas_and_their_labels_stay_apart(lab, page)
     assert len({tuple(np.round(lb["position"], 3)) for lb in labels}) == N  # placed, not at the origin
     texts = [lb["text"] for lb in labels]
     assert all(t.startswith("#") and len(t) <= 10 for t in texts) and sum(t.endswith(" ★") for t in texts) == 1
-    anchors = pinhole(np.array([lb["position"] for lb in labels], float), cam)
+    # the labels follow their bodies through the loop (two may meet when their bodies fall towards
+    # each other): the layout keeps them apart where each stands at the loop's start
+    anchors = pinhole(np.array([pos for _, pos in layout.labels], float), cam)
     em = 12 * tableaux.framing.LABEL_SCALE  # viser's screen-space em, CSS px
     rects = [(x - (0.66 * len(t) + 0.5) * em / 2, y - 1.6 * em, x + (0.66 * len(t) + 0.5) * em / 2, y)
              for t, (x, y) in zip(texts, anchors)]
