@@ -269,3 +269,48 @@ def test_a_population_of_real_falls_and_walks_stays_on_its_stage():
     still = np.repeat(fall[:1], 5, axis=0)
     np.testing.assert_array_equal(tableaux.keep_on_stage(still, tab.geometry, tab.offsets[5], reach,
                                                          np.array([[-9, -9], [9, -9], [9, 9], [-9, 9]], float)), still)
+
+
+def test_walkers_walk_their_whole_walk_in_lanes_the_camera_frames():
+    """Heads that stood the whole episode (outcome ``completed``) and walked: the grid gives
+    every body a lane as long as the farthest walk (``tableaux.walk_room``), so the
+    bundled walker's 5 m walk is shown whole — its forward coordinate as DART recorded it,
+    to the millimetre (its sideways drift is kept within reach of its lane) — and ends before the row in front of it started; every pose of every
+    body is inside the canvas left of the panel, and the labels at the start do not overlap."""
+    from app.runs import probe
+    from app.runs.bodies import BUNDLED_WALKER
+    from app.runs.genome_file import read_genome_file
+
+    physics = PhysicsSettings()
+    b = body("humanoid")
+    fall = probe.null_fall(b.source, b.name, physics, 0.02)
+    gf = read_genome_file(str(BUNDLED_WALKER))
+    walk, _, summary = probe.genome_replay(gf.config, gf.genome, 0.02, None, 120.0)
+    walked = float(walk[-1, :, 0].mean() - walk[0, :, 0].mean())
+    assert walked > 4.0
+    tracks = [walk, fall, walk] * 4
+    outcomes = ["completed", "dropped", "completed"] * 4
+    heads = [SimpleNamespace(evaluation=SimpleNamespace(frames=f, frame_dt=0.02, outcome=SimpleNamespace(value=o)),
+                             fitness=1.0) for f, o in zip(tracks, outcomes)]
+    tab = tableaux.population(SimpleNamespace(body=b, heads=heads, run_id=1, generation=0, elite_index=0,
+                                              marks=[None] * 12), physics)
+    back, forward = tab.info["room"]
+    height = float(tab.info["top"])
+    assert back == 0.0 and walked <= forward < walked + tableaux.ROOM_STEP * height  # a lane as long as the walk
+    xs = sorted(set(np.round(tab.offsets[:, 0], 6)))
+    assert len(xs) > 1 and min(np.diff(xs)) >= forward  # a row walks up to where the row in front started
+    pos, look = tableaux.camera_for(tab)
+    sizes = np.array([np.asarray(s, float) for _, s in tab.geometry])
+    for i, (frames, off) in enumerate(zip(tab.frames, tab.offsets)):
+        f = np.asarray(frames, float)
+        px = pinhole(box_corners(f[..., :3] + off, f[..., 3:], sizes).reshape(-1, 3), pos, look)
+        assert px[:, 0].min() >= 0 and px[:, 0].max() <= PANEL_LEFT, (i, px[:, 0].min(), px[:, 0].max())
+        assert px[:, 1].min() >= 0 and px[:, 1].max() <= H, (i, px[:, 1].min(), px[:, 1].max())
+        if tracks[i] is walk:
+            np.testing.assert_allclose(f[..., 0], np.asarray(walk, float)[..., 0], atol=1e-3)  # the whole walk, to the mm
+    assert overlaps(label_rects(tab, pos, look)) == []
+    standing = [SimpleNamespace(evaluation=SimpleNamespace(frames=walk[:1].repeat(3, 0), frame_dt=0.02,
+                                                           outcome=SimpleNamespace(value="completed")), fitness=1.0)] * 12
+    still = tableaux.population(SimpleNamespace(body=b, heads=standing, run_id=1, generation=0, elite_index=0,
+                                                marks=[None] * 12), physics)
+    assert still.info["room"] == (0.0, 0.0)  # nobody walked: the grid as before

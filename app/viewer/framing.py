@@ -202,26 +202,31 @@ def _score(boxes: np.ndarray, tops: np.ndarray, widths: np.ndarray, pos, look, f
 
 
 def choose_grid(n: int, lo: np.ndarray, hi: np.ndarray, dy: float, label_texts, label_lift: float,
-                min_dx: float = 0.0, aspect: float = DEFAULT_ASPECT, fov: float = DEFAULT_FOV,
-                panel: float = PANEL_FRACTION) -> tuple[tuple[int, float, float, bool], int]:
+                min_dx: float = 0.0, room: tuple[float, float] = (0.0, 0.0), aspect: float = DEFAULT_ASPECT,
+                fov: float = DEFAULT_FOV, panel: float = PANEL_FRACTION) -> tuple[tuple[int, float, float, bool], int, float]:
     """Memoised :func:`search_grid` (a pure function of its arguments; every generation of
-    a run has the same body and count, so only its first pays the search)."""
+    a run has the same body and count, so only its first pays the search, and a walking
+    run's room grows in a few steps)."""
     return _search_cached(n, tuple(map(float, lo)), tuple(map(float, hi)), float(dy), tuple(label_texts),
-                          float(label_lift), float(min_dx), float(aspect), float(fov), float(panel))
+                          float(label_lift), float(min_dx), tuple(map(float, room)), float(aspect), float(fov),
+                          float(panel))
 
 
 @lru_cache(maxsize=16)
-def _search_cached(n, lo, hi, dy, label_texts, label_lift, min_dx, aspect, fov, panel):
-    return search_grid(n, np.array(lo), np.array(hi), dy, label_texts, label_lift, min_dx, aspect, fov, panel)
+def _search_cached(n, lo, hi, dy, label_texts, label_lift, min_dx, room, aspect, fov, panel):
+    return search_grid(n, np.array(lo), np.array(hi), dy, label_texts, label_lift, min_dx, room, aspect, fov, panel)
 
 
 def search_grid(n: int, lo: np.ndarray, hi: np.ndarray, dy: float, label_texts, label_lift: float,
-                min_dx: float = 0.0, aspect: float = DEFAULT_ASPECT, fov: float = DEFAULT_FOV,
-                panel: float = PANEL_FRACTION) -> tuple[tuple[int, float, float, bool], int]:
-    """((columns, row spacing, camera elevation, staggered), label pairs overlapping) of the
+                min_dx: float = 0.0, room: tuple[float, float] = (0.0, 0.0), aspect: float = DEFAULT_ASPECT,
+                fov: float = DEFAULT_FOV, panel: float = PANEL_FRACTION) -> tuple[tuple[int, float, float, bool], int, float]:
+    """((columns, row spacing, camera elevation, staggered), label pairs overlapping, the
+    smallest body's projected height in px) of the
     grid of ``n`` bodies (rest box lo, hi; columns ``dy`` apart) that, framed by
     :func:`fit`, shows its smallest body largest with no two labels overlapping and no
     head hidden (:func:`hidden`) — or, if every grid fails, the one that fails least.
+    ``room`` = (back, forward) m along x is each body's lane for its walk: the camera
+    frames the lanes, the bodies are judged where they start.
     Tried: column counts from half to twice √n (and 1..4), rows :data:`ROW_SPACINGS` body
     heights apart (at least ``min_dx``), staggered or not, the camera tilted by
     :data:`ELEVATIONS` (the finer sets up to :data:`FINE_UP_TO` bodies)."""
@@ -241,10 +246,12 @@ def search_grid(n: int, lo: np.ndarray, hi: np.ndarray, dy: float, label_texts, 
                 off = grid_offsets(n, cols, dx, dy, stagger)
                 boxes = np.stack([off + lo, off + hi], axis=1)
                 points = layout_points(boxes)
+                if room[0] or room[1]:
+                    points = np.concatenate([points - [room[0], 0.0, 0.0], points + [room[1], 0.0, 0.0]])
                 for elevation in elevations:
                     pos, look = fit(points, aspect, fov, panel, elevation, top_px=1.6 * LABEL_EM)
                     clashes, cover, size = _score(boxes, off + centre, widths, pos, look, fov, aspect)
                     key = (-clashes, -cover, size)
                     if best_key is None or key > best_key:
                         best, best_key = (cols, dx, elevation, stagger), key
-    return best, -best_key[0]
+    return best, -best_key[0], best_key[2]

@@ -9,9 +9,10 @@ the view's worker) and the stage only swaps arrays.
   fills the canvas (:mod:`app.viewer.framing` picks the columns for the count and a 16:10
   canvas), spaced from the body's size, replaying their episodes in one loop as long as
   the longest; an episode that stopped early (dropped, rejected, stopped-late, failed)
-  holds its last pose until the loop restarts. Each body keeps to its place
-  (:func:`keep_on_stage`: walkers walk on the spot, fallers stay on the grid's ground,
-  which the camera frames). Labels are short (``#3 4.81``, the elite
+  holds its last pose until the loop restarts. The rows stand as far apart as the
+  generation's walkers walk (:func:`walk_room`: each body has a lane that long, towards the
+  camera, and the camera frames the whole walk); each body keeps to its lane
+  (:func:`keep_on_stage`: fallers stay on the grid's ground, which the camera frames). Labels are short (``#3 4.81``, the elite
   ``★``); the details are in the selection panel;
 * waiting: the new run's body at rest until its first generation completes;
 * showcase (Fig. 12/13): a generation's elite alone at full size next to the null-AI (all
@@ -26,6 +27,7 @@ the view's worker) and the stage only swaps arrays.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,21 +91,23 @@ def posed_extents(frames: np.ndarray, geometry: list) -> tuple[np.ndarray, np.nd
 
 
 def keep_on_stage(frames: np.ndarray, geometry: list, offset: np.ndarray, reach: float,
-                  stage: np.ndarray) -> np.ndarray:
+                  stage: np.ndarray, room: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """A population track as the grid shows it (docs/design.md §8): the recorded poses,
     each moved only horizontally and only when needed, so that (1) the body's centre (the
-    mean of its segments) stays within ``reach`` of where it started — a walker walks on
-    the spot once it is that far out, so its neighbours and its label stay its own — and
-    (2) its box stays inside ``stage`` (a convex polygon (K, 2) counter-clockwise: the
-    ground under the layout, which the camera frames), when drawn at ``offset``: a body
-    falling off the edge of the grid slides back in. The poses themselves (joint angles,
-    orientations, heights) are DART's, untouched; a body that keeps to its place is
-    returned as recorded."""
+    mean of its segments) stays within ``reach`` of its lane — the segment from where it
+    started to ``room`` = (back, forward) m along x, the room the layout keeps for the
+    generation's walks — a walker that walks further walks on the spot, so its neighbours and its label
+    stay its own — and (2) its box stays inside ``stage`` (a convex polygon (K, 2)
+    counter-clockwise: the ground under the layout, which the camera frames), when drawn at
+    ``offset``: a body falling off the edge of the grid slides back in. The poses themselves
+    (joint angles, orientations, heights) are DART's, untouched; a body that keeps to its
+    place is returned as recorded."""
     fr = np.array(frames, np.float32, copy=True)
     centre = fr[:, :, :2].mean(axis=1).astype(float)  # (F, 2)
     d = centre - centre[:1]
+    d[:, 0] -= np.clip(d[:, 0], -room[0], room[1])  # what leaves the lane
     dist = np.linalg.norm(d, axis=1, keepdims=True)
-    shift = -d * np.clip(1.0 - reach / np.maximum(dist, 1e-12), 0.0, None)  # back to the reach circle
+    shift = -d * np.clip(1.0 - reach / np.maximum(dist, 1e-12), 0.0, None)  # back to the reach around the lane
     lo, hi = posed_extents(fr, geometry)
     corners = np.stack([np.stack([lo[:, 0], lo[:, 1]], 1), np.stack([hi[:, 0], lo[:, 1]], 1),
                         np.stack([hi[:, 0], hi[:, 1]], 1), np.stack([lo[:, 0], hi[:, 1]], 1)], axis=1)  # (F, 4, 2)
@@ -116,6 +120,25 @@ def keep_on_stage(frames: np.ndarray, geometry: list, offset: np.ndarray, reach:
             shift -= np.maximum(over, 0.0)[:, None] * n
     fr[:, :, :2] += shift[:, None, :].astype(np.float32)
     return fr
+
+
+def walk_room(tracks: list[np.ndarray], height: float) -> tuple[float, float]:
+    """(back, forward) m along x the population grid keeps free for its walkers (``tracks``:
+    the recorded poses of the heads that stood the whole episode): the farthest their
+    centres went each way, in steps of :data:`ROOM_STEP` body heights (so the layout, and the
+    camera, change only when a generation walks a step further), none for less than the
+    reach a body has anyway, at most :data:`MAX_ROOM` heights (beyond it a walker walks
+    on the spot)."""
+    back = forward = 0.0
+    for f in tracks:
+        x = np.asarray(f, float)[:, :, 0].mean(axis=1)
+        back, forward = max(back, float(x[0] - x.min())), max(forward, float(x.max() - x[0]))
+    reach, step = STAY_NEAR * height, ROOM_STEP * height
+
+    def steps(d: float) -> float:
+        return 0.0 if d <= reach else min(MAX_ROOM * height, step * math.ceil((d - 1e-9) / step))
+
+    return steps(back), steps(forward)
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
@@ -158,7 +181,10 @@ def rest_pose(body, physics) -> np.ndarray:
 
 # ---- population ---------------------------------------------------------------------------
 LABEL_LIFT = 0.06  # of the body's height: a label's anchor above the head
-STAY_NEAR = 0.25  # of the body's height: how far a body's centre goes from its place before it walks on the spot
+STAY_NEAR = 0.25  # of the body's height: how far a body's centre goes from its lane before it walks on the spot
+ROOM_STEP = 0.5  # of the body's height: the grid's room for walks grows in these steps
+MAX_ROOM = 4.0  # of the body's height: the most room the grid keeps for a walk each way
+SHORT_GAIN = 1.25  # short labels (the index alone) where they let the smallest body be drawn this much larger
 
 
 def label_text(index: int, fitness: float | None, elite: bool) -> str:
@@ -183,25 +209,35 @@ def population(live, physics) -> Tableau:
     frames = [f if f is not None else rest for f in recorded]  # unrecorded: at rest
     lo, hi = rest_box(rest[0], geometry)
     n = len(frames)
+    height = float(hi[2])
+    room = walk_room([f for f, h in zip(recorded, live.heads) if f is not None and h.evaluation is not None
+                      and h.evaluation.outcome.value == "completed"], height)
+    reach = STAY_NEAR * height
+    swing = reach if room[0] or room[1] else 0.0  # a walker's limbs swing out of its rest box
+    lane = np.array([-room[0] - swing, 0.0, 0.0]), np.array([room[1] + swing, 0.0, 0.0])  # the box grows by the walk
     min_dx, dy = spacing(lo, hi)
+    min_dx += room[0] + room[1] + 2 * swing  # a row walks up to where the next row started, not into it
     widest = label_text(max(n - 1, 0), 88.88, True)  # the layout does not change with the fitness values
-    lift = LABEL_LIFT * float(hi[2])
-    (cols, dx, elevation, stagger), clashes = framing.choose_grid(n, lo, hi, dy, [widest] * n, lift, min_dx)
-    short = clashes > 0  # too many for index and fitness: the index alone (the fitness is in the panel)
-    if short:
-        (cols, dx, elevation, stagger), _ = framing.choose_grid(n, lo, hi, dy, [label_text(n - 1, None, True)] * n, lift, min_dx)
+    lift = LABEL_LIFT * height
+    lanes = (room[0] + swing, room[1] + swing)
+    grid, clashes, size = framing.choose_grid(n, lo, hi, dy, [widest] * n, lift, min_dx, lanes)
+    short_grid, _, short_size = framing.choose_grid(n, lo, hi, dy, [label_text(n - 1, None, True)] * n, lift,
+                                                    min_dx, lanes)
+    short = clashes > 0 or short_size > SHORT_GAIN * size  # index and fitness do not fit, or only on small
+    # bodies: the index alone (the fitness is in the panel)
+    cols, dx, elevation, stagger = short_grid if short else grid
     offsets = framing.grid_offsets(n, cols, dx, dy, stagger)
-    stage = convex_hull(np.concatenate([offsets[:, :2] + lo[:2], offsets[:, :2] + hi[:2],
-                                        offsets[:, :2] + [lo[0], hi[1]], offsets[:, :2] + [hi[0], lo[1]]]))
-    reach = STAY_NEAR * float(hi[2])
-    frames = [keep_on_stage(f, geometry, offsets[i], reach, stage) for i, f in enumerate(frames)]
+    w_lo, w_hi = lo + lane[0], hi + lane[1]
+    stage = convex_hull(np.concatenate([offsets[:, :2] + w_lo[:2], offsets[:, :2] + w_hi[:2],
+                                        offsets[:, :2] + [w_lo[0], w_hi[1]], offsets[:, :2] + [w_hi[0], w_lo[1]]]))
+    frames = [keep_on_stage(f, geometry, offsets[i], reach, stage, room) for i, f in enumerate(frames)]
     dt = next((h.evaluation.frame_dt for h in live.heads if h.evaluation is not None and h.evaluation.frame_dt),
               0.02)
     tab = Tableau("population", geometry, frames, offsets, np.zeros((n, 3), np.uint8), [], dt,
-                  (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), live.run_id, live.generation,
+                  (offsets.min(axis=0) + w_lo, offsets.max(axis=0) + w_hi), live.run_id, live.generation,
                   {"top": float(hi[2]), "center": (lo + hi) / 2.0, "columns": cols, "elevation": elevation,
-                   "short_labels": short, "labels_follow": True},
-                  np.stack([offsets + lo, offsets + hi], axis=1))
+                   "short_labels": short, "labels_follow": True, "room": room},
+                  np.stack([offsets + w_lo, offsets + w_hi], axis=1))
     tab.colors, tab.labels = population_looks(live, tab)
     return tab
 
