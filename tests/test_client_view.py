@@ -349,7 +349,8 @@ def test_the_list_says_what_the_persons_actions_did_to_the_generation_they_shape
 def test_your_picks_say_what_followed_them(hub, lab):
     """Favour 0-2 and veto 0-3, then sort by a style measure: "your picks"
     names the buttons pressed and generation 1's best and mean against generation 0's, and,
-    sorted by a style measure, the picked individual's value against its generation's."""
+    sorted by a style measure, the picked individual's value against its generation's; picks
+    of generation 0 applied when generation 2 was bred are compared with generation 0."""
     from app.viewer.gui import style_measures as sm
     from app.viewer.gui.selection_tab import pick_effects
 
@@ -362,7 +363,7 @@ def test_your_picks_say_what_followed_them(hub, lab):
     gens = lab.generations(lab.current_run_id)
     text = sel.history.content
     assert "**your picks**" in text and f"- favour on 0-2, veto on 0-3 → generation 1: best {gens[1].best:.3f}" \
-        f" (was {gens[0].best:.3f}), mean {gens[1].mean:.3f} (was {gens[0].mean:.3f})" in text, text
+        f" (generation 0: {gens[0].best:.3f}), mean {gens[1].mean:.3f} (generation 0: {gens[0].mean:.3f})" in text, text
     label = next(k for k in sm.SORT_LABELS if sm.SORT_LABELS[k] == "speed_mps")
     sel.sort.value = label
     sel._sorted(None)
@@ -371,6 +372,18 @@ def test_your_picks_say_what_followed_them(hub, lab):
     assert f"{sm.name('speed_mps')}: your picks {want}" in sel.history.content, sel.history.content
     acts = [SimpleNamespace(generation=0, index=2, action="favour", applied_generation=1)]
     assert pick_effects(acts, gens[:1], lambda g: []) == []  # the generation bred after is not complete
+    one_generation(lab)
+    gens = lab.generations(lab.current_run_id)
+    reads = []
+
+    def individuals(g):
+        reads.append(g)
+        return lab.individuals(lab.current_run_id, g)
+
+    late = [SimpleNamespace(generation=0, index=k, action="favour", applied_generation=2) for k in (2, 4)]
+    line, = pick_effects(late, gens, individuals, "speed_mps")  # picks of generation 0 applied at generation 2
+    assert f"(generation 0: {gens[0].best:.3f})" in line and "generation 0's upright heads" in line, line
+    assert reads == [0]  # each generation's individuals read once
 
 
 def test_the_page_says_what_is_on_screen_until_dismissed_and_keeps_the_colours_in_view(hub, lab):

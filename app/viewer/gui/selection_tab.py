@@ -108,28 +108,34 @@ def bred_after(generation: int, actions) -> str | None:
 def pick_effects(actions, gens, individuals, key: str | None = None, most: int = 5) -> list[str]:
     """"Your picks" and what followed, newest first (at most ``most``): for each generation
     bred after a person's actions, what they pressed, and that generation's best and mean
-    fitness against the generation they picked in; with a style measure ``key`` (the one
-    the list is sorted by), the picked individuals' mean value against their generation's
-    upright heads, and the upright heads' mean in the generation bred after.
-    ``gens``: the run's GenerationStats; ``individuals(g)``: generation g's IndividualViews."""
+    fitness against the generation they picked in (the latest, when they picked in several);
+    with a style measure ``key`` (the one the list is sorted by), the picked individuals'
+    mean value against that generation's upright heads, and the upright heads' mean in the
+    generation bred after. ``gens``: the run's GenerationStats; ``individuals(g)``:
+    generation g's IndividualViews (each read once)."""
     bred = sorted({a.applied_generation for a in actions if a.applied_generation is not None
                    and a.action != "clear" and 0 < a.applied_generation < len(gens)}, reverse=True)[:most]
+    read: dict[int, dict] = {}
+
+    def style_of(g: int, i: int):
+        if g not in read:
+            read[g] = {v.index: v.style for v in individuals(g)}
+        return read[g].get(i)
+
     lines = []
     for g in bred:
-        picked = [a for a in actions if a.applied_generation == g and a.action in ("favour", "elite", "more")]
-        before = gens[g - 1]
+        acted = [a for a in actions if a.applied_generation == g and a.action != "clear"]
+        picked = [a for a in acted if a.action in ("favour", "elite", "more")]
+        pg = min(max(a.generation for a in acted), g - 1)
+        before = gens[pg]
         line = (f"- {pressed(g, actions)} → generation {g}: best {gens[g].best:.3f}"
-                f" (was {before.best:.3f}), mean {gens[g].mean:.3f} (was {before.mean:.3f})")
+                f" (generation {pg}: {before.best:.3f}), mean {gens[g].mean:.3f} (generation {pg}: {before.mean:.3f})")
         if key is not None and picked:
-            vals = []
-            for pg in sorted({a.generation for a in picked}):
-                views = individuals(pg)
-                idx = {a.index for a in picked if a.generation == pg}
-                vals += [sm.value(key, v.style) for v in views if v.index in idx]
+            vals = [sm.value(key, style_of(a.generation, a.index)) for a in picked]
             vals = [v for v in vals if v is not None]
-            up = (gens[g - 1].upright_style or {}).get(key), (gens[g].upright_style or {}).get(key)
+            up = (before.upright_style or {}).get(key), (gens[g].upright_style or {}).get(key)
             if vals:
-                line += (f"; {sm.name(key)}: your picks {sm.number(key, sum(vals) / len(vals))}, their generation's"
+                line += (f"; {sm.name(key)}: your picks {sm.number(key, sum(vals) / len(vals))}, generation {pg}'s"
                          f" upright heads {sm.number(key, up[0])}, generation {g}'s {sm.number(key, up[1])}")
         lines.append(line)
     return lines
