@@ -48,6 +48,7 @@ class Segment:
     half_extents: Vec3
     position: Vec3
     line: int = 0  # line of the ``segment`` keyword, for messages
+    mass: float | None = None  # kg, ``segmentMass`` (beyond the thesis); None: the §7.1.1 rule
 
     @property
     def file_mass(self) -> float:
@@ -183,7 +184,21 @@ class Body:
         return best
 
     def file_mass(self, head_density: float = 3.0) -> float:
-        """Total §7.1.1 mass in file units (the reference segment weighted by its density)."""
+        """Total §7.1.1 mass in file units (the reference segment weighted by its density);
+        ``segmentMass`` statements are not counted (see :meth:`mass`)."""
         return sum(
             s.file_mass * (head_density if s.id == self.reference else 1.0) for s in self.segments
         )
+
+    def segment_mass(self, segment_id: int, mass_scale: float, head_density: float) -> float:
+        """A segment's mass in kg as the world is built with it: its ``segmentMass`` where the
+        file gives one (docs/design.md §2), else §7.1.1's sqrt(x² + y² + z²) × ``mass_scale``,
+        the reference segment ``head_density`` times as dense."""
+        seg = self.segment(segment_id)
+        if seg.mass is not None:
+            return seg.mass
+        return seg.file_mass * mass_scale * (head_density if segment_id == self.reference else 1.0)
+
+    def mass(self, mass_scale: float, head_density: float) -> float:
+        """The whole body's mass in kg (:meth:`segment_mass` of every segment)."""
+        return sum(self.segment_mass(s.id, mass_scale, head_density) for s in self.segments)

@@ -9,9 +9,16 @@ it, and its children hang from the same relative places on it (each of those com
 scaled by the segment's new half-extent over its old one); the base segment's
 ``segmentPosition`` is its initial place, not a joint, and stays.
 
+A segment's mass (:func:`set_segment_mass`) is its ``segmentMass`` statement, in kg
+(docs/design.md §2): the line is added after the segment's ``segmentPosition`` (with its
+indentation, its line end, and its value column where spaces align it), or its number is
+rewritten in place. Without it the mass follows the volume (§7.1.1: sqrt(x² + y² + z²) of
+the half-extents, the head 3× dense, times the mass scale) and so changes with a resize; an
+explicit mass stays as written.
+
 The text stays the one truth: only the numbers that change are rewritten, in place (every
 other character — comments, spacing, order — is kept), and the result is checked by the
-parser. Mass follows the volume (§7.1.1: the file has densities, not masses).
+parser.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ from dataclasses import dataclass
 
 from .parser import parse_body
 from .scanner import EOF, EOL, INT, REAL, WORD, Token, scan
+from .settings import PhysicsSettings
 
 AXES = ("x", "y", "z")  # the file's axes: x right, y up, z forward (docs/design.md §2)
 
@@ -37,12 +45,14 @@ class _Vector:
 class _Place:
     dims: _Vector | None = None
     position: _Vector | None = None
+    position_keyword: Token | None = None  # the segmentPosition keyword (where segmentMass goes)
+    mass: Token | None = None  # the segmentMass number, if the segment has one
     joints: list[_Vector] | None = None  # jointPosition of each child, in file order
 
 
 def _places(text: str) -> tuple[int | None, dict[int, _Place]]:
     """The base segment's id and, per segment id, the number tokens of its dimension,
-    position and children's joint positions (the text must parse)."""
+    position, mass and children's joint positions (the text must parse)."""
     tokens = list(scan(text))
     lines: list[list[Token]] = []
     cur: list[Token] = []
@@ -67,6 +77,9 @@ def _places(text: str) -> tuple[int | None, dict[int, _Place]]:
             places[seg].dims = _Vector(numbers[:3])
         elif seg is not None and word == "segmentPosition":
             places[seg].position = _Vector(numbers[:3])
+            places[seg].position_keyword = line[0]
+        elif seg is not None and word == "segmentMass":
+            places[seg].mass = numbers[0]
         elif seg is not None and word == "jointPosition":
             places[seg].joints.append(_Vector(numbers[:3]))
     return base, places
@@ -132,6 +145,53 @@ def resize_segment(text: str, segment_id: int, dims, filename: str = "body.body"
             continue
         row = lines[line - 1]
         lines[line - 1] = row[:column - 1] + number_text(v) + row[column - 1 + len(t.text):]
+    out = "\n".join(lines)
+    parse_body(out, filename)
+    return out
+
+
+def segment_mass(text: str, segment_id: int, settings: PhysicsSettings | None = None) -> float:
+    """Segment ``segment_id``'s mass in kg as the world gets it: its ``segmentMass``, else
+    §7.1.1's rule with ``settings``' mass scale and head density (KeyError if unknown)."""
+    s = settings or PhysicsSettings()
+    return parse_body(text, "body").segment_mass(segment_id, s.mass_scale, s.head_density)
+
+
+def explicit_mass(text: str, segment_id: int) -> float | None:
+    """Segment ``segment_id``'s ``segmentMass`` in kg, or None where the rule (§7.1.1) gives it."""
+    return parse_body(text, "body").segment(segment_id).mass
+
+
+def set_segment_mass(text: str, segment_id: int, mass: float, filename: str = "body.body") -> str:
+    """``text`` with segment ``segment_id``'s ``segmentMass`` set to ``mass`` kg: its number
+    rewritten in place, or the line added after the segment's ``segmentPosition`` (module
+    docstring); ValueError for an unknown segment or a mass that is not > 0 as written."""
+    parse_body(text, filename)
+    places = _places(text)[1]
+    if segment_id not in places:
+        raise ValueError(f"no segment {segment_id} in the body (segments {', '.join(map(str, sorted(places)))})")
+    written = number_text(float(mass))
+    if not float(written) > 0:
+        raise ValueError(f"a segment's mass must be > 0 kg (to 4 decimals), found {mass}")
+    p = places[segment_id]
+    lines = text.split("\n")
+    if p.mass is not None:
+        t = p.mass
+        if float(t.text) == float(written):
+            return text
+        row = lines[t.line - 1]
+        lines[t.line - 1] = row[:t.column - 1] + written + row[t.column - 1 + len(t.text):]
+    else:
+        key, first = p.position_keyword, p.position.tokens[0]
+        row = lines[key.line - 1]
+        indent = row[:key.column - 1]
+        gap = row[key.column - 1 + len(key.text):first.column - 1]
+        if len(gap) > 1 and gap.strip(" ") == "":  # the values aligned with spaces: the same column
+            gap = " " * (len(key.text) + len(gap) - len("segmentMass"))
+        end = "\r" if row.endswith("\r") else ""
+        if key.line == len(lines) and not end and "\r\n" in text:  # the last line of a CRLF file
+            lines[key.line - 1] = row + "\r"
+        lines.insert(key.line, f"{indent}segmentMass{gap}{written}{end}")
     out = "\n".join(lines)
     parse_body(out, filename)
     return out

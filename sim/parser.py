@@ -6,9 +6,10 @@ A recursive-descent parser over :func:`sim.scanner.scan`, one small method per r
     system   = initial body
     initial  = "basesegment" INT
     body     = segment {segment}
-    segment  = "segment" id type dim pos [children]
+    segment  = "segment" id type dim pos [mass] [children]
     id       = "segmentID" INT            type = "segmentType" INT
     dim      = "segmentDimension" VECTOR  pos  = "segmentPosition" VECTOR
+    mass     = "segmentMass" REAL
     children = "segmentChildren" child {child}
     child    = "child" cid jtype jpos jaxis jcon
     cid      = "childID" INT              jtype = "jointType" INT
@@ -19,8 +20,9 @@ A recursive-descent parser over :func:`sim.scanner.scan`, one small method per r
 
 Every keyword statement sits alone on its line (App. B.3: "my loader implicitly expects a
 newline at the end of each statement"). Beyond the thesis: a REAL may be written as an
-INT, constraint values (degrees) may be INT or REAL, and §5.2's ``,`` is accepted between
-the two constraint pairs as well as B.3's ``;``.
+INT, constraint values (degrees) may be INT or REAL, §5.2's ``,`` is accepted between the
+two constraint pairs as well as B.3's ``;``, and the optional ``segmentMass`` gives a
+segment's mass in kg (> 0) in place of §7.1.1's rule for that segment (docs/design.md §2).
 
 Every problem, syntactic or semantic, raises :class:`sim.errors.BodyFileError` with the
 line and column of the offending token; missing things at the end of a line are reported
@@ -96,6 +98,7 @@ class _Segment:
     type: SegmentType
     dims: Vec3
     position: Vec3
+    mass: float | None = None
     children: list[_Child] = field(default_factory=list)
 
 
@@ -209,7 +212,7 @@ class _Parser:
             self.segment()
 
     def segment(self) -> None:
-        """segment = "segment" id type dim pos [children]."""
+        """segment = "segment" id type dim pos [mass] [children]."""
         keyword = self.keyword("segment")
         if len(self.segments) >= self.max_segments:
             raise self.error(
@@ -220,13 +223,15 @@ class _Parser:
         seg_type = self.segment_type()
         dims = self.segment_dimension(seg_type)
         position = self.segment_position()
-        seg = _Segment(keyword.line, seg_id, id_token, seg_type, dims, position)
+        mass = self.segment_mass() if self.at_keyword("segmentMass") else None
+        seg = _Segment(keyword.line, seg_id, id_token, seg_type, dims, position, mass)
         self.segments.append(seg)
         self.ids[seg_id] = seg
         if self.at_keyword("segmentChildren"):
             self.children(seg)
         elif self.tok.kind != EOF and not self.at_keyword("segment"):
-            raise self.expected("'segmentChildren', 'segment' or end of file")
+            before = "'segmentChildren'" if mass is not None else "'segmentMass', 'segmentChildren'"
+            raise self.expected(f"{before}, 'segment' or end of file")
 
     def segment_id(self) -> tuple[int, Token]:
         """id = "segmentID" INT; IDs are unique."""
@@ -287,6 +292,18 @@ class _Parser:
         self.end_of_line("segmentPosition vector")
         return tuple(p.value for p in position)  # type: ignore[return-value]
 
+    def segment_mass(self) -> float:
+        """mass = "segmentMass" REAL: the segment's mass in kg, > 0 (beyond the thesis: it
+        replaces §7.1.1's sqrt(x² + y² + z²) rule for this segment; docs/design.md §2)."""
+        self.keyword("segmentMass")
+        mass = self.real("'segmentMass'")
+        if mass.value <= 0:
+            raise self.error(
+                mass.token, f"segmentMass must be positive (kilograms), found {_show(mass.token)}"
+            )
+        self.end_of_line("segmentMass value")
+        return mass.value
+
     def children(self, seg: _Segment) -> None:
         """children = "segmentChildren" child {child}."""
         self.keyword("segmentChildren")
@@ -294,6 +311,10 @@ class _Parser:
         seg.children.append(self.child())
         while self.at_keyword("child"):
             seg.children.append(self.child())
+        if self.at_keyword("segmentMass"):
+            raise self.error(
+                self.tok, "segmentMass belongs after segmentPosition, before segmentChildren"
+            )
         if self.tok.kind != EOF and not self.at_keyword("segment"):
             raise self.expected("'child', 'segment' or end of file")
 
@@ -532,7 +553,7 @@ class _Checker:
                 joints.append(Joint(seg_id, c.cid, c.type, c.position, c.axes, c.limits, c.line))
                 queue.append(c.cid)
         segments = tuple(
-            Segment(s.id, s.type, s.dims, s.position, s.line) for s in p.segments
+            Segment(s.id, s.type, s.dims, s.position, s.line, s.mass) for s in p.segments
         )
         return Body(p.name, self.base, segments, tuple(joints), source=p.text)
 

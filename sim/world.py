@@ -11,7 +11,8 @@
 * a hinge is a ``RevoluteJoint`` about its axis; all limits enforced;
 * every motor is a SERVO actuator (desired velocity, at most ``torque_limit``, §5.3);
 * mass sqrt(x²+y²+z²) of the file dimensions × ``mass_scale``, the reference segment
-  (the head) 3× dense (§7.1.1); inertia from the shape;
+  (the head) 3× dense (§7.1.1), or a segment's ``segmentMass`` in kg where the file gives
+  one (docs/design.md §2); inertia from the shape and that mass;
 * jointed neighbours do not collide, every other pair does, and everything collides with
   the ground (§7.1.1); every collision shape (ground included) has a dynamics aspect.
 * a capped cylinder is drawn as a ``CapsuleShape`` but, with FCL (the default) or DART's
@@ -196,7 +197,7 @@ def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorl
             _capsule_collision_nodes(bn, shape, rot, s)
         else:
             _shape_node(bn, shape, rot, s)
-        mass = seg.file_mass * s.mass_scale * (s.head_density if seg_id == body.reference else 1.0)
+        mass = body.segment_mass(seg_id, s.mass_scale, s.head_density)
         inertia = dart.dynamics.Inertia()
         inertia.setMass(mass)
         inertia.setMoment(rot @ shape.computeInertia(mass) @ rot.T)

@@ -1,14 +1,18 @@
 """Resizing a segment in the body file's text (sim/body_edit.py): the numbers that must move
-with it move, nothing else in the text changes, and the body stays hung together."""
+with it move, nothing else in the text changes, and the body stays hung together; setting a
+segment's mass adds or rewrites its one ``segmentMass`` line."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from sim.body_edit import number_text, resize_segment, segment_dims, segment_names
+from sim.body_edit import (explicit_mass, number_text, resize_segment, segment_dims, segment_mass, segment_names,
+                           set_segment_mass)
 from sim.errors import BodyFileError
 from sim.parser import parse_body
+from sim.settings import PhysicsSettings
+from sim.world import build_world
 from support import REPO
 
 HUMANOID = (REPO / "bodies" / "humanoid.body").read_text()
@@ -80,3 +84,64 @@ def test_segments_are_named_by_the_comment_above_them():
     assert names[0] == "head" and names[THIGH] == "right upper leg" and names[SHIN] == "right lower leg"
     assert len(names) == 18
     assert number_text(1.0) == "1.0" and number_text(0.36) == "0.36" and number_text(-2.75004) == "-2.75"
+
+
+def changed_lines(old: str, new: str) -> tuple[list[str], list[str]]:
+    """The lines only in ``old`` and only in ``new`` (a minimal line diff)."""
+    import difflib
+
+    diff = list(difflib.ndiff(old.split("\n"), new.split("\n")))
+    return [d[2:] for d in diff if d.startswith("- ")], [d[2:] for d in diff if d.startswith("+ ")]
+
+
+def test_a_mass_is_one_line_added_after_the_position_then_rewritten_in_place():
+    """The thigh's mass from the rule (§7.1.1), then set: one ``segmentMass`` line, after its
+    ``segmentPosition`` with the file's value column, and the built body node weighs exactly
+    that; set again, only that line's number changes; a resize keeps it."""
+    s = PhysicsSettings()
+    body = parse_body(HUMANOID, "humanoid")
+    assert explicit_mass(HUMANOID, THIGH) is None
+    assert segment_mass(HUMANOID, THIGH) == body.segment(THIGH).file_mass * s.mass_scale
+    assert segment_mass(HUMANOID, 0) == body.segment(0).file_mass * s.mass_scale * s.head_density  # the head
+    text = set_segment_mass(HUMANOID, THIGH, 9.35)
+    removed, added = changed_lines(HUMANOID, text)
+    assert removed == [] and added == ["segmentMass 9.35"]  # spaced as its segmentPosition line
+    lines = text.split("\n")
+    at = lines.index("segmentMass 9.35")
+    assert lines[at - 1].startswith("segmentPosition 0") and lines[at - 4].split() == ["segmentID", str(THIGH)]
+    assert len(lines) == len(HUMANOID.split("\n")) + 1
+    assert explicit_mass(text, THIGH) == 9.35 == segment_mass(text, THIGH)
+    bw = build_world(parse_body(text, "humanoid"))
+    assert bw.body_nodes[bw.body.order.index(THIGH)].getMass() == 9.35
+    rule = build_world(body)
+    assert bw.total_mass == pytest.approx(rule.total_mass - segment_mass(HUMANOID, THIGH) + 9.35, rel=1e-12)
+    again = set_segment_mass(text, THIGH, 12)
+    assert changed_lines(text, again) == (["segmentMass 9.35"], ["segmentMass 12.0"])
+    assert set_segment_mass(again, THIGH, 12.00001) == again  # the same number as written: no change
+    hx, hy, hz = segment_dims(again)[THIGH]
+    longer = resize_segment(again, THIGH, (hx, 1.5 * hy, hz))
+    assert explicit_mass(longer, THIGH) == 12.0  # an explicit mass stays as written
+    assert segment_mass(resize_segment(HUMANOID, THIGH, (hx, 1.5 * hy, hz)), THIGH) > segment_mass(HUMANOID, THIGH)
+    head = set_segment_mass(HUMANOID, 0, 4.5)  # "segmentPosition  0.0, ...": the value column kept
+    assert changed_lines(HUMANOID, head) == ([], ["segmentMass      4.5"])
+    hw = build_world(parse_body(head, "humanoid"))
+    assert hw.body_nodes[hw.body.order.index(0)].getMass() == 4.5  # no head density on top
+
+
+def test_the_mass_line_keeps_the_indentation_and_line_ends_and_bad_masses_are_refused():
+    crlf = "basesegment 0\r\nsegment\r\nsegmentID 0\r\nsegmentType 0\r\nsegmentDimension 1.0, 1.0, 1.0\r\n" \
+           "  segmentPosition\t0.0, 1.0, 0.0\r\nsegmentChildren\r\nchild\r\nchildID 1\r\njointType 1\r\n" \
+           "jointPosition 0.0, 1.0, 0.0\r\njointAxis 1.0, 0.0, 0.0\r\njointConstraint 0, 90\r\nsegment\r\n" \
+           "segmentID 1\r\nsegmentType 0\r\nsegmentDimension 0.5, 0.5, 0.5\r\nsegmentPosition 0.0, -0.5, 0.0"
+    text = set_segment_mass(crlf, 0, 2.5)
+    assert "\r\n  segmentPosition\t0.0, 1.0, 0.0\r\n  segmentMass\t2.5\r\nsegmentChildren\r\n" in text
+    last = set_segment_mass(crlf, 1, 0.75)  # the last line, no line end after it
+    assert last.endswith("\r\nsegmentPosition 0.0, -0.5, 0.0\r\nsegmentMass 0.75")
+    assert parse_body(last, "x").segment(1).mass == 0.75
+    with pytest.raises(ValueError, match="no segment 99"):
+        set_segment_mass(HUMANOID, 99, 1.0)
+    for mass in (0.0, -1.0, 0.00001):
+        with pytest.raises(ValueError, match="> 0 kg"):
+            set_segment_mass(HUMANOID, THIGH, mass)
+    with pytest.raises(BodyFileError):  # a mass out of the parser's bounds
+        set_segment_mass(HUMANOID, THIGH, 2e6)

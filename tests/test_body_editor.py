@@ -129,3 +129,38 @@ def test_a_segment_resized_with_its_sliders_rewrites_the_text_and_the_preview_fo
     tab.pick_segment(0)
     assert tab.segment.value.split(" ", 1)[0] == "0"
     assert [h.value for h in tab.sizes] == [round(2 * d * unit, 3) for d in segment_dims(want)[0]]
+
+
+def test_a_segment_mass_set_with_its_slider_adds_one_line_and_a_resize_keeps_it(tab):
+    """The mass slider starts at the chosen segment's §7.1.1 mass; moved, the text gains that
+    segment's one ``segmentMass`` line (set_segment_mass), the preview's body weighs it, and
+    a later resize leaves it as written; another segment's mass follows its volume."""
+    from sim.body_edit import resize_segment, segment_dims, segment_mass, set_segment_mass
+    from sim.world import build_world
+
+    physics = tab.panel.lab.physics()
+    tab.pick_segment(1)
+    assert tab.mass.value == round(segment_mass(SMALL, 1, physics), 2)
+    assert "follows the volume" in tab.size_note.content
+    tab.mass.value = 6.4  # as a person's move arrives (viser calls the update callback)
+    tab._mass_set(SimpleNamespace(client=None, target=tab.mass))
+    want = set_segment_mass(SMALL, 1, 6.4)
+    assert tab.text.value == want and len(want.split("\n")) == len(SMALL.split("\n")) + 1
+    assert tab.status.content.startswith("valid:") and tab.panel.previews[-1].source == want
+    bw = build_world(tab.panel.previews[-1], physics)
+    assert bw.body_nodes[bw.body.order.index(1)].getMass() == 6.4
+    assert "segmentMass" in tab.size_note.content
+    unit = physics.unit_length
+    length = tab.sizes[1]
+    length.value = round(length.value * 1.2, 3)
+    dims = segment_dims(want)[1]
+    resized = resize_segment(want, 1, (dims[0], length.value / (2 * unit), dims[2]))
+    assert tab.text.value == resized and tab.mass.value == 6.4  # the explicit mass stays
+    assert parse_body(resized, "small").segment(1).mass == 6.4
+    tab.pick_segment(3)  # the torso: no segmentMass, so its mass grows with its width
+    before = tab.mass.value
+    assert before == round(segment_mass(resized, 3, physics), 2)
+    width = tab.sizes[0]
+    width.value = round(width.value * 1.5, 3)
+    assert tab.mass.value == round(segment_mass(tab.text.value, 3, physics), 2) > before
+    assert "segmentMass" not in tab.text.value.split("# torso", 1)[1]

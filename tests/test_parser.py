@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -143,6 +144,13 @@ def head(text: str, n: int) -> str:
     return "\n".join(text.split("\n")[:n]) + "\n"
 
 
+def with_mass(text: str, line: int, statement: str) -> str:
+    """``statement`` (a ``segmentMass`` line, or anything) inserted after 1-based ``line``."""
+    lines = text.split("\n")
+    lines.insert(line, statement)
+    return "\n".join(lines)
+
+
 # ---- the humanoid ------------------------------------------------------------------------
 def test_humanoid():
     body = load_body(HUMANOID_PATH)
@@ -213,6 +221,21 @@ def test_shapes_and_separators():
     assert parse_body(SHAPES.replace("100, -45.0", "100; -45.0"), "shapes") == body
 
 
+def test_segment_mass_is_optional_and_in_kilograms():
+    """``segmentMass`` after ``segmentPosition`` (docs/design.md §2): that segment's mass in
+    kg, an INT accepted; the others and every file without it keep §7.1.1's rule (None)."""
+    text = with_mass(with_mass(TINY, 18, "segmentMass   4"), 6, "  segmentMass 12.5")
+    body = parse_body(text, "tiny")
+    assert [s.mass for s in body.segments] == [12.5, 4.0, None]
+    assert body.segment_mass(0, 1.8, 3.0) == 12.5 and body.segment_mass(1, 1.8, 3.0) == 4.0
+    rule = parse_body(TINY, "tiny")
+    assert body.segment_mass(2, 1.8, 3.0) == rule.segment_mass(2, 1.8, 3.0)
+    assert body.mass(1.8, 3.0) == pytest.approx(rule.mass(1.8, 3.0) - rule.segment_mass(0, 1.8, 3.0)
+                                                - rule.segment_mass(1, 1.8, 3.0) + 16.5)
+    assert [replace(j, line=0) for j in body.joints] == [replace(j, line=0) for j in rule.joints]
+    assert all(s.mass is None for s in rule.segments + load_body(HUMANOID_PATH).segments)
+
+
 def test_axes_kept_as_written_and_oblique_perpendicular():
     text = edit(TINY, 12, "1.0, 0.0, 0.0; 0.0, 1.0, 0.0", "2.0, 2.0, 0.0; -3.0, 3.0, 0.0")
     joint = parse_body(text).joints[0]
@@ -280,7 +303,7 @@ MALFORMED = [
     bad(edit(TINY, 14, "segment", "  foo\nsegment"), 14, 3,
         ["expected 'child', 'segment' or end of file, found 'foo'"], id="junk-line"),
     bad(TINY + "childID 3\n", 31, 1,
-        ["expected 'segmentChildren', 'segment' or end of file, found 'childID'"],
+        ["expected 'segmentMass', 'segmentChildren', 'segment' or end of file, found 'childID'"],
         id="child-statement-without-child"),
     # -- one statement per line, comments (App. B.2)
     bad(edit(TINY, 2, "segment", "segment 0"), 2, 9,
@@ -427,6 +450,34 @@ MALFORMED = [
     # -- size
     bad(TINY, 26, 1, ["too many segments: at most 2"], kwargs={"max_segments": 2},
         id="too-many-segments"),
+    # -- segmentMass (kg, beyond the thesis: docs/design.md §2)
+    bad(with_mass(TINY, 6, "segmentMass 0.0"), 7, 13,
+        ["segmentMass must be positive (kilograms), found '0.0'"], id="zero-mass"),
+    bad(with_mass(TINY, 18, "segmentMass -2.5"), 19, 13,
+        ["segmentMass must be positive (kilograms), found '-2.5'"], id="negative-mass"),
+    bad(with_mass(TINY, 6, "segmentMass heavy"), 7, 13,
+        ["expected REAL after 'segmentMass', found 'heavy'"], id="word-for-mass"),
+    bad(with_mass(TINY, 6, "segmentMass 1e3"), 7, 13,
+        ["expected REAL after 'segmentMass', found '1e3'"], id="exponent-mass"),
+    bad(with_mass(TINY, 30, "segmentMass"), 31, 12,
+        ["expected REAL after 'segmentMass', found end of line"], id="mass-no-value"),
+    bad(with_mass(TINY, 6, "segmentMass 2000000.0"), 7, 13,
+        ["number '2000000.0' is out of range"], id="mass-out-of-range"),
+    bad(with_mass(TINY, 6, "segmentMass 5.0 kg"), 7, 17,
+        ["expected end of line after segmentMass value, found 'kg'"], id="mass-with-unit"),
+    bad(with_mass(TINY, 6, "segmentMass 1.0, 2.0"), 7, 16,
+        ["expected end of line after segmentMass value, found ','"], id="mass-vector"),
+    bad(with_mass(with_mass(TINY, 6, "segmentMass 5.0"), 7, "segmentMass 6.0"), 8, 1,
+        ["expected 'segmentChildren', 'segment' or end of file, found 'segmentMass'"],
+        id="two-masses"),
+    bad(with_mass(TINY, 5, "segmentMass 5.0"), 6, 1,
+        ["expected 'segmentPosition', found 'segmentMass'"], id="mass-before-position"),
+    bad(with_mass(TINY, 13, "  segmentMass 5.0"), 14, 3,
+        ["segmentMass belongs after segmentPosition, before segmentChildren"],
+        id="mass-after-children"),
+    bad(with_mass(TINY, 6, "segmentmass 5.0"), 7, 1,
+        ["expected 'segmentMass', 'segmentChildren', 'segment' or end of file, found 'segmentmass'"],
+        id="mass-keyword-case"),
 ]
 
 
@@ -498,7 +549,7 @@ def test_arbitrary_text_only_body_file_errors(text):
 
 KEYWORDS = [
     "basesegment", "segment", "segmentID", "segmentType", "segmentDimension",
-    "segmentPosition", "segmentChildren", "child", "childID", "jointType",
+    "segmentPosition", "segmentMass", "segmentChildren", "child", "childID", "jointType",
     "jointPosition", "jointAxis", "jointConstraint",
 ]
 NUMBERS = ["0", "1", "2", "4", "-1", "+3", "90", "-90", "180", "200", "0.0", "1.0", "-1.0",

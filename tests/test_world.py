@@ -232,6 +232,34 @@ def test_reference_segment_is_three_times_as_dense():
     assert lower.getMass() == pytest.approx(np.sqrt(3.0) * s.mass_scale, rel=1e-12)
 
 
+def test_a_segment_mass_is_the_body_nodes_mass_in_kg():
+    """``segmentMass`` (docs/design.md §2): exactly that many kg on its body node, no head
+    density on top (here the reference segment), the inertia the shape's for that mass; the
+    other segment and every body without the statement keep §7.1.1's masses to the bit."""
+    from app.cli.bodies import body_summary
+
+    rule = build_world(parse_body(TWIN_CUBES, "twin.body"))
+    text = TWIN_CUBES.replace("segmentPosition 0.0, -1.05, 0.0\n", "segmentPosition 0.0, -1.05, 0.0\nsegmentMass 7.25\n")
+    b = parse_body(text, "twin.body")
+    assert b.reference == 1 and b.segment(1).mass == 7.25
+    bw = build_world(b)
+    assert node(bw, 1).getMass() == 7.25
+    assert node(bw, 0).getMass() == node(rule, 0).getMass()
+    scale = 7.25 / node(rule, 1).getMass()  # a box's inertia is proportional to its mass
+    assert node(bw, 1).getInertia().getMoment() == pytest.approx(
+        scale * node(rule, 1).getInertia().getMoment(), rel=1e-12)
+    assert bw.total_mass == pytest.approx(rule.total_mass - node(rule, 1).getMass() + 7.25, rel=1e-12)
+    assert bw.skeleton.getMass() == pytest.approx(bw.total_mass, rel=1e-12)
+    s = bw.settings
+    assert b.mass(s.mass_scale, s.head_density) == pytest.approx(bw.total_mass, rel=1e-12)
+    assert body_summary(b)["mass_kg"] == round(bw.total_mass, 3)
+    for name in BODY_NAMES:  # the bundled bodies: the rule, bit for bit
+        w = world(name)
+        ref = w.body.reference
+        assert [node(w, k).getMass() for k in w.body.order] == [
+            w.body.segment(k).file_mass * s.mass_scale * (s.head_density if k == ref else 1.0) for k in w.body.order]
+
+
 # ---- collisions ---------------------------------------------------------------------
 def test_no_contacts_at_rest():
     for name in BODY_NAMES:

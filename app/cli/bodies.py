@@ -20,7 +20,7 @@ def body_summary(body) -> dict:
         "segments": len(body.segments),
         "joints": {"ball": body.n_ball, "hinge": body.n_hinge, "total": len(body.joints)},
         "dof": body.dof,
-        "mass_kg": round(body.file_mass(s.head_density) * s.mass_scale, 3),
+        "mass_kg": round(body.mass(s.mass_scale, s.head_density), 3),
         "standing_height_m": round(body.standing_height * s.unit_length, 4),
         "base_segment": body.base,
         "reference_segment": body.reference,

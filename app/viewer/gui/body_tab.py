@@ -4,17 +4,21 @@ preview (the edited body at rest next to the current one, DART output), apply & 
 (a new run with it), upload a ``.body`` file, download the current run's body file; and
 the direct way: choose a segment (in the list, or by clicking it in the preview) and set its
 width, length and depth with sliders — the file's numbers that must change with it change
-in the text (:mod:`sim.body_edit`), and the preview follows."""
+in the text (:mod:`sim.body_edit`), and the preview follows — and its mass in kg (its
+``segmentMass`` statement; without one the mass follows the volume, §7.1.1)."""
 
 from __future__ import annotations
 
 import re
 
-from sim.body_edit import AXES, resize_segment, segment_dims, segment_names
+from sim.body_edit import (AXES, explicit_mass, resize_segment, segment_dims, segment_mass, segment_names,
+                           set_segment_mass)
 from sim.errors import BodyFileError
 
 EDITOR_HEIGHT = "30em"  # viser's multiline text is 2..6 rows; a body file is hundreds of lines
 CONTEXT = 3  # lines shown before and after the error line
+RULE_NOTE = "mass follows the volume (§7.1.1) until the mass slider sets it"
+EXPLICIT_NOTE = "mass set in the file (`segmentMass`): a resize keeps it"
 
 
 def error_excerpt(text: str, line: int, column: int, message: str, context: int = CONTEXT) -> str:
@@ -81,7 +85,9 @@ class BodyTab:
                 h = gui.add_slider(f"{what} ({axis}, m)", min=0.02, max=2.0, step=0.005, initial_value=0.1)
                 h.on_update(lambda e: self._resized(e))
                 self.sizes.append(h)
-            self.size_note = gui.add_markdown("mass follows the volume (§7.1.1)")
+            self.mass = gui.add_slider("mass (kg)", min=0.1, max=20.0, step=0.01, initial_value=1.0)
+            self.mass.on_update(lambda e: self._mass_set(e))
+            self.size_note = gui.add_markdown(RULE_NOTE)
         self._show_sizes()
 
     def _say(self, text: str) -> None:
@@ -191,7 +197,25 @@ class BodyTab:
                 h.value = size
         finally:
             self._setting = False
-        self.size_note.content = "mass follows the volume (§7.1.1)"
+        self._show_mass(self.text.value, sid)
+
+    def _show_mass(self, text: str, sid: int) -> None:
+        """The mass slider at the segment's mass in ``text`` (kg: its ``segmentMass``, else
+        §7.1.1's rule), and the note saying which."""
+        try:
+            mass = segment_mass(text, sid, self.panel.lab.physics())
+            explicit = explicit_mass(text, sid) is not None
+        except (BodyFileError, ValueError, KeyError):
+            return
+        value = round(mass, 2)
+        self._setting = True
+        try:
+            self.mass.min = min(0.1, value)
+            self.mass.max = max(20.0, float(round(3.0 * value)))  # room to make it threefold
+            self.mass.value = value
+        finally:
+            self._setting = False
+        self.size_note.content = EXPLICIT_NOTE if explicit else RULE_NOTE
 
     def _resized(self, event) -> None:
         """A slider moved: the segment's size, its position and its children's joint positions
@@ -215,9 +239,34 @@ class BodyTab:
         except (BodyFileError, ValueError, KeyError) as e:
             self._say(f"error: {e}")
             return
+        self._changed(text, sid)
+
+    def _mass_set(self, event) -> None:
+        """The mass slider moved: the segment's ``segmentMass`` is set to it in the text (added
+        after its ``segmentPosition`` if absent; sim/body_edit.py), and the preview follows."""
+        if self._setting:
+            return
+        if event.client is not None and not self.panel.view.allowed():
+            self.panel.refuse(event)
+            self._show_sizes()
+            return
+        sid = self._segment_id()
+        if sid is None:
+            return
+        try:
+            text = set_segment_mass(self.text.value, sid, self.mass.value)
+        except (BodyFileError, ValueError, KeyError) as e:
+            self._say(f"error: {e}")
+            return
+        self._changed(text, sid)
+
+    def _changed(self, text: str, sid: int) -> None:
+        """A slider's edit: the new text in the editor, the mass slider at its (maybe new)
+        mass, the preview of it."""
         if text != self.text.value:
             self.text.value = text
             self._edited(None)
+            self._show_mass(text, sid)
             self.panel.view.submit(self.panel.guard(self._preview))
 
     def pick_segment(self, segment_id: int) -> None:
