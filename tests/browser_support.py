@@ -307,3 +307,25 @@ def dismiss_notifications(page) -> None:
             b.click(timeout=scaled(1) * 1000)
         except Exception:
             pass
+
+
+def settle(page, seconds: float = 1.5) -> None:
+    """Let software WebGL draw a few frames of what just arrived (before a screenshot)."""
+    page.wait_for_timeout(scaled(seconds) * 1000)
+
+
+def screenshot(page, name: str, tmp_path) -> None:
+    """Write ``name`` to $EVOLAB_SCREENSHOTS (e.g. ``docs``, the README's pictures) or to the
+    test's temporary directory (so a normal run leaves the clone clean); check it is the
+    whole page and not blank."""
+    def cleared():
+        dismiss_notifications(page)
+        return page.locator(".mantine-Notification-root").count() == 0
+
+    wait_until(cleared, 10, 0.3, "viser's notifications to close")
+    folder = os.environ.get("EVOLAB_SCREENSHOTS")
+    out = (REPO / folder if folder else tmp_path) / name
+    out.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(out))
+    stats = region_stats(out.read_bytes(), (0, 60, PANEL_LEFT, VIEWPORT["height"]))
+    assert stats["size"] == (VIEWPORT["width"], VIEWPORT["height"]) and stats["distinct"] > 40, stats

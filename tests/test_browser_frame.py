@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from browser_support import (HUMANOID_SEGMENTS as SEGMENTS, PANEL_LEFT, REPO, VIEWPORT, chromium, dismiss_notifications,
+from browser_support import (HUMANOID_SEGMENTS as SEGMENTS, screenshot, settle, PANEL_LEFT, REPO, VIEWPORT, chromium, dismiss_notifications,
                              LabServer, open_lab, scaled, wait_until)
 from support import box_corners
 
@@ -236,34 +236,8 @@ def test_docs_show_the_endpoint_list_with_no_internet(lab, page):
 
 
 # ---- the showcase, the body editor, and the README's screenshots --------------------------------
-def _shot(page, name: str, tmp_path) -> None:
-    """Write ``name`` to $EVOLAB_SCREENSHOTS (e.g. ``docs``, the README's pictures) or to the
-    test's temporary directory (so a normal run leaves the clone clean); check it is the
-    whole page and not blank."""
-    import os
-
-    from browser_support import region_stats
-
-    def cleared():
-        dismiss_notifications(page)
-        return page.locator(".mantine-Notification-root").count() == 0
-
-    wait_until(cleared, 10, 0.3, "viser's notifications to close")
-    folder = os.environ.get("EVOLAB_SCREENSHOTS")
-    out = (REPO / folder if folder else tmp_path) / name
-    out.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(out))
-    stats = region_stats(out.read_bytes(), (0, 60, PANEL_LEFT, VIEWPORT["height"]))
-    assert stats["size"] == (VIEWPORT["width"], VIEWPORT["height"]) and stats["distinct"] > 40, stats
-
-
 def _labels(page):
     return [lb["text"] for lb in page.evaluate(LABELS_JS)]
-
-
-def _settle(page, seconds: float = 1.5) -> None:
-    """Let software WebGL draw a few frames of what just arrived."""
-    page.wait_for_timeout(scaled(seconds) * 1000)
 
 
 def test_screenshot_of_the_lab(lab, page, tmp_path):
@@ -272,13 +246,13 @@ def test_screenshot_of_the_lab(lab, page, tmp_path):
     wait_until(lambda: len([t for t in _labels(page) if t.startswith("#")]) == N, 30, what="the population")
     dismiss_notifications(page)
     open_tab(page, "Graphs")
-    _settle(page)
-    _shot(page, "lab.png", tmp_path)
+    settle(page)
+    screenshot(page, "lab-interactive.png", tmp_path)
     names = page.get_by_role("tab").all_inner_texts()
     if any(n.strip() == "Runs" for n in names):  # the run browser, where this branch has it
         open_tab(page, "Runs")
-        _settle(page)
-        _shot(page, "runs.png", tmp_path)
+        settle(page)
+        screenshot(page, "runs.png", tmp_path)
 
 
 def test_the_showcase_covers_the_whole_episode_and_is_photographed(lab, page, tmp_path):
@@ -303,8 +277,8 @@ def test_the_showcase_covers_the_whole_episode_and_is_photographed(lab, page, tm
     assert any(x.endswith(": after the stop") for x in labels) == (stopped and ind["steps"] * physics["control_dt"]
                                                                      < 0.8 * int(episode / 0.8 + 1e-9))
     dismiss_notifications(page)
-    _settle(page, 3.0)
-    _shot(page, "showcase.png", tmp_path)
+    settle(page, 3.0)
+    screenshot(page, "showcase.png", tmp_path)
     click_button(page, "back to the population")
     wait_until(lambda: any(t.startswith("#0 ") for t in _labels(page)), 20, what="the population")
 
@@ -336,8 +310,8 @@ def test_the_body_editor_shows_the_error_in_place_and_previews_beside_the_curren
     assert marked[0].split("|", 1)[1].strip() == broken.split("\n")[e.line - 1].strip()
     dismiss_notifications(page)
     code.scroll_into_view_if_needed()
-    _settle(page, 0.5)
-    _shot(page, "body-error.png", tmp_path)
+    settle(page, 0.5)
+    screenshot(page, "body-error.png", tmp_path)
 
     box.fill(original.replace("segmentDimension 1.0, 1.0, 1.0", "segmentDimension 1.4, 1.4, 1.4", 1))
     page.get_by_text("not validated yet").first.wait_for(timeout=scaled(10) * 1000)

@@ -4,9 +4,10 @@ uses the page — each test has a generation bred (``POST /api/run/step``, which
 the preset's end) at the moment it checks that what the person holds survives it. The page says what is on
 screen and what to do, with the colours' legend and the header in plain words, until *got
 it*; the labels follow their bodies in every frame; a selection survives new generations
-and a favour given to it lands on the individual selected; a row under the pointer is not
-replaced by another individual's; one click on a moving body selects it; and the generation
-bred after a pick says so, with "your picks" and what followed. Every wait is a condition
+and a favour given to it lands on the individual selected; the generation bred after a pick
+says so, with "your picks" and what followed; a row under the pointer is not replaced by
+another individual's; one click on a moving body selects it; and the body editor's segment
+sliders (length, mass) edit the text while generations arrive. Every wait is a condition
 with a generous deadline (software WebGL on a loaded machine), none a fixed sleep."""
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import pytest
 
 from app.viewer.style import LEGEND_ITEMS
-from browser_support import (INSTANCES_JS, SMALL_SEGMENTS, chromium, click_button, open_lab, open_tab,
+from browser_support import (INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, chromium, click_button, open_lab, open_tab,
                              scaled, serve_small, wait_until)
 
 pytestmark = pytest.mark.browser
@@ -217,3 +218,30 @@ def test_one_click_on_a_moving_body_selects_it(lab, page):
         page.get_by_text(re.compile(rf"selected: #{k} of generation {g}\b")).first.wait_for(timeout=scaled(SLOW) * 1000)
         clicked += 1
     assert clicked >= n - 1, clicked
+
+
+def test_the_segment_sliders_edit_the_text_while_the_run_goes_on(lab, page):
+    """Body tab → segment sizes while generations arrive: three steps of the length slider
+    and of the mass slider (keyboard) rewrite the first segment's ``segmentDimension`` and
+    give it a ``segmentMass``; a new generation leaves the edit alone (the text is the one
+    truth until applied), and the preview shows the edited body."""
+    from sim.body_edit import explicit_mass, segment_dims
+
+    open_tab(page, "Body")
+    box = page.locator("div.mantine-Flex-root").filter(has=page.locator("label:text-is('body file')")).locator(
+        "textarea").first
+    before = box.input_value()
+    first = next(iter(segment_dims(before)))
+    assert explicit_mass(before, first) is None
+    for label in ("length (y, m)", "mass (kg)"):
+        row = page.locator("div.mantine-Flex-root").filter(has=page.locator(f"label:text-is('{label}')"))
+        row.get_by_role("slider").first.focus()
+        for _ in range(3):
+            page.keyboard.press("ArrowRight")
+    edited = wait_until(lambda: (lambda t: t if explicit_mass(t, first) is not None
+                                 and segment_dims(t)[first][1] > segment_dims(before)[first][1] else None)(
+        box.input_value()), SLOW, what="the length and the mass in the text")
+    _turn_over(lab, page)
+    assert box.input_value() == edited  # a new generation does not touch the edit
+    wait_until(lambda: any(t.startswith("edited: ") for t in page.evaluate(LABELS_JS)), SLOW, what="the preview")
+    click_button(page, "back to the population")

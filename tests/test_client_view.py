@@ -209,6 +209,8 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
 
 
 def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
+    """A row selects its body and a body its row; a click on empty ground deselects, one that
+    meets a body — as drawn a moment ago: the page lags the server — does not."""
     v = watching(hub, lab)
     sel = v.gui.selection
     live = hub.live
@@ -231,6 +233,20 @@ def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
     assert v.selected == 0
     v._on_scene_click(SimpleNamespace(ray_origin=(0.0, 0.0, 50.0), ray_direction=(0.0, 0.0, 1.0)))
     assert v.selected is None and all(r.color == "gray" for r in sel.rows)
+
+    # the page draws a pose that left the server a moment ago: a ray through where a body was
+    # half a second ago (and is not now) meets it, one through where it was 2 s ago does not
+    st = v.stage
+    f = st._stacked.shape[0]
+    k = max(st._last_k, 0) % f
+    then = (k - round(0.5 / st._dt)) % f
+    lifted = st._stacked.copy()
+    lifted[:, :, :, 2] += 100.0  # every body far up, except in the pose of half a second ago
+    lifted[then, :, :, 2] -= 100.0
+    centre = lifted[then, 0, 0, :3].astype(float)
+    st._stacked = lifted
+    assert st.hit(tuple(centre + [50.0, 0, 0]), (-1.0, 0, 0)) == 0
+    assert st.hit(tuple(centre + [50.0, 0, 0]), (-1.0, 0, 0), lag=0.2) is None
 
 
 def test_the_camera_frames_each_generation_unless_the_viewer_moved_it(hub, lab, monkeypatch):
