@@ -140,11 +140,13 @@ def test_the_labels_follow_their_bodies_while_generations_turn_over(lab, page):
         tracks = page.evaluate(TRACKS_JS, [n, SMALL_SEGMENTS])
         if tracks is not None and _shown(page) == g:
             samples.setdefault(g, []).append(tracks)
-        return len(samples.get(g, ())) >= 12
+        got = samples.get(g, ())
+        centres = np.array([[t["centre"] for t in s] for s in got])
+        return len(got) >= 12 and float(np.ptp(centres, axis=0).max()) > 0.05  # and a body moved meanwhile
 
     for turn in (False, True):
         g = _turn_over(lab, page) if turn else _shown(page)
-        wait_until(lambda: sample(g), SLOW, 0.05, f"a dozen samples of the scene in generation {g}")
+        wait_until(lambda: sample(g), SLOW, 0.05, f"a dozen samples of generation {g}, a body moving")
     moved = 0.0
     for gen, snaps in samples.items():
         if len(snaps) < 12:

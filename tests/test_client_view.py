@@ -210,7 +210,7 @@ def test_a_tabs_selection_preview_and_messages_are_its_own(hub, lab):
 
 def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
     """A row selects its body and a body its row; a click on empty ground deselects, one that
-    meets a body — as drawn a moment ago: the page lags the server — does not."""
+    meets a body does not, nor the scene's half of a click whose other half picked a body."""
     v = watching(hub, lab)
     sel = v.gui.selection
     live = hub.live
@@ -227,6 +227,7 @@ def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
     assert sel.rows[sel.order.index(0)].color == "blue" and sum(r.color == "blue" for r in sel.rows) == 1
 
     # a click on empty ground deselects; a click that meets a body does not
+    v._picked_at -= client_module.PICK_WINDOW  # (a later click than the pick's)
     stacked = v.stage._stacked
     centre = stacked[max(v.stage._last_k, 0), 0, 0, :3].astype(float)
     v._on_scene_click(SimpleNamespace(ray_origin=tuple(centre + [50.0, 0, 0]), ray_direction=(-1.0, 0, 0)))
@@ -234,19 +235,14 @@ def test_the_list_of_individuals_and_the_scene_select_each_other(hub, lab):
     v._on_scene_click(SimpleNamespace(ray_origin=(0.0, 0.0, 50.0), ray_direction=(0.0, 0.0, 1.0)))
     assert v.selected is None and all(r.color == "gray" for r in sel.rows)
 
-    # the page draws a pose that left the server a moment ago: a ray through where a body was
-    # half a second ago (and is not now) meets it, one through where it was 2 s ago does not
-    st = v.stage
-    f = st._stacked.shape[0]
-    k = max(st._last_k, 0) % f
-    then = (k - round(0.5 / st._dt)) % f
-    lifted = st._stacked.copy()
-    lifted[:, :, :, 2] += 100.0  # every body far up, except in the pose of half a second ago
-    lifted[then, :, :, 2] -= 100.0
-    centre = lifted[then, 0, 0, :3].astype(float)
-    st._stacked = lifted
-    assert st.hit(tuple(centre + [50.0, 0, 0]), (-1.0, 0, 0)) == 0
-    assert st.hit(tuple(centre + [50.0, 0, 0]), (-1.0, 0, 0), lag=0.2) is None
+    # a body's own click and the scene's click come from one click of the pointer, in either
+    # order: the scene's, meeting nothing where the server's pose is now, does not undo the pick
+    v._on_pick(1)
+    v._on_scene_click(SimpleNamespace(ray_origin=(0.0, 0.0, 50.0), ray_direction=(0.0, 0.0, 1.0)))
+    assert v.selected == 1
+    v._picked_at -= client_module.PICK_WINDOW
+    v._on_scene_click(SimpleNamespace(ray_origin=(0.0, 0.0, 50.0), ray_direction=(0.0, 0.0, 1.0)))
+    assert v.selected is None
 
 
 def test_the_camera_frames_each_generation_unless_the_viewer_moved_it(hub, lab, monkeypatch):

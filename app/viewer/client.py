@@ -33,6 +33,7 @@ from .stage import Stage
 from .style import MARK_WORDS, STANDING_WORDS
 
 CAMERA_SETTLE = 0.75  # s after a camera move of ours during which the browser's reports are echoes
+PICK_WINDOW = 0.5  # s: a scene click this soon after a body's click is that same click's other half
 CAMERA_TOLERANCE = 0.02  # m: a reported camera this close to ours is ours
 
 
@@ -63,6 +64,7 @@ class ClientView:
         self._work = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"evolab-tab-{client.client_id}")
         self._camera_target = None
         self._camera_set_at = 0.0
+        self._picked_at = -PICK_WINDOW  # when a body was last clicked (monotonic s)
         self._token_field = None
         if self.token is not None:
             self._token_field = client.gui.add_text(
@@ -206,6 +208,7 @@ class ClientView:
         """A body clicked: in the population it is selected; in the preview the clicked
         segment is chosen in the Body tab's segment sizes (the edited body's, or the current
         one's, whose ids are the same where the edit kept the tree)."""
+        self._picked_at = time.monotonic()
         if self.view == "preview" and segment is not None:
             body = self._preview_segment(segment)
             if body is not None:
@@ -228,8 +231,13 @@ class ClientView:
 
     def _on_scene_click(self, event) -> None:
         """A click anywhere in this viewer's scene: on empty ground it deselects (a click on a
-        body is the body's own click, which selects)."""
-        if self.view == "population" and self.stage.hit(event.ray_origin, event.ray_direction) is None:
+        body is the body's own click, which selects). One click of the pointer on a body sends
+        both, in either order, and the scene's ray is tested against the server's pose of now,
+        which the page drew a moment later (a moving body may have left the ray): within
+        :data:`PICK_WINDOW` of a body's click it is that click, and changes nothing."""
+        if self.view != "population" or time.monotonic() - self._picked_at < PICK_WINDOW:
+            return
+        if self.stage.hit(event.ray_origin, event.ray_direction) is None:
             self.select(None)
 
     def select(self, index: int | None, live=None) -> None:

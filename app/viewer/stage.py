@@ -33,7 +33,6 @@ from .style import GROUND_COLOR, HALO_COLOR
 
 HALO_MARGIN = 0.025  # m the selection's outline stands out of each segment's surface
 LABEL_STEP = 0.01  # m a following label moves before its new place is sent
-HIT_LAG = 1.0  # s of recent poses a scene click is tested against (the page draws what left the server earlier)
 
 
 class Stage:
@@ -207,31 +206,25 @@ class Stage:
         with self._lock:
             self._set_labels(labels)
 
-    def hit(self, origin, direction, lag: float = HIT_LAG) -> int | None:
-        """The track whose segments (as bounding spheres) a ray meets first in any pose of the
-        last ``lag`` seconds of the loop, or None: empty ground. viser's scene click carries
-        only the ray, and the browser draws (and the click meets) a pose that left the server
-        a moment ago — a software-rendered page draws a few frames a second — so a body clicked
-        on screen is never taken for empty ground."""
+    def hit(self, origin, direction) -> int | None:
+        """The track whose segments (as bounding spheres, in the pose on screen) a ray
+        meets first, or None: empty ground. viser's scene click carries only the ray."""
         with self._lock:
             if self._stacked is None or not len(self._radii):
                 return None
-            f = self._stacked.shape[0]
-            k = max(self._last_k, 0)
-            back = min(f - 1, int(round(lag / self._dt)))
-            frames = [(k - j) % f for j in range(back + 1)]
-            centres = self._stacked[frames, :, :, :3].astype(float)  # (L, N, S, 3)
+            k = max(self._last_k, 0) % self._stacked.shape[0]
+            centres = self._stacked[k, :, :, :3].astype(float)  # (N, S, 3)
         o = np.asarray(origin, float)
         d = np.asarray(direction, float)
         d = d / (np.linalg.norm(d) or 1.0)
         rel = centres - o
         t = rel @ d  # distance along the ray to the closest approach
         miss2 = (rel * rel).sum(axis=-1) - t * t
-        inside = (miss2 <= self._radii[None, None, :] ** 2) & (t > 0)
+        inside = (miss2 <= self._radii[None, :] ** 2) & (t > 0)
         if not inside.any():
             return None
         t = np.where(inside, t, np.inf)
-        return int(np.unravel_index(np.argmin(t), t.shape)[1])
+        return int(np.unravel_index(np.argmin(t), t.shape)[0])
 
     # ---- animation ------------------------------------------------------------------------
     def tick(self, now: float) -> bool:
