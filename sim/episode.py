@@ -36,6 +36,8 @@ from .world import ROOT_DOFS, BodyWorld, build_world, make_collision_detector
 _exp_map_rot = dart.math.expMapRot
 _SERVO = dart.dynamics.ActuatorType.SERVO
 _PASSIVE = dart.dynamics.ActuatorType.PASSIVE
+PUSH_DIRECTIONS = {"forward": 0.0, "left": 90.0, "back": 180.0, "right": -90.0}  # degrees from the facing, ccw
+PUSH_BACK = PUSH_DIRECTIONS["back"]
 
 
 class Episode:
@@ -272,11 +274,16 @@ class Episode:
         n = float(np.hypot(f[0], f[1]))
         return f / n if n > 1e-9 else np.array([1.0, 0.0, 0.0])
 
-    def push(self, dv: float) -> None:
-        """A shove: the base's velocity changes by ``dv`` m/s horizontally *backwards*
-        (opposite to :meth:`heading`). The other segments' joint velocities are relative
-        to the base, so they move with it: the whole body's momentum changes by M·dv."""
-        v = self._base.getLinearVelocity() - dv * self.heading()
+    def push(self, dv: float, angle_deg: float = PUSH_BACK) -> None:
+        """A shove: the base's velocity changes by ``dv`` m/s horizontally in the direction
+        ``angle_deg`` from the way it faces (:meth:`heading`), counter-clockwise seen from
+        above: 0 forward, 90 to its left, 180 backwards (the default), −90 to its right
+        (:data:`PUSH_DIRECTIONS`). The other segments' joint velocities are relative to the
+        base, so they move with it: the whole body's momentum changes by M·dv."""
+        h = self.heading()
+        a = np.radians(angle_deg)
+        towards = np.array([h[0] * np.cos(a) - h[1] * np.sin(a), h[0] * np.sin(a) + h[1] * np.cos(a), 0.0])
+        v = self._base.getLinearVelocity() + dv * towards
         self._root.setLinearVelocity(v)
 
-__all__ = ["Episode", "ROOT_DOFS"]
+__all__ = ["Episode", "ROOT_DOFS", "PUSH_BACK", "PUSH_DIRECTIONS"]

@@ -9,7 +9,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .episode import Episode
+from .episode import PUSH_BACK, Episode
 from .measure import DROP_HEIGHT, Measurements, Tracker
 
 __all__ = ["DROP_HEIGHT", "Rollout", "run"]
@@ -43,7 +43,7 @@ def run(
     steps: int | None = None,
     monitor: Callable[[Episode], bool] | None = None,
     record_every: int = 0,
-    pushes: Sequence[tuple[float, float]] = (),
+    pushes: Sequence[tuple[float, ...]] = (),
     tracker: Tracker | None = None,
 ) -> Rollout:
     """Reset and run ``controller`` for at most ``steps`` control steps (default: the
@@ -51,8 +51,9 @@ def run(
     return True to stop early. ``record_every`` k > 0 records the pose at t = 0 and every
     k control steps: the skeleton's generalised coordinates (cheap: one read), which
     :meth:`Episode.poses_from_positions` turns into drawable poses when needed.
-    ``pushes`` (time s, dv m/s) shove the base backwards by dv before the first control
-    step at or after that time. ``tracker`` (built once per episode object, reused) measures
+    ``pushes`` (time s, dv m/s[, direction degrees from the facing, ccw; default backwards])
+    shove the base by dv before the first control step at or after that time
+    (:meth:`Episode.push`). ``tracker`` (built once per episode object, reused) measures
     upright time, forward distance and gait (:mod:`sim.measure`)."""
     n = episode.settings.episode_steps if steps is None else steps
     episode.reset()
@@ -60,7 +61,8 @@ def run(
     tracker = tracker if tracker is not None else Tracker(episode)
     tracker.reset()
     dt = episode.settings.control_dt
-    shoves = sorted((max(0, round(t / dt)), dv) for t, dv in pushes)
+    shoves = sorted((max(0, round(p[0] / dt)), float(p[1]), float(p[2]) if len(p) > 2 else PUSH_BACK)
+                    for p in pushes)
     recorded = None
     if record_every > 0:
         recorded = np.empty((n // record_every + 1, episode.positions().shape[0]))
@@ -71,7 +73,8 @@ def run(
     t0 = time.perf_counter()
     while episode.steps < n and not episode.blown_up:
         while shoves and shoves[0][0] <= episode.steps:
-            episode.push(shoves.pop(0)[1])
+            _, dv, angle = shoves.pop(0)
+            episode.push(dv, angle)
         episode.step(controller.act(episode))
         tracker.observe()
         h = episode.height

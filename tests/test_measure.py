@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from sim.controllers import HoldController, NoneController
-from sim.episode import Episode
+from sim.episode import PUSH_DIRECTIONS, Episode
 from sim.measure import DROP_HEIGHT, MIN_SWING_S, Tracker
 from sim.parser import load_body
 from sim.rollout import run
@@ -179,6 +179,22 @@ def test_a_push_changes_the_whole_body_velocity_backwards_at_its_time():
     ep.push(0.5)
     dv = ep.com_velocity() - v0
     assert dv == pytest.approx([-0.5, 0.0, 0.0], abs=1e-6)  # facing +x: backwards is -x
+    for name, want in (("forward", [0.3, 0.0]), ("left", [0.0, 0.3]), ("right", [0.0, -0.3]), ("back", [-0.3, 0.0])):
+        v0 = ep.com_velocity().copy()
+        ep.push(0.3, PUSH_DIRECTIONS[name])
+        assert (ep.com_velocity() - v0) == pytest.approx([*want, 0.0], abs=1e-6), name
+    turned = episode("small")  # a body facing another way: the directions turn with it
+    turned.reset()
+    q = turned.positions().copy()
+    q[2] += np.pi / 2  # the free joint's rotation (exp map; zero at rest) about z: facing +y
+    turned._skel.setPositions(q)
+    assert turned.heading() == pytest.approx([0.0, 1.0, 0.0], abs=1e-9)
+    v0 = turned.com_velocity().copy()
+    turned.push(0.4, 90.0)  # to its left: -x
+    assert (turned.com_velocity() - v0) == pytest.approx([-0.4, 0.0, 0.0], abs=1e-6)
+    v0 = turned.com_velocity().copy()
+    turned.push(0.4, -45.0)  # forward-right: (+x, +y) / sqrt 2
+    assert (turned.com_velocity() - v0) == pytest.approx([0.4 / np.sqrt(2), 0.4 / np.sqrt(2), 0.0], abs=1e-6)
     pushed = run(ep, HoldController(), pushes=[(1.0, 0.4)]).measurements
     still = run(ep, HoldController()).measurements
     assert pushed.forward_m < -0.05 < still.forward_m  # it is carried backwards

@@ -132,11 +132,20 @@ def test_simulate_reports_metrics_runs_longer_and_pushes():
     d = json.loads(evolab("simulate", HUMANOID, "--controller", "hold", "--seconds", 6, "--push", "1:0.2",
                           "--json").stdout)
     assert d["steps"] == 600 and d["upright_s"] == pytest.approx(6.0) and d["forward_m"] < -0.005
-    assert d["pushes"] == [[1.0, 0.2]] and set(d["gait"]["touchdowns"]) == {"8", "11"}
+    assert d["pushes"] == [[1.0, 0.2, 180.0]] and set(d["gait"]["touchdowns"]) == {"8", "11"}
+    drift = {}
+    for where in ("left", "right"):  # 0.3 s after the shove (a standing body then rocks back and over)
+        side = json.loads(evolab("simulate", HUMANOID, "--controller", "hold", "--seconds", 1.3, "--push",
+                                 f"1:0.4:{where}", "--json").stdout)
+        assert side["pushes"] == [[1.0, 0.4, 90.0 if where == "left" else -90.0]]
+        drift[where] = side["style"]["lateral_m"]
+    assert drift["left"] > 0.02 and drift["right"] < -0.02, drift  # carried sideways, each its own way
     fell = json.loads(evolab("simulate", HUMANOID, "--controller", "hold", "--push", "1:1.5", "--json").stdout)
     assert fell["upright_s"] < 5.0 and fell["outcome"] == "dropped"
     bad = evolab("simulate", HUMANOID, "--controller", "hold", "--push", "soon", check=False)
     assert bad.returncode == 2 and "T:DV" in bad.stderr
+    bad = evolab("simulate", HUMANOID, "--controller", "hold", "--push", "1:0.2:up", check=False)
+    assert bad.returncode == 2 and "back, forward, left, right or an angle in degrees, found 'up'" in bad.stderr
     text = evolab("simulate", SMALL, "--controller", "random", "--variant", "cpg").stdout
     assert "upright (s)" in text and "touchdowns per foot" in text
 

@@ -7,6 +7,7 @@ import argparse
 
 from evolution.settings import VARIANTS
 from sim.controllers import REFERENCE_CONTROLLERS
+from sim.episode import PUSH_BACK, PUSH_DIRECTIONS
 from sim.settings import PhysicsSettings
 
 from ..runs.bodies import load_body
@@ -86,13 +87,28 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-def _push(text: str) -> tuple[float, float]:
-    """``T:DV`` of ``--push``: at T seconds, DV m/s backwards."""
+def _push(text: str) -> tuple[float, float, float]:
+    """``T:DV[:DIR]`` of ``--push``: at T seconds, DV m/s towards DIR — back (the default),
+    forward, left, right (of the way the body faces) or an angle in degrees from its facing,
+    counter-clockwise seen from above (90 = left)."""
+    parts = text.split(":")
     try:
-        t, dv = text.split(":")
-        return float(t), float(dv)
+        if len(parts) not in (2, 3):
+            raise ValueError
+        t, dv = float(parts[0]), float(parts[1])
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected T:DV (seconds:metres per second), found {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected T:DV[:DIR] (seconds:metres per second[:back|forward|left|right"
+                                         f"|degrees]), found {text!r}") from None
+    if len(parts) == 2:
+        return t, dv, PUSH_BACK
+    d = parts[2].strip().lower()
+    if d in PUSH_DIRECTIONS:
+        return t, dv, PUSH_DIRECTIONS[d]
+    try:
+        return t, dv, float(d)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--push {text!r}: the direction must be back, forward, left, right or an"
+                                         f" angle in degrees, found {parts[2]!r}") from None
 
 
 def add_commands(sub) -> None:
@@ -109,7 +125,8 @@ def add_commands(sub) -> None:
     s.add_argument("--genome", default=None, help="replay a genome file written by `evolab export`")
     s.add_argument("--seconds", type=float, default=None,
                    help="simulated time (default: the episode's); may exceed a genome's own episode")
-    s.add_argument("--push", type=_push, action="append", metavar="T:DV",
-                   help="at T s, change the base's velocity by DV m/s backwards (repeatable)")
+    s.add_argument("--push", type=_push, action="append", metavar="T:DV[:DIR]",
+                   help="at T s, change the base's velocity by DV m/s towards DIR: back (default), forward,"
+                        " left, right or degrees from the facing, counter-clockwise (repeatable)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_simulate)

@@ -7,8 +7,9 @@ the genome's own episode and frozen where the evaluation would have stopped (dro
 early-out), which is exactly the value evolution recorded — the monitor never changes
 the physics. An episode cut short by ``--seconds`` before the rule decided reports the
 outcome ``incomplete``. ``upright_s``, ``forward_m`` and ``gait`` (:mod:`sim.measure`)
-describe the whole simulated time. ``pushes`` ((T, DV), ...) shove the body's base
-backwards by DV m/s at T s (:meth:`sim.episode.Episode.push`). A genome on a body other than
+describe the whole simulated time. ``pushes`` ((T, DV[, DIR]), ...) shove the body's base
+by DV m/s at T s, towards DIR degrees from its facing (default 180: backwards;
+:meth:`sim.episode.Episode.push`). A genome on a body other than
 its own is remapped onto it (:func:`app.runs.genome_file.genome_on`; ``remap`` in the summary).
 """
 
@@ -19,7 +20,7 @@ import numpy as np
 from evolution.evaluation.fitness import FitnessMonitor, FitnessRule, make_monitor
 from sim.body import Body
 from sim.controllers import REFERENCE_CONTROLLERS
-from sim.episode import Episode
+from sim.episode import PUSH_BACK, Episode
 from sim.rollout import run
 from sim.settings import PhysicsSettings
 
@@ -47,7 +48,7 @@ def simulate(
     seed: int = 0,
     genome_file: str | None = None,
     seconds: float | None = None,
-    pushes: tuple[tuple[float, float], ...] = (),
+    pushes: tuple[tuple[float, ...], ...] = (),
 ) -> dict:
     from ..runs.errors import UserError
 
@@ -89,9 +90,12 @@ def simulate(
     else:
         steps = physics.episode_steps
 
-    for t, dv in pushes:
+    pushes = tuple((float(p[0]), float(p[1]), float(p[2]) if len(p) > 2 else PUSH_BACK) for p in pushes)
+    for t, dv, angle in pushes:
         if not (t >= 0):
             raise UserError(f"--push T:DV needs a time T >= 0, found {t}")
+        if not (np.isfinite(dv) and np.isfinite(angle)):
+            raise UserError(f"--push needs a finite DV and direction, found {dv} and {angle}")
 
     ep = Episode(body, physics)
     if genome_file is not None or controller == "random":
@@ -128,7 +132,7 @@ def simulate(
         "fitness_kind": rule.kind,
         "outcome": outcome.value if decided else "incomplete",
         **m.to_dict(),
-        "pushes": [[t, dv] for t, dv in pushes],
+        "pushes": [[t, dv, angle] for t, dv, angle in pushes],
         "steps": r.steps,
         "wall_seconds": r.wall_seconds,
         "real_time_factor": r.real_time_factor,
