@@ -329,3 +329,13 @@ def screenshot(page, name: str, tmp_path) -> None:
     page.screenshot(path=str(out))
     stats = region_stats(out.read_bytes(), (0, 60, PANEL_LEFT, VIEWPORT["height"]))
     assert stats["size"] == (VIEWPORT["width"], VIEWPORT["height"]) and stats["distinct"] > 40, stats
+
+
+@contextmanager
+def lab_page(url: str, timeout_ms: int = 90_000):
+    """A module's page: Chromium started, the lab at ``url`` opened (generous: the machine
+    may be busy), closed at the end."""
+    with chromium() as browser:
+        pg = open_lab(browser, url, timeout_ms=timeout_ms)
+        yield pg
+        pg.close()

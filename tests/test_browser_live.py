@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from app.viewer.style import LEGEND_ITEMS
-from browser_support import (INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, chromium, click_button, open_lab, open_tab,
-                             scaled, serve_small, wait_until)
+from browser_support import (INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, click_button, lab_page, open_tab, scaled,
+                             serve_small, wait_until)
 
 pytestmark = pytest.mark.browser
 
@@ -86,10 +86,8 @@ def lab(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(lab):
-    with chromium() as browser:
-        pg = open_lab(browser, lab.viser_url, timeout_ms=90_000)
+    with lab_page(lab.viser_url) as pg:
         yield pg
-        pg.close()
 
 
 def _shown(page) -> int:
@@ -191,7 +189,6 @@ def test_a_selection_survives_new_generations_and_its_favour_lands_on_it(lab, pa
 def test_the_row_under_the_pointer_shows_the_same_individual_after_a_new_generation(lab, page):
     open_tab(page, "Selection")
     k = 3
-    g = _shown(page)
     row = page.get_by_role("button", name=re.compile(rf"^#{k} · ")).first
     row.scroll_into_view_if_needed()
     box = row.bounding_box()

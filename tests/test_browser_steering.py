@@ -13,8 +13,8 @@ import re
 import pytest
 
 from app.viewer.style import MARK_COLORS
-from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, chromium, open_lab, open_tab,
-                             serve_small, wait_until)
+from browser_support import (COLOR_JS, INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, lab_page, open_tab, serve_small,
+                             wait_until)
 
 pytestmark = pytest.mark.browser
 
@@ -30,10 +30,8 @@ def lab(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(lab):
-    with chromium() as browser:
-        pg = open_lab(browser, lab.viser_url, timeout_ms=90_000)
+    with lab_page(lab.viser_url) as pg:
         yield pg
-        pg.close()
 
 
 def _button(page, name: str):

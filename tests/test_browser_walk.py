@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from browser_support import (HUMANOID_SEGMENTS, PANEL_LEFT, PROJECT_JS, VIEWPORT, LabServer, chromium,
-                             dismiss_notifications, open_lab, open_tab, screenshot, settle, wait_until)
+from browser_support import (HUMANOID_SEGMENTS, PANEL_LEFT, PROJECT_JS, VIEWPORT, LabServer, dismiss_notifications,
+                             lab_page, open_tab, screenshot, settle, wait_until)
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -69,10 +69,8 @@ def lab(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(lab):
-    with chromium() as browser:
-        pg = open_lab(browser, lab.viser_url, timeout_ms=90_000)
+    with lab_page(lab.viser_url) as pg:
         yield pg
-        pg.close()
 
 
 def test_the_walkers_walk_in_their_lanes_inside_the_canvas(lab, page, tmp_path):

@@ -218,32 +218,27 @@ class BodyTab:
         self.size_note.content = EXPLICIT_NOTE if explicit else RULE_NOTE
 
     def _resized(self, event) -> None:
-        """A slider moved: the segment's size, its position and its children's joint positions
-        change in the text (sim/body_edit.py), and the preview follows."""
-        if self._setting:
-            return
-        if event.client is not None and not self.panel.view.allowed():
-            self.panel.refuse(event)
-            self._show_sizes()
-            return
-        sid = self._segment_id()
-        if sid is None:
-            return
-        unit = self._unit()
-        try:  # only the moved slider's axis changes (the others keep the text's numbers, unrounded)
-            dims = list(segment_dims(self.text.value)[sid])
+        """A size slider moved: the segment's size, its position and its children's joint
+        positions change in the text (sim/body_edit.py); only the moved slider's axis changes
+        (the others keep the text's numbers, unrounded)."""
+        def rewrite(text: str, sid: int) -> str:
+            dims = list(segment_dims(text)[sid])
             for k, h in enumerate(self.sizes):
                 if h is getattr(event, "target", h):
-                    dims[k] = h.value / (2.0 * unit)
-            text = resize_segment(self.text.value, sid, dims)
-        except (BodyFileError, ValueError, KeyError) as e:
-            self._say(f"error: {e}")
-            return
-        self._changed(text, sid)
+                    dims[k] = h.value / (2.0 * self._unit())
+            return resize_segment(text, sid, dims)
+
+        self._edit(event, rewrite)
 
     def _mass_set(self, event) -> None:
         """The mass slider moved: the segment's ``segmentMass`` is set to it in the text (added
-        after its ``segmentPosition`` if absent; sim/body_edit.py), and the preview follows."""
+        after its ``segmentPosition`` if absent; sim/body_edit.py)."""
+        self._edit(event, lambda text, sid: set_segment_mass(text, sid, self.mass.value))
+
+    def _edit(self, event, rewrite) -> None:
+        """A segment slider moved (not by :meth:`_show_sizes`): the text becomes
+        ``rewrite(text, segment id)`` and the preview follows; a tab without the token is
+        refused and its sliders put back."""
         if self._setting:
             return
         if event.client is not None and not self.panel.view.allowed():
@@ -254,7 +249,7 @@ class BodyTab:
         if sid is None:
             return
         try:
-            text = set_segment_mass(self.text.value, sid, self.mass.value)
+            text = rewrite(self.text.value, sid)
         except (BodyFileError, ValueError, KeyError) as e:
             self._say(f"error: {e}")
             return
