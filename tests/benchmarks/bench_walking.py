@@ -24,13 +24,21 @@ the whole 10 s episode, ≥ 2.0 m forward, ≥ 10 touchdowns per foot, no foot o
 ground < 5 % of the time, and upright for a 20 s replay.
 
 The machine's cores may be shared with other work: minutes are then pessimistic, the
-evaluations-to-walk are not.
+evaluations-to-walk are not. So the run ends with a summary per configuration: over its
+seeds, the median and the worst of the wall seconds and of the evaluations to the first
+walking elite (a seed that did not walk within ``--minutes`` counts as beyond the limit),
+how many of the N seeds walked, and the bare DART humanoid's physics rate measured in the
+same run (before the first row and after each, as ``tests/support.py``'s slowdown measures
+it: 1 000 physics steps, the best of three), with the median seconds scaled to a machine of
+7 000 steps/s (median × rate / 7 000; the reference the test suite's deadlines assume).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import statistics
 import sys
 import tempfile
 import threading
@@ -57,6 +65,63 @@ WALK_MIN_FORWARD_M = 2.0
 WALK_MIN_TOUCHDOWNS = 10
 WALK_MAX_AIRBORNE = 0.05
 ENDURANCE_S = 20.0
+REFERENCE_STEPS_PER_S = 7000.0  # bare DART humanoid physics steps/s the suite's deadlines assume (tests/support.py)
+
+
+def physics_rate(body) -> float:
+    """Bare DART physics steps/s of ``body`` now: 1 000 ``world.step(False)`` with zero SERVO
+    commands, the best of three (as ``tests/support.py``'s ``slowdown`` and bench_physics.py)."""
+    import numpy as np
+
+    ep = Episode(body)
+    world, skel = ep.bw.world, ep.bw.skeleton
+    best = float("inf")
+    for _ in range(3):
+        ep.reset()
+        skel.setCommands(np.zeros(skel.getNumDofs()))
+        t0 = time.perf_counter()
+        for _ in range(1000):
+            world.step(False)
+        best = min(best, time.perf_counter() - t0)
+    return 1000.0 / best
+
+
+def _median(values: list[float]) -> float:
+    """The median; ``inf`` (beyond the limit) when a middle value is."""
+    v = sorted(values)
+    n = len(v)
+    return v[n // 2] if n % 2 else (v[n // 2 - 1] + v[n // 2]) / 2.0
+
+
+def summary(rows: list[dict], minutes: float, rates: list[float]) -> list[str]:
+    """Per configuration, over its seeds: median and worst wall seconds and evaluations to
+    the first walking elite (inf = not within the limit), n of N walked; the physics rate
+    measured in this run and the median seconds scaled to 7 000 steps/s."""
+    rate = statistics.median(rates) if rates else None
+    lines = [f"bare DART humanoid physics in this run: median {rate:,.0f} steps/s"
+             f" ({', '.join(f'{r:,.0f}' for r in rates)}; reference {REFERENCE_STEPS_PER_S:,.0f})"
+             if rate else "bare DART humanoid physics: not measured"]
+    limit = f"> {minutes * 60:.0f} s (not within the limit)"
+    for spec in dict.fromkeys(r["config"] for r in rows):
+        mine = [r for r in rows if r["config"] == spec]
+        walked = [r["walked"] for r in mine if r["walked"]]
+        secs = [w["minutes"] * 60.0 if (w := r["walked"]) else math.inf for r in mine]
+        evals = [float(w["evaluations"]) if (w := r["walked"]) else math.inf for r in mine]
+
+        def s(x: float) -> str:
+            return limit if math.isinf(x) else f"{x:.0f} s"
+
+        def e(x: float) -> str:
+            return "not reached" if math.isinf(x) else f"{x:.0f}"
+
+        med = _median(secs)
+        scaled = ("—" if math.isinf(med) or not rate else
+                  f"{med * rate / REFERENCE_STEPS_PER_S:.0f} s (median × {rate:,.0f} / {REFERENCE_STEPS_PER_S:,.0f})")
+        lines.append(f"`{spec}` time to the first walking elite over seeds {', '.join(str(r['seed']) for r in mine)}:"
+                     f" {len(walked)} of {len(mine)} walked within {minutes:g} min; wall seconds median {s(med)},"
+                     f" worst {s(max(secs))}; evaluations median {e(_median(evals))}, worst {e(max(evals))};"
+                     f" median scaled to {REFERENCE_STEPS_PER_S:,.0f} steps/s: {scaled}")
+    return lines
 
 
 def walks(upright_s: float, forward_m: float, gait: dict | None, episode_s: float) -> bool:
@@ -217,12 +282,14 @@ def main() -> None:
     args = ap.parse_args()
     body = load_body(REPO / "bodies" / "humanoid.body")
     rows = []
+    rates = [physics_rate(body)]  # before the first row, then after each (the machine may be shared)
     with tempfile.TemporaryDirectory() as tmp:
         for spec in expand(args.configs):
             for seed in args.seeds:
                 data = Path(tmp) / f"{spec.replace('/', '_')}-{seed}"
                 r = bench(spec, seed, args.minutes, args.workers, data, body, args.until_walk)
                 rows.append(r)
+                rates.append(physics_rate(body))
                 print(fmt(r) if not args.json else json.dumps(r), file=sys.stderr, flush=True)
                 if args.rows:
                     Path(args.rows).write_text(json.dumps(rows, indent=1))
@@ -233,8 +300,10 @@ def main() -> None:
                         gf = export_genome(store, r["run_id"], r["elite_generation"])
                         store.close()
                         Path(args.save_best).write_text(gf.to_json())
+    lines = summary(rows, args.minutes, rates)
     if args.json:
         print(json.dumps(rows, indent=1))
+        print("\n".join(lines), file=sys.stderr)
         return
     print(f"walking benchmark: humanoid, {args.minutes:g} min of evolution per row, {args.workers} workers,"
           f" 10 s episodes; the best elite of the completed generations")
@@ -243,6 +312,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(fmt(r))
+    print()
+    print("\n".join(lines))
 
 
 if __name__ == "__main__":
