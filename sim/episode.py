@@ -232,6 +232,10 @@ class Episode:
         same matrix as the body node's world transform at a third of the cost."""
         return _exp_map_rot(self._skel.getPositions()[:3])
 
+    def base_velocity(self) -> np.ndarray:
+        """(3,) world linear velocity of the base segment, m/s (what :meth:`push` changes)."""
+        return np.array(self._base.getLinearVelocity(), dtype=float)
+
     def base_angular_velocity(self) -> np.ndarray:
         """(3,) world angular velocity of the base segment, rad/s."""
         return self._base.getAngularVelocity()
@@ -279,7 +283,11 @@ class Episode:
         ``angle_deg`` from the way it faces (:meth:`heading`), counter-clockwise seen from
         above: 0 forward, 90 to its left, 180 backwards (the default), −90 to its right
         (:data:`PUSH_DIRECTIONS`). The other segments' joint velocities are relative to the
-        base, so they move with it: the whole body's momentum changes by M·dv."""
+        base, so they move with it: the whole body's momentum changes by M·dv. A push of 0
+        leaves the state bit for bit (setting the velocity back through the free joint's
+        coordinates would round its last bits, and a chaotic gait would grow them)."""
+        if dv == 0:
+            return
         h = self.heading()
         a = np.radians(angle_deg)
         towards = np.array([h[0] * np.cos(a) - h[1] * np.sin(a), h[0] * np.sin(a) + h[1] * np.cos(a), 0.0])

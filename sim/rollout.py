@@ -1,5 +1,6 @@
 """Run one episode of a controller and summarise it; optionally record poses for replay,
-optionally shove the body (:meth:`Episode.push`) at given times."""
+optionally shove the body (:meth:`Episode.push`) at given times, each shove recorded as it
+was applied (:class:`Shove`)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,21 @@ import numpy as np
 from .episode import PUSH_BACK, Episode
 from .measure import DROP_HEIGHT, Measurements, Tracker
 
-__all__ = ["DROP_HEIGHT", "Rollout", "run"]
+__all__ = ["DROP_HEIGHT", "Rollout", "Shove", "run"]
+
+
+@dataclass(frozen=True)
+class Shove:
+    """A push as :func:`run` applied it: at ``time`` s (the control step it fell on), ``dv``
+    m/s towards ``angle_deg`` from the facing ``heading`` (3,) then; the base's world
+    velocity (3,) m/s just before and just after it (:meth:`Episode.base_velocity`)."""
+
+    time: float
+    dv: float
+    angle_deg: float
+    heading: tuple[float, float, float]
+    base_velocity_before: tuple[float, float, float]
+    base_velocity_after: tuple[float, float, float]
 
 
 @dataclass
@@ -31,6 +46,7 @@ class Rollout:
     positions: np.ndarray | None = field(default=None, repr=False)  # (F, n) generalised coordinates
     frame_dt: float = 0.0
     measurements: Measurements | None = None  # upright time, forward metres, gait (sim.measure)
+    shoves: tuple[Shove, ...] = ()  # the pushes applied, in time order
 
     @property
     def real_time_factor(self) -> float:
@@ -70,11 +86,16 @@ def run(
     n_recorded = 1
     fell_at = None
     min_h = 1.0
+    applied: list[Shove] = []
     t0 = time.perf_counter()
     while episode.steps < n and not episode.blown_up:
         while shoves and shoves[0][0] <= episode.steps:
             _, dv, angle = shoves.pop(0)
+            before = episode.base_velocity()
+            heading = episode.heading()
             episode.push(dv, angle)
+            applied.append(Shove(episode.time, dv, angle, tuple(map(float, heading)), tuple(map(float, before)),
+                                 tuple(map(float, episode.base_velocity()))))
         episode.step(controller.act(episode))
         tracker.observe()
         h = episode.height
@@ -100,4 +121,5 @@ def run(
         positions=None if recorded is None else recorded[:n_recorded].copy(),
         frame_dt=record_every * episode.settings.control_dt,
         measurements=tracker.result(),
+        shoves=tuple(applied),
     )

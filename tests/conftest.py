@@ -21,6 +21,7 @@ SLOW_FILES = frozenset({
     # in-process labs and viewers that run real generations, humanoid episodes through the CLI, grids of 100
     "test_client_view.py", "test_controller.py", "test_framing.py", "test_lineage_api.py", "test_resume_run.py",
     "test_runs_tab.py", "test_steering_view.py", "test_tree_lab.py", "test_tree_tab.py",
+    "test_push.py", "test_push_view.py",
 })
 #: Single tests of other files that take seconds (real humanoid episodes, evolution, child
 #: processes, property tests with many examples), measured with ``pytest --durations``.

@@ -1,15 +1,22 @@
 """Replays simulated again in a child process with a time limit (:mod:`app.runs.probe`): the
-null-AI's fall, the bundled walker, a stored elite over its whole episode, the material of
-*download replay* and of the ancestors view (docs/design.md §8). A failed simulation is one
+null-AI's fall, the bundled walker, a stored elite over its whole episode, a stored
+individual's episode with a push (the showcase's *push it*), the material of *download
+replay* and of the ancestors view (docs/design.md §8). A failed simulation is one
 :class:`InvalidRequest` line (:func:`app.lab.checks.probe_refusals`)."""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
+from sim.episode import PUSH_DIRECTIONS
 from sim.parser import parse_body
 
 from ..runs import probe as probes
 from ..runs.bodies import BUNDLED_WALKER
 from ..runs.errors import UserError
+from ..runs.export import export_genome
 from ..runs.genome_file import GenomeFile, read_genome_file
 from ..runs.probe import DEFAULT_TIMEOUT
 from ..runs.store import Store
@@ -17,12 +24,13 @@ from .checks import probe_refusals
 from .errors import InvalidRequest, NotFound
 from .queries import Queries, stored_run
 from .state import LabState
-from .views import AncestorReplay, Ancestors, LiveGeneration, Replay, ReplaySource
+from .views import AncestorReplay, Ancestors, LiveGeneration, PushedReplay, PushOutcome, Replay, ReplaySource
 
 REPLAY_TIMEOUT = 120.0  # s for a genome's replay and the null-AI's fall (a 10 s humanoid episode takes ~4 s)
 
 _RELATIONS = ("selected", "parent", "grandparent")
 SHOWN_PARENTS = 2  # parents per individual in the ancestors view: a crossover's two, a CMA-ES sample's first two of μ
+MAX_PUSH_MPS = 10.0  # the largest push the lab simulates (m/s; 3 m/s already throws a walker over)
 
 
 class Replays:
@@ -55,6 +63,54 @@ class Replays:
         gf = self.queries.export(run_id, generation)  # NotFound: no such run or generation
         stopped = None if gf.steps is None else gf.steps * gf.config.physics.control_dt
         return _genome_replay(f"elite #{gf.index} of generation {generation}", gf, frame_dt, seconds, stopped)
+
+    def push(self, run_id: int, generation: int, index: int, time_s: float, dv_mps: float,
+             direction: str = "back") -> PushedReplay:
+        """Individual ``generation-index`` of run ``run_id`` over its whole episode with one push
+        of ``dv_mps`` towards ``direction`` (:data:`sim.episode.PUSH_DIRECTIONS`, of its facing
+        then) at ``time_s``, in a child process (:func:`app.runs.probe.pushed_replay`: the
+        episode ``evolab simulate --push`` runs). Poses every ``record_every`` control steps,
+        as its stored replay. An unknown direction, a negative or too large push or a time
+        outside the episode: InvalidRequest; an unknown run, generation or individual: NotFound."""
+        if direction not in PUSH_DIRECTIONS:
+            raise InvalidRequest(f"unknown push direction {str(direction)[:40]!r}: choose one of"
+                                 f" {', '.join(PUSH_DIRECTIONS)}")
+        dv, t = float(dv_mps), float(time_s)
+        if not (math.isfinite(dv) and 0.0 <= dv <= MAX_PUSH_MPS):
+            raise InvalidRequest(f"a push is 0 … {MAX_PUSH_MPS:g} m/s, found {dv_mps}")
+        try:
+            gf = export_genome(self.s.store, run_id, generation, index)
+        except LookupError as e:  # KeyError too: no such run
+            raise NotFound(str(e).strip("'\"")) from None
+        cfg = gf.config
+        physics = cfg.physics
+        whole = physics.episode_steps * physics.control_dt
+        if not (math.isfinite(t) and 0.0 <= t < whole):
+            raise InvalidRequest(f"the push time must be within the episode, 0 … {whole:g} s, found {time_s}")
+        angle = PUSH_DIRECTIONS[direction]
+        frame_dt = cfg.record_every * physics.control_dt
+        with probe_refusals():
+            frames, summary = probes.pushed_replay(cfg, gf.genome, frame_dt, [(t, dv, angle)], REPLAY_TIMEOUT)
+        body = parse_body(cfg.body_text, cfg.body_name)
+        shove = summary["shoves"][0] if summary["shoves"] else None  # None: the body blew up before it
+        heading = push = None
+        if shove is not None:
+            heading, a = tuple(shove["heading"]), math.radians(angle)
+            push = (dv * (heading[0] * math.cos(a) - heading[1] * math.sin(a)),
+                    dv * (heading[0] * math.sin(a) + heading[1] * math.cos(a)), 0.0)
+        fell = summary["fell_at"]
+        at = shove["time"] if shove else round(t / physics.control_dt) * physics.control_dt
+        then = (f"blew up (the simulation diverged) within {summary['seconds']:.1f} s" if summary["blown_up"]
+                else f"fell at {fell:.1f} s" + (" (before the push)" if fell <= at else "") if fell is not None
+                else f"stayed up {summary['seconds']:.1f} s")
+        gens = self.s.store.generations(run_id)
+        outcome = PushOutcome(
+            run_id, generation, index, f"{generation}-{index}", direction, angle, dv, at, body.base, heading, push,
+            tuple(shove["base_velocity_before"]) if shove else None, tuple(shove["base_velocity_after"]) if shove else None,
+            summary["seconds"], fell, fell is None and not summary["blown_up"], summary["upright_s"],
+            summary["forward_m"], summary["blown_up"], f"pushed {dv:.1f} m/s {direction} at {at:.1f} s: {then}")
+        return PushedReplay(outcome, body, physics, np.asarray(frames), frame_dt, gf.fitness,
+                            index == gens[generation].elite_index)
 
     def replay_source(self, run_id: int, generation: int | None = None, elite: bool = False) -> ReplaySource:
         return replay_source(self.s.store, run_id, generation, elite, self.s.options.probe_timeout)

@@ -43,7 +43,7 @@ from .state import LabOptions, LabState
 from .status import snapshot
 from .views import (ActionRecord, BodyView, IndividualView, Replay, LiveGeneration, PairView, PreferenceRecord,
                     PreferenceResult, RunRow, RunSnapshot, RunSummary, SelectionResult, Trajectory)
-from .views import Ancestors, ForkView, ReplaySource
+from .views import Ancestors, ForkView, PushedReplay, ReplaySource
 
 __all__ = ["Lab", "LabOptions"]
 
@@ -217,6 +217,17 @@ class Lab:
         limit (the showcase's filmstrip). ``stopped_at`` is where the evaluation stopped;
         the same genome, config and DART give the same poses up to there."""
         return self._replays.elite_full(run_id, generation, seconds, frame_dt)
+
+    def push_replay(self, run_id: int, generation: int, index: int, time_s: float = 2.0, dv_mps: float = 1.0,
+                    direction: str = "back") -> PushedReplay:
+        """*Push it*: stored individual ``generation-index`` over its whole episode with a push
+        of ``dv_mps`` m/s towards ``direction`` (back, forward, left, right of its facing then)
+        at ``time_s``, the episode ``evolab simulate --push`` runs, in a child process with a
+        time limit; its poses (as often as its stored replay) and the outcome ("pushed 1.0 m/s
+        back at 2.0 s: stayed up 10.0 s", the push as applied, the base's velocity around it).
+        A push of 0 is the plain episode bit for bit. Bad input: InvalidRequest; an unknown
+        individual: NotFound."""
+        return self._replays.push(run_id, generation, index, time_s, dv_mps, direction)
 
     def replay_source(self, run_id: int, generation: int | None = None, elite: bool = False) -> ReplaySource:
         """What *download replay* exports: generation ``generation``'s heads with their

@@ -15,7 +15,7 @@ from sim.body import Body
 
 from ..runs.records import ActionRecord, GenerationStats, PreferenceRecord, RunSummary, Trajectory
 
-__all__ = ["ActionRecord", "PairView", "PreferenceRecord", "PreferenceResult", "AncestorReplay", "Ancestors", "BodyView", "ForkView", "GenerationStats", "IndividualView",
+__all__ = ["ActionRecord", "PairView", "PushOutcome", "PushedReplay", "PreferenceRecord", "PreferenceResult", "AncestorReplay", "Ancestors", "BodyView", "ForkView", "GenerationStats", "IndividualView",
            "LiveGeneration", "Progress", "Replay", "ReplaySource", "RunRow", "RunSnapshot", "RunSummary",
            "SelectionResult", "Trajectory"]
 
@@ -183,6 +183,52 @@ class Replay:
     forward_m: float | None
     seconds: float
     stopped_at: float | None = None  # s: where the stored fitness evaluation stopped (§7.1.4), if it did
+
+
+@dataclass(frozen=True)
+class PushOutcome:
+    """A stored individual's episode re-simulated with one push (:meth:`app.lab.Lab.push_replay`,
+    as ``evolab simulate --push``): the push as applied — at ``time_s`` (the control step it
+    fell on), ``dv_mps`` towards ``direction`` (``angle_deg`` from the facing ``heading``),
+    world vector ``push_mps`` — to ``segment`` (the base segment's id in the body file), the
+    base's world velocity just before and after it, and what followed: ``fell_at`` (s, the
+    first drop below 75 %, §7.1.4; None: it stayed up the whole ``seconds``), ``upright_s``,
+    ``forward_m``, ``blown_up``; ``text`` says it in one line."""
+
+    run_id: int
+    generation: int
+    index: int
+    id: str  # "GENERATION-INDEX"
+    direction: str
+    angle_deg: float
+    dv_mps: float
+    time_s: float
+    segment: int
+    heading: tuple[float, float, float] | None  # None (and the velocities): it blew up before the push
+    push_mps: tuple[float, float, float] | None
+    base_velocity_before: tuple[float, float, float] | None
+    base_velocity_after: tuple[float, float, float] | None
+    seconds: float
+    fell_at: float | None
+    stayed_up: bool
+    upright_s: float | None
+    forward_m: float | None
+    blown_up: bool
+    text: str
+
+
+@dataclass(frozen=True)
+class PushedReplay:
+    """A pushed episode as the showcase draws it: the outcome, the body and physics, its
+    poses (F, S, 7) every ``frame_dt`` s (tree order: the pushed base segment first)."""
+
+    outcome: PushOutcome
+    body: Body
+    physics: object  # sim.settings.PhysicsSettings
+    frames: object  # (F, S, 7) float32
+    frame_dt: float
+    fitness: float  # the individual's stored fitness (its unpushed evaluation)
+    elite: bool
 
 
 # ---- runs as a tree ------------------------------------------------------------

@@ -125,6 +125,45 @@ def genome_replay(config, genome: np.ndarray, frame_dt: float, seconds: float | 
     return frames, fall, summary
 
 
+def _pushed_main(conn, config, genome, frame_dt: float, pushes) -> None:  # pragma: no cover - in the child
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        from dataclasses import asdict
+
+        from evolution.controllers.factory import make_controller
+        from sim.episode import Episode
+        from sim.parser import parse_body
+        from sim.rollout import run
+
+        physics = config.physics
+        body = parse_body(config.body_text, config.body_name)
+        every = max(1, int(round(frame_dt / physics.control_dt)))
+        ep = Episode(body, physics)
+        ctl = make_controller(body, config.variant, physics, config.controller, genome)
+        r = run(ep, ctl, record_every=every, pushes=pushes)
+        m = r.measurements
+        summary = {"seconds": r.sim_seconds, "fell_at": r.fell_at, "blown_up": r.blown_up,
+                   "upright_s": None if m is None else m.upright_s, "forward_m": None if m is None else m.forward_m,
+                   "shoves": [asdict(sh) for sh in r.shoves]}
+        conn.send(("ok", ep.poses_from_positions(r.positions), summary))
+    except Exception as e:
+        conn.send(("error", f"{type(e).__name__}: {e}", None))
+    finally:
+        conn.close()
+
+
+def pushed_replay(config, genome: np.ndarray, frame_dt: float, pushes, timeout: float = DEFAULT_TIMEOUT
+                  ) -> tuple[np.ndarray, dict]:
+    """A genome's whole episode under ``config`` with ``pushes`` ((time s, dv m/s, degrees from
+    the facing), ... : :func:`sim.rollout.run`, as ``evolab simulate --push``), as drawable
+    poses every ``frame_dt`` s, simulated in a child process with a time limit; plus what it
+    achieved (``seconds``, ``fell_at``, ``blown_up``, ``upright_s``, ``forward_m``) and each
+    push as applied (``shoves``: :class:`sim.rollout.Shove` as dicts)."""
+    return _in_child(_pushed_main, (config, genome, frame_dt, tuple(pushes)), timeout, "the pushed replay")
+
+
 def _in_child(target, args, timeout: float, what: str):
     """``target(conn, *args)`` in a spawned process: its ``("ok", a, b)`` → (a, b), else ProbeFailed."""
     context = mp.get_context("spawn")

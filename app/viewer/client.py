@@ -5,8 +5,9 @@ connects: its :class:`~app.viewer.stage.Stage` draws on ``client.scene``, its
 :class:`~app.viewer.gui.LabGui` on ``client.gui``. What it holds is this viewer's alone —
 the selection, the view mode (population | showcase | preview | ancestors | pair | waiting),
 the "A or B" question it is answering (docs/design.md §10), the run it opened (None: follow
-the current run), whether the user moved the camera, its messages — so a preview, a
-showcase, a question or a selection in one tab never changes another.
+the current run), a pushed replay's marker (*push it*), whether the user moved the camera,
+its messages — so a preview, a showcase, a push, a question or a selection in one tab never
+changes another.
 What it shows of the run (the population, marks, mode, status, progress) comes from the
 hub's events, the same for every tab.
 
@@ -25,10 +26,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..lab import LabError
+from ..lab import LabError, NotFound
 from . import tableaux
 from .pairwise import NAMES, pair_tableau
-from .showcase import elite_showcase, walker_showcase
+from .showcase import elite_showcase, push_showcase, walker_showcase
 from .stage import Stage
 from .style import MARK_WORDS, STANDING_WORDS
 
@@ -55,6 +56,7 @@ class ClientView:
         self.selected_head = None  # the selected individual as it was when selected (it may leave the stage)
         self.view = "waiting"
         self.pair = None  # the "A or B" question on screen (view "pair")
+        self.push_marker = None  # the pushed replay's arrow (a showcase of *push it*)
         self.opened: int | None = None
         self.camera_moved = False
         self.closed = False
@@ -141,6 +143,9 @@ class ClientView:
         if self.closed:
             return False
         self.gui.expire(now)
+        marker = self.push_marker
+        if marker is not None:
+            marker.tick(now)
         return self.stage.tick(now)
 
     def show_rate(self, hz: float) -> None:
@@ -167,6 +172,9 @@ class ClientView:
             self.stage.set_halo(sel)
 
     def _show(self, tab, frame: bool) -> None:
+        if self.push_marker is not None:  # whatever comes next, the push it marked is gone
+            self.push_marker.remove()
+            self.push_marker = None
         colors, labels, sel = self._looks(tab)
         self.stage.show(tab, colors, labels, sel)
         if frame:
@@ -368,6 +376,42 @@ class ClientView:
         with self._lock:
             self.view = "showcase"
             self._show(tab, frame=True)
+        return message
+
+    def push_target(self) -> tuple[int, int, int]:
+        """(run, generation, index) *push it* acts on: the individual selected in this tab,
+        else the elite of the Showcase tab's generation (of the opened run, else the current
+        one). LabError when there is none."""
+        with self._lock:
+            live, index, gen = self.hub.live, self.selected, self.selected_generation
+        if live is not None and index is not None and gen is not None:
+            return live.run_id, gen, index
+        run_id = self.opened if self.opened is not None else self.lab.current_run_id
+        if run_id is None:
+            raise NotFound("the lab is starting: no individual to push yet")
+        g = int(self.gui.showcase.generation.value)
+        gens = self.lab.generations(run_id)
+        if not 0 <= g < len(gens):
+            raise NotFound(f"run {run_id} has no complete generation {g}: select an individual or choose"
+                           f" a generation{f' (0..{len(gens) - 1})' if gens else ''}")
+        return run_id, g, gens[g].elite_index
+
+    def push(self, direction: str, dv_mps: float, time_s: float) -> str:
+        """*Push it*: the individual :meth:`push_target` names, its whole episode simulated again
+        with the push (:func:`app.viewer.showcase.push_showcase`), shown in this tab's showcase
+        with the push marked (:class:`~app.viewer.showcase.PushMarker`); the message says what
+        followed. Slow: call it off the GUI thread. A lab refusal is the message."""
+        try:
+            run_id, g, i = self.push_target()
+            tab, marker, message = push_showcase(self.lab, run_id, g, i, time_s, dv_mps, direction)
+        except LabError as e:
+            return f"refused: {e}"
+        with self._lock:
+            self.view = "showcase"
+            self._show(tab, frame=True)
+            if marker is not None and not self.closed:
+                marker.start(self.client.scene)
+                self.push_marker = marker
         return message
 
     def preview(self, body) -> str:

@@ -25,6 +25,7 @@ NULL_COLOR = (150, 150, 150)
 MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.strategies.breeding.MARKS
 STANDING_WORDS = {"more": "more like", "less": "less like"}  # the standing preferences (docs/design.md §7, §10)
 HALO_COLOR = (0, 230, 230)  # the outline around the selected body: a cyan no outcome or mark uses
+PUSH_COLOR = (255, 40, 0)  # the showcase's push arrow: a vivid red-orange against the gold body and the pale ground
 PAIR_COLORS = ((40, 110, 220), (200, 60, 150))  # "A" (blue) and "B" (magenta) of a pairwise question
 LEGEND_ITEMS = (tuple(OUTCOME_COLORS.items()) + (("elite (best fitness)", ELITE_COLOR),)
                 + tuple((MARK_WORDS[m], c) for m, c in MARK_COLORS.items()))

@@ -12,17 +12,18 @@ from typing import Annotated, Literal
 from fastapi import Path
 from pydantic import BaseModel, Field, StrictInt
 
-from ..lab import (ACTIONS, MODELS, PRESETS, VARIANTS, Action, ActionRecord, BodyView, ForkView, GenerationStats,
-                   IndividualView, Mode, PairView, PreferenceRecord, PreferenceResult, RunSnapshot, RunSummary,
-                   SelectionResult)
+from ..lab import (ACTIONS, MAX_PUSH_MPS, MODELS, PRESETS, PUSH_DIRECTIONS, VARIANTS, Action, ActionRecord, BodyView,
+                   ForkView, GenerationStats, IndividualView, Mode, PairView, PreferenceRecord, PreferenceResult,
+                   PushOutcome, RunSnapshot, RunSummary, SelectionResult)
 
 Preset = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
 Variant = Literal[VARIANTS]  # type: ignore[valid-type]
 Model = Literal[MODELS]  # type: ignore[valid-type]
+Direction = Literal[tuple(PUSH_DIRECTIONS)]  # type: ignore[valid-type]
 
 __all__ = ["ACTIONS", "Ack", "ActionRecord", "BodyText", "BodyView", "ForkRequest", "ForkView", "GenerationStats",
            "Health", "IndividualView", "ModeRequest", "PairView", "PreferenceRecord", "PreferenceRequest",
-           "PreferenceResult", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest", "SelectionResult",
+           "PreferenceResult", "PushAnswer", "PushRequest", "PushTrajectory", "RestartRequest", "RunInfo", "RunSummary", "SelectionRequest", "SelectionResult",
            "SteeringRequest"]
 
 
@@ -58,6 +59,24 @@ class Ack:
     ok: bool = True
     run_id: int | None = None
     message: str | None = None
+
+
+@dataclass(frozen=True)
+class PushTrajectory:
+    """A replay as poses: ``poses[f][s]`` = x, y, z (m, world) and w, x, y, z (orientation)
+    of segment ``segments[s]`` (tree order, the base first) at ``f`` × ``frame_dt`` s."""
+
+    frame_dt: float
+    segments: list[int]
+    poses: list[list[list[float]]]
+
+
+@dataclass(frozen=True)
+class PushAnswer:
+    """*Push it*: the outcome (the push as applied, what followed) and the pushed replay."""
+
+    outcome: PushOutcome
+    trajectory: PushTrajectory
 
 
 # ---- requests -----------------------------------------------------------------------------
@@ -108,3 +127,10 @@ class PreferenceRequest(BaseModel):
 
 class SteeringRequest(BaseModel):
     weight: float = Field(ge=0.0, le=1.0, description="0 = fitness only, 1 = preferences only")
+
+
+class PushRequest(BaseModel):
+    time_s: float = Field(2.0, ge=0.0, allow_inf_nan=False, description="when, s from the episode's start")
+    dv_mps: float = Field(1.0, ge=0.0, le=MAX_PUSH_MPS, allow_inf_nan=False, description="how hard: the base's"
+                          " velocity change, m/s")
+    direction: Direction = Field("back", description="of the way the body faces then")

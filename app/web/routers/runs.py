@@ -1,5 +1,5 @@
 """The stored runs: the list, each run's generations, individuals, lineage, actions, export,
-resume, fork."""
+*push it*, resume, fork."""
 
 from fastapi import APIRouter, Depends, Path, Query
 from fastapi.responses import Response
@@ -7,7 +7,7 @@ from fastapi.responses import Response
 from ...lab import Lab
 from ..deps import CHANGES, get_lab
 from ..schemas import (SQLITE_MAX, Ack, ActionRecord, ForkRequest, ForkView, GenerationNo, GenerationStats, IndividualView,
-                       PreferenceRecord, RunId, RunSummary)
+                       PreferenceRecord, PushAnswer, PushRequest, PushTrajectory, RunId, RunSummary)
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
@@ -38,6 +38,21 @@ def lineage(run_id: RunId, individual: str = Path(pattern=r"^[0-9]{1,18}-[0-9]{1
     recorded is ``missing``, another run's (a fork's parent) names its ``run``."""
     g, i = (int(x) for x in individual.split("-"))
     return lab.lineage(run_id, g, i, depth)
+
+
+@router.post("/{run_id}/individuals/{individual}/push", response_model=PushAnswer, dependencies=CHANGES)
+def push(req: PushRequest, run_id: RunId, individual: str = Path(pattern=r"^[0-9]{1,18}-[0-9]{1,18}$"),
+         lab: Lab = Depends(get_lab)):
+    """*Push it*: individual ``g-i``'s whole episode simulated again (a child process, seconds)
+    with a push of ``dv_mps`` towards ``direction`` of its facing at ``time_s``, as ``evolab
+    simulate --push``; the outcome (``text``: "pushed 1.0 m/s back at 2.0 s: fell at 3.4 s",
+    ``fell_at``, the base's velocity just before and after the push) and the pushed replay's
+    poses. Changes nothing stored; a POST, so other sites' pages cannot make the lab simulate
+    (and with ``--token`` it needs the token). 404 unknown individual, 422 bad input (a time
+    beyond the episode, an unknown direction, a negative push)."""
+    g, i = (int(x) for x in individual.split("-"))
+    r = lab.push_replay(run_id, g, i, req.time_s, req.dv_mps, req.direction)
+    return PushAnswer(r.outcome, PushTrajectory(r.frame_dt, list(r.body.order), r.frames.tolist()))
 
 
 @router.get("/{run_id}/actions", response_model=list[ActionRecord])
