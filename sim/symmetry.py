@@ -16,6 +16,12 @@ a to −R a = (−a_x, a_y, −a_z) with R = diag(1, −1, 1).
 * A joint mirroring itself (on the plane: the waist, the neck) has DOFs that map onto
   ± themselves: +1 (symmetric: pitch about the lateral axis) or −1 (antisymmetric: roll,
   yaw); an oblique axis on the plane maps onto neither and is left unpaired.
+* For control (:mod:`evolution.controllers.cpg`, ``shapes=False``) a segment's own shape
+  is not compared: segment t mirrors s when the joint hanging t sits at the mirror image of
+  the one hanging s, on mirror-image parents, with the same type and mirrored axes. A
+  motion is defined by the joints, so a right foot made 20 % shorter keeps its ankle's
+  mirror oscillator, reflexes and turn (the edited-body benchmark), while a segment that
+  moves a joint (a longer thigh moves the knee) still leaves what hangs from it unpaired.
 * Joint limits are not compared: mirror motions are defined by the kinematics, and the
   thesis' humanoid gives both wrists' principal axes 0…70° about mirrored axes (limits of
   a mirror image would be −70…0), which would otherwise cost it its wrists.
@@ -53,8 +59,9 @@ class Symmetry:
         return [(i, self.dof_partner[i], self.dof_sign[i]) for r, _ in self.pairs for i in self.joint_dofs[r]]
 
 
-def find_symmetry(body: Body, tol: float = 1e-6) -> Symmetry:
-    """Mirror pairs and sign conventions of ``body`` (tolerance in file units)."""
+def find_symmetry(body: Body, tol: float = 1e-6, shapes: bool = True) -> Symmetry:
+    """Mirror pairs and sign conventions of ``body`` (tolerance in file units); ``shapes``
+    False compares joints only, not the segments' extents and centres."""
     base_y = to_world(body.rest_com[body.base])[1]
 
     def mirror_point(p: np.ndarray) -> np.ndarray:
@@ -62,18 +69,28 @@ def find_symmetry(body: Body, tol: float = 1e-6) -> Symmetry:
 
     com = {s: to_world(body.rest_com[s]) for s in body.order}
     ext = {s: np.abs(to_world(body.segment(s).half_extents)) for s in body.order}
-    seg_mirror: dict[int, int | None] = {}
-    for s in body.order:
-        target = mirror_point(com[s])
-        match = [t for t in body.order
-                 if body.segment(t).type == body.segment(s).type
-                 and np.abs(ext[t] - ext[s]).max() <= tol and np.abs(com[t] - target).max() <= tol]
-        seg_mirror[s] = match[0] if len(match) == 1 else None
-
     joint_of_child = {j.child: k for k, j in enumerate(body.joints)}
     position = [to_world(tuple(body.rest_com[j.parent][i] + j.position[i] for i in range(3)))
                 for j in body.joints]
     axes = [dof_axes(j) for j in body.joints]
+    seg_mirror: dict[int, int | None] = {}
+    for s in body.order:
+        target = mirror_point(com[s])
+        if shapes or s == body.base:
+            match = [t for t in body.order
+                     if body.segment(t).type == body.segment(s).type
+                     and (not shapes or np.abs(ext[t] - ext[s]).max() <= tol)
+                     and np.abs(com[t] - target).max() <= tol]
+        else:  # the joint hanging s, mirrored (parents come first in body.order)
+            a, mp = joint_of_child[s], seg_mirror[body.joints[joint_of_child[s]].parent]
+            match = [body.joints[b].child for b in range(len(body.joints))
+                     if mp is not None and body.joints[b].parent == mp
+                     and body.joints[b].type == body.joints[a].type
+                     and body.segment(body.joints[b].child).type == body.segment(s).type
+                     and np.abs(position[b] - mirror_point(position[a])).max() <= tol
+                     and all(abs(abs(float(np.dot(_AXIAL * axes[a][d], axes[b][d]))) - 1.0) <= tol
+                             for d in range(body.joints[a].dof))]
+        seg_mirror[s] = match[0] if len(match) == 1 else None
     starts = np.cumsum([0] + [j.dof for j in body.joints]).tolist()
     partner = [-1] * body.dof
     sign = [0.0] * body.dof

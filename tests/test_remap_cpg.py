@@ -62,8 +62,17 @@ def without_right_arm(text: str) -> str:
 
 
 def short_right_foot(text: str) -> str:
-    """The right foot 20 % shorter: no mirror image of the left any more (the ankles unpaired)."""
+    """The right foot 20 % shorter: its shape has no mirror image, its ankle joint still has."""
     return scaled(text, ("right foot",), 2, 0.8)
+
+
+def forward_right_ankle(text: str) -> str:
+    """The right ankle 0.1 file units (8 mm) further forward on its shank: no mirror image of
+    the left one any more (the ankles unpaired)."""
+    a, b = block(text, "right lower leg")
+    moved = text[a:b].replace("jointPosition     0.0, -2.8, 0.0", "jointPosition     0.0, -2.8, 0.1")
+    assert moved != text[a:b]
+    return text[:a] + moved + text[b:]
 
 
 TAIL = """
@@ -88,7 +97,7 @@ def with_tail(text: str) -> str:
 @lru_cache(maxsize=None)
 def body(name: str):
     text = {"legs+10": longer_legs(1.1), "armless": without_right_arm(HUMANOID_TEXT),
-            "short-foot": short_right_foot(HUMANOID_TEXT), "tail": with_tail(HUMANOID_TEXT)}[name]
+            "short-foot": short_right_foot(HUMANOID_TEXT), "forward-ankle": forward_right_ankle(HUMANOID_TEXT), "tail": with_tail(HUMANOID_TEXT)}[name]
     return parse_body(text, f"{name}.body")
 
 
@@ -157,8 +166,17 @@ def test_an_arm_removed_drops_that_arm_and_the_rest_moves_as_before():
     assert hp.new == 0 and hp.dropped == n_old - n_new > 0 and hp.summary()["network"]["joints_dropped"] == 3
 
 
-def test_an_unpaired_ankle_is_dropped_onto_a_paired_body():
+def test_a_foot_of_another_shape_keeps_its_ankle_mirrored_and_every_gene():
     short = body("short-foot")
+    assert CpgController(short).layout.length == CpgController(HUMANOID).layout.length
+    g = random_cpg(HUMANOID, 5)
+    r = remap_genome(g, HUMANOID, short, "cpg")
+    assert r.genome.tobytes() == g.tobytes() and r.carried == g.size and r.new == 0
+    assert all(np.array_equal(v, motion(HUMANOID, g)[k]) for k, v in motion(short, r.genome).items())
+
+
+def test_an_unpaired_ankle_is_dropped_onto_a_paired_body():
+    short = body("forward-ankle")
     g = random_cpg(short, 3)
     g[CpgController(short).layout.turn_gene] = 0.0  # the turn's sign on an unpaired left yaw is +1
     plan = plan_remap(short, HUMANOID, "cpg")

@@ -75,3 +75,22 @@ def test_the_sign_convention_follows_the_axes_the_file_gives():
     sym = find_symmetry(b)
     pairs = {(r, l): s for r, l, s in sym.dof_pairs}
     assert pairs[(9, 12)] == 1 and pairs[(10, 13)] == -1 and pairs[(11, 14)] == -1
+
+
+def test_for_control_a_segment_of_another_shape_keeps_its_joint_mirrored():
+    # the right foot 20 % shorter (its extent and its centre): no mirror image of the left foot,
+    # but the ankle still sits at the mirror image of the left one, with mirrored axes
+    text = re.sub(r"(segmentID\s+8\s+segmentType\s+0\s+segmentDimension\s+0\.7,\s+0\.3,\s+)1\.5", r"\g<1>1.2",
+                  HUMANOID_TEXT)
+    assert text != HUMANOID_TEXT
+    b = parse_body(text, "short-right-foot")
+    full = find_symmetry(load_body(REPO / "bodies" / "humanoid.body"))
+    assert (6, 9) in child_pairs(b, find_symmetry(b)) and (8, 11) not in child_pairs(b, find_symmetry(b))
+    joints = find_symmetry(b, shapes=False)
+    assert joints == full  # every pair and sign as on the symmetric humanoid
+    # a segment that moves a joint still leaves what hangs from it unpaired (the longer left thigh)
+    long_leg = re.sub(r"(segmentID\s+9\s+segmentType\s+0\s+segmentDimension\s+1\.0,\s+)2\.5(,\s+1\.0\s+"
+                      r"segmentPosition\s+0\.0,\s+)2\.6", r"\g<1>2.6\g<2>2.7", HUMANOID_TEXT)
+    long_leg = long_leg.replace("jointPosition     -0.1, -2.6, -0.1", "jointPosition     -0.1, -2.7, -0.1")
+    b = parse_body(long_leg, "long-left-leg")
+    assert child_pairs(b, find_symmetry(b, shapes=False)) == {(6, 9), (12, 15), (13, 16), (14, 17)}

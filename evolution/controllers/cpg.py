@@ -160,7 +160,7 @@ class CpgLayout:
 
     def __init__(self, body: Body, symmetry: Symmetry | None = None):
         self.body = body
-        sym = symmetry or find_symmetry(body)
+        sym = symmetry or find_symmetry(body, shapes=False)  # a motion mirrors by its joints
         self.symmetry = sym
         chains = leg_chains(body)
         joints = sorted({k for c in chains for k in c} | {k for k, j in enumerate(body.joints) if j.parent == body.base})
