@@ -3,7 +3,6 @@ walker on an edited humanoid, ``evolab fork --body`` on a cpg run and ``evolab r
 
 import json
 import re
-from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
