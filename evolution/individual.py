@@ -28,6 +28,7 @@ class Evaluation:
     gait: Gait | None = None  # touchdowns, cadence, stride, airborne fraction; None without feet
     trajectory_hash: str | None = None  # of ``positions`` (sim.trajectory), kept when they are dropped
     style: Style | None = None  # how it moved (sim.measure); None: not measured (failed, stored before)
+    pushes: tuple[tuple[float, float, float], ...] = ()  # the training pushes it ran with (time s, dv m/s, degrees)
 
     def to_dict(self) -> dict:
         return {
@@ -41,9 +42,11 @@ class Evaluation:
         }
 
     def metrics(self) -> dict:
-        """The measurements as plain JSON data: ``upright_s``, ``forward_m``, ``gait``."""
-        return {"upright_s": self.upright_s, "forward_m": self.forward_m,
-                "gait": None if self.gait is None else self.gait.to_dict()}
+        """The measurements as plain JSON data: ``upright_s``, ``forward_m``, ``gait``, and
+        ``pushes`` when the episode had training pushes (what a replay must apply again)."""
+        out = {"upright_s": self.upright_s, "forward_m": self.forward_m,
+               "gait": None if self.gait is None else self.gait.to_dict()}
+        return out | ({"pushes": [list(p) for p in self.pushes]} if self.pushes else {})
 
 
 @dataclass(eq=False)

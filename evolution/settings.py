@@ -170,9 +170,13 @@ class Preset:
     variant: str | None = None
     fitness: str | None = None  # one of FITNESSES; None: the variant's default_fitness
     body: str | None = None  # the bundled body it is sized for (informative)
+    fitness_options: tuple[tuple[str, object], ...] = ()  # overrides of evolution.evaluation.fitness.FitnessRule
 
     def physics_overrides(self) -> dict:
         return dict(self.physics)
+
+    def fitness_overrides(self) -> dict:
+        return dict(self.fitness_options)
 
 
 PRESETS: dict[str, Preset] = {
@@ -182,6 +186,12 @@ PRESETS: dict[str, Preset] = {
     # the humanoid learning to walk (README "Walking"): cpg under CMA-ES, 10 s episodes
     "walk": Preset(EvolutionSettings(model="cmaes", families=16, members=1, rounds=1, generations=80),
                    (("episode_steps", 1000),), variant="cpg", fitness="walking", body="humanoid"),
+    # walk, trained to take pushes and keep its heading (README "Walking: robustness"): every
+    # episode of a generation shoved twice the same way, back/forward/left/right, 0.2-1.0 m/s
+    "walk-robust": Preset(EvolutionSettings(model="cmaes", families=16, members=1, rounds=1, generations=80),
+                          (("episode_steps", 1000),), variant="cpg", fitness="walking", body="humanoid",
+                          fitness_options=(("pushes", 2), ("push_min", 0.2), ("push_max", 1.0),
+                                           ("push_angles", "axes"), ("heading_weight", 5.0))),
 }
 
 

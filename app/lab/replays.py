@@ -19,7 +19,7 @@ from ..runs.errors import UserError
 from ..runs.export import export_genome
 from ..runs.genome_file import GenomeFile, read_genome_file
 from ..runs.probe import DEFAULT_TIMEOUT
-from ..runs.store import Store
+from ..runs.store import Store, stored_pushes
 from .checks import probe_refusals
 from .errors import InvalidRequest, NotFound
 from .queries import Queries, stored_run
@@ -70,7 +70,8 @@ class Replays:
         of ``dv_mps`` towards ``direction`` (:data:`sim.episode.PUSH_DIRECTIONS`, of its facing
         then) at ``time_s``, in a child process (:func:`app.runs.probe.pushed_replay`: the
         episode ``evolab simulate --push`` runs). Poses every ``record_every`` control steps,
-        as its stored replay. An unknown direction, a negative or too large push or a time
+        as its stored replay; the push replaces the training pushes its evaluation had, if any
+        (README "Walking"). An unknown direction, a negative or too large push or a time
         outside the episode: InvalidRequest; an unknown run, generation or individual: NotFound."""
         if direction not in PUSH_DIRECTIONS:
             raise InvalidRequest(f"unknown push direction {str(direction)[:40]!r}: choose one of"
@@ -164,7 +165,8 @@ class Replays:
             c = group[0][2]
             with probe_refusals():
                 frames = probes.replay_evaluations(c.eval_context(), [h.genome for _, h, _ in group],
-                                                   [h.prev_best for _, h, _ in group], REPLAY_TIMEOUT)
+                                                   [h.prev_best for _, h, _ in group], REPLAY_TIMEOUT,
+                                                   [stored_pushes(h.metrics) for _, h, _ in group])
             dt = c.record_every * c.physics.control_dt
             for (k, h, _), fr in zip(group, frames):
                 relation, node, r = nodes[k]
@@ -181,7 +183,7 @@ def _genome_replay(title: str, gf: GenomeFile, frame_dt: float, seconds: float |
     null-AI's fall, simulated in a child process."""
     cfg = gf.config
     with probe_refusals():
-        frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT)
+        frames, fall, summary = probes.genome_replay(cfg, gf.genome, frame_dt, seconds, REPLAY_TIMEOUT, gf.pushes)
     return Replay(title, parse_body(cfg.body_text, cfg.body_name), cfg.physics, frames, fall, frame_dt, gf.fitness,
                   summary["upright_s"], summary["forward_m"], summary["seconds"], stopped_at)
 

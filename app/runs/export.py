@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from .genome_file import GenomeFile
-from .store import Store
+from .store import Store, stored_pushes
 
 
 def export_genome(store: Store, run_id: int, generation: int | None = None, index: int | None = None) -> GenomeFile:
@@ -24,4 +24,4 @@ def export_genome(store: Store, run_id: int, generation: int | None = None, inde
         raise LookupError(f"generation {g} has no individual {idx}")
     h = heads[idx]
     return GenomeFile(genome=h.genome, config=rec.config, fitness=h.fitness, outcome=h.outcome, steps=h.steps,
-                      prev_best=h.prev_best, run_id=run_id, generation=g, index=idx)
+                      prev_best=h.prev_best, run_id=run_id, generation=g, index=idx, pushes=stored_pushes(h.metrics))

@@ -11,11 +11,13 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from evolution.evaluation.episode import EpisodeEvaluator
+from evolution.evaluation.fitness import training_pushes
 from evolution.evaluation.protocol import Cancel, Evaluator
 from evolution.individual import Individual
 from evolution.lineage import ORIGINS, generation_origins
 from evolution.strategies.family import Generation
 
+from .config import RunConfig
 from .records import GenerationStats
 from .store import Store
 
@@ -33,11 +35,12 @@ class Evaluated(NamedTuple):
 def evaluate_generation(gen: Generation, evaluator: Evaluator, local: EpisodeEvaluator, generation: int, *,
                         t0: float, prev_best: float | None, null_fitness: float | None, mode: str,
                         on_round: Counted | None = None, on_progress: Counted | None = None,
-                        cancel: Cancel | None = None) -> Evaluated:
+                        cancel: Cancel | None = None, pushes: tuple = ()) -> Evaluated:
     """Run ``gen``'s rounds on ``evaluator`` (``prev_best``: the fitness the episodes compare
     with, docs/design.md §5), attach the heads' poses with ``local`` and compute the statistics (``seconds``
     from ``t0``). ``on_round`` is told when a round starts, ``on_progress`` after each
-    evaluation; ``cancel`` abandons the batch (``Cancelled``)."""
+    evaluation; ``cancel`` abandons the batch (``Cancelled``); ``pushes``: the generation's
+    training pushes, the same for every episode (:func:`generation_pushes`)."""
     families, members = len(gen.families), gen.members
     done_before = 0
     while not gen.done:
@@ -48,7 +51,7 @@ def evaluate_generation(gen: Generation, evaluator: Evaluator, local: EpisodeEva
             on_round(done_before, expected)
         progress = None if on_progress is None else (
             lambda done, total, _base=done_before, _exp=expected: on_progress(_base + done, _exp))
-        gen.tell(evaluator.evaluate([i.genome for i in batch], prev_best, True, progress, cancel))
+        gen.tell(evaluator.evaluate([i.genome for i in batch], prev_best, True, progress, cancel, pushes=pushes))
         done_before += len(batch)
     heads = gen.heads
     for h in heads:  # drawable poses for the heads only (the scene, the elite's replay)
@@ -65,6 +68,14 @@ def evaluate_generation(gen: Generation, evaluator: Evaluator, local: EpisodeEva
         head_changes=sum(gen.head_changes),
     )
     return Evaluated(heads, GenerationStats(generation=generation, **stats), elite)
+
+
+def generation_pushes(config: RunConfig, state: dict) -> tuple:
+    """The training pushes of the generation bred from the strategy state ``state`` (the
+    previous generation's checkpoint, or the strategy's initial state): ``()`` unless the
+    run's fitness asks for them (:func:`evolution.evaluation.fitness.training_pushes`)."""
+    physics = config.physics
+    return training_pushes(config.fitness, state["rng"], physics.episode_steps * physics.control_dt)
 
 
 def stored_lineage(store: Store, run_id: int, g: int, prev_heads: list[Individual] | None,

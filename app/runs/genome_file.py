@@ -6,7 +6,9 @@ physics, controller and fitness settings), where the individual comes from, the 
 evaluation (fitness, outcome, steps and the comparative early-out's reference
 ``prev_best``, so that a replay stops exactly where the evaluation did), and the genome
 itself as little-endian float64 bytes in base64 (``genome_b64``, ``genome_length``
-values): bit-exact, unlike decimal text. Files of format ``evolab-genome/1`` (flat body,
+values): bit-exact, unlike decimal text; ``pushes``, present only when the evaluation had
+training pushes (README "Walking"), lists them as (time s, dv m/s, degrees), so a replay applies
+them again. Files of format ``evolab-genome/1`` (flat body,
 variant, physics, controller and ``fitness_rule`` keys) are still read.
 :func:`genome_on` maps a file's genome onto another body (``simulate --genome`` on an edited
 body, ``run --from-genome``).
@@ -43,6 +45,7 @@ class GenomeFile:
     run_id: int | None = None
     generation: int | None = None
     index: int | None = None
+    pushes: tuple[tuple[float, float, float], ...] = ()  # the evaluation's training pushes
 
     # what a replay needs, by name
     body_name = property(lambda self: self.config.body_name)
@@ -68,6 +71,7 @@ class GenomeFile:
                 "genome_length": int(g.shape[0]),
                 "genome_dtype": "<f8",
                 "genome_b64": base64.b64encode(g.tobytes()).decode("ascii"),
+                **({"pushes": [list(p) for p in self.pushes]} if self.pushes else {}),
             },
             indent=1,
         )
@@ -99,7 +103,8 @@ def read_genome_file(path: str) -> GenomeFile:
             raise ValueError(f"genome_length {d['genome_length']} but {genome.shape[0]} values")
         return GenomeFile(genome=genome, config=_config_of(d), fitness=d.get("fitness"), outcome=d.get("outcome"),
                           steps=d.get("steps"), prev_best=d.get("prev_best"), run_id=d.get("run_id"),
-                          generation=d.get("generation"), index=d.get("index"))
+                          generation=d.get("generation"), index=d.get("index"),
+                          pushes=tuple((float(t), float(dv), float(a)) for t, dv, a in d.get("pushes", ())))
     except (KeyError, TypeError, ValueError) as e:
         raise UserError(f"{path}: malformed genome file ({type(e).__name__}: {e})") from None
 

@@ -82,7 +82,8 @@ def null_fall(body_text: str, body_name: str, physics, frame_dt: float,
     return _in_child(_fall_main, (body_text, body_name, physics, frame_dt), timeout, "the null-AI's fall")[0]
 
 
-def _replay_main(conn, config, genome, frame_dt: float, seconds: float | None) -> None:  # pragma: no cover
+def _replay_main(conn, config, genome, frame_dt: float, seconds: float | None,
+                 pushes=()) -> None:  # pragma: no cover
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -102,7 +103,7 @@ def _replay_main(conn, config, genome, frame_dt: float, seconds: float | None) -
         every = max(1, int(round(frame_dt / physics.control_dt)))
         ep = Episode(body, physics)
         ctl = make_controller(body, config.variant, physics, config.controller, genome)
-        r = run(ep, ctl, record_every=every)
+        r = run(ep, ctl, record_every=every, pushes=pushes)
         frames = ep.poses_from_positions(r.positions)
         m = r.measurements
         summary = {"seconds": r.sim_seconds, "upright_s": None if m is None else m.upright_s,
@@ -116,11 +117,12 @@ def _replay_main(conn, config, genome, frame_dt: float, seconds: float | None) -
 
 
 def genome_replay(config, genome: np.ndarray, frame_dt: float, seconds: float | None = None,
-                  timeout: float = DEFAULT_TIMEOUT) -> tuple[np.ndarray, np.ndarray, dict]:
+                  timeout: float = DEFAULT_TIMEOUT, pushes=()) -> tuple[np.ndarray, np.ndarray, dict]:
     """A genome's whole episode under ``config`` (``seconds`` long if given) and the null-AI's
     fall, both as drawable poses every ``frame_dt`` s, simulated in a child process with a
-    time limit; plus what the replay achieved (``seconds``, ``upright_s``, ``forward_m``)."""
-    (frames, fall), summary = _in_child(_replay_main, (config, genome, frame_dt, seconds), timeout,
+    time limit; plus what the replay achieved (``seconds``, ``upright_s``, ``forward_m``).
+    ``pushes``: the training pushes its evaluation had (:attr:`GenomeFile.pushes`)."""
+    (frames, fall), summary = _in_child(_replay_main, (config, genome, frame_dt, seconds, tuple(pushes)), timeout,
                                         "the genome's replay")
     return frames, fall, summary
 
@@ -198,15 +200,15 @@ def probe(ctx: EvalContext, timeout: float = DEFAULT_TIMEOUT) -> ProbeResult:
     return ProbeResult(int(length), null, time.perf_counter() - t0)
 
 
-def _evaluations_main(conn, ctx: EvalContext, genomes, prev_bests) -> None:  # pragma: no cover - in the child
+def _evaluations_main(conn, ctx: EvalContext, genomes, prev_bests, pushes) -> None:  # pragma: no cover - in the child
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         ev = EpisodeEvaluator(ctx)
         out = []
-        for g, pb in zip(genomes, prev_bests):
-            e = ev.attach_frames(ev.evaluate(np.asarray(g, dtype=np.float64), pb, record=True))
+        for g, pb, p in zip(genomes, prev_bests, pushes):
+            e = ev.attach_frames(ev.evaluate(np.asarray(g, dtype=np.float64), pb, record=True, pushes=p))
             out.append(e.frames)
         conn.send(("ok", out, None))
     except Exception as e:
@@ -216,10 +218,12 @@ def _evaluations_main(conn, ctx: EvalContext, genomes, prev_bests) -> None:  # p
 
 
 def replay_evaluations(ctx: EvalContext, genomes: list[np.ndarray], prev_bests: list[float | None],
-                       timeout: float = DEFAULT_TIMEOUT) -> list[np.ndarray]:
+                       timeout: float = DEFAULT_TIMEOUT, pushes: list[tuple] | None = None) -> list[np.ndarray]:
     """Stored individuals' evaluations again, exactly as the run simulated them (the same
-    early-out reference ``prev_best``), recorded as drawable poses: one child process for
+    early-out reference ``prev_best``, the same training ``pushes``, one tuple per genome),
+    recorded as drawable poses: one child process for
     all of them, with a time limit (the ancestors view, for heads whose replay is not kept)."""
-    frames, _ = _in_child(_evaluations_main, (ctx, list(genomes), list(prev_bests)), timeout,
+    pushes = [()] * len(genomes) if pushes is None else [tuple(p) for p in pushes]
+    frames, _ = _in_child(_evaluations_main, (ctx, list(genomes), list(prev_bests), pushes), timeout,
                           f"the replay of {len(genomes)} stored individuals")
     return frames

@@ -40,7 +40,7 @@ from evolution.strategies.factory import make_strategy
 
 from .config import MODES
 from .errors import AlreadyRunning, NoPicks, RunBusy, StoreWriteError
-from .generation import evaluate_generation, stored_lineage
+from .generation import evaluate_generation, generation_pushes, stored_lineage
 from .records import GenerationStats, Marked  # Marked: re-exported, the runner's answer to a mark
 from .store import Store
 
@@ -102,6 +102,7 @@ class Runner:
         self.last_stats: GenerationStats | None = None
         self.null_fitness = rec.null_fitness
         self.null_evaluation = None
+        self.pushes: tuple = ()  # the training pushes of the generation bred last (README "Walking")
         self._load()
 
     # ---- state ----------------------------------------------------------------------
@@ -394,6 +395,7 @@ class Runner:
                                                                                max(self.next_generation - PULL_GENERATIONS - 1, -1), -1)]
                     best = max((s.best for s in self.store.generations(self.run_id)), default=None)
                     self.marks.pull = taste_pull(recent, taste, self.steer_weight, best=best)
+            self.pushes = generation_pushes(self.config, self.state)  # before breeding: marks do not change them
             gen, state = self.strategy.generation(self.state, self.heads, self.marks, mode)
             state = {**state, "taste": taste.to_dict(), "steer_weight": self.steer_weight}
             if self.heads is not None:
@@ -433,7 +435,7 @@ class Runner:
         heads, record, elite = evaluate_generation(
             gen, self.evaluator, self._local, g, t0=t0, prev_best=self.prev_best if g > 0 else None,
             null_fitness=self.null_fitness, mode=mode, on_round=lambda d, e: progress(d, e, False),
-            on_progress=progress, cancel=self._stop.is_set)
+            on_progress=progress, cancel=self._stop.is_set, pushes=self.pushes)
         checkpoint = {**state, "prev_best": record.best, "mode": self.mode}
         try:
             self.store.commit_generation(self.run_id, record, heads, elite, checkpoint, applied,

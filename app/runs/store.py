@@ -353,7 +353,7 @@ class Store:
             ev = Evaluation(h.fitness, Outcome(h.outcome), h.steps, h.wall_seconds, h.prev_best, fr, dt,
                             upright_s=m.get("upright_s", 0.0), forward_m=m.get("forward_m", 0.0),
                             gait=Gait.from_dict(m.get("gait")), trajectory_hash=digest,
-                            style=Style.from_dict(h.style))
+                            style=Style.from_dict(h.style), pushes=stored_pushes(m))
             out.append(Individual(h.genome, ev, h.origin))
         return out
 
@@ -391,3 +391,9 @@ class Store:
                        " WHERE run_id=? ORDER BY id", (run_id,))
         return [ActionRecord(r["id"], r["generation"], r["idx"], r["action"], r["created"], r["applied_generation"])
                 for r in rows]
+
+
+def stored_pushes(metrics: dict | None) -> tuple[tuple[float, float, float], ...]:
+    """The training pushes a stored evaluation ran with (its ``metrics``' ``pushes``; ``()``
+    without: every run without training pushes, and those stored before they existed)."""
+    return tuple((float(t), float(dv), float(a)) for t, dv, a in (metrics or {}).get("pushes", ()))

@@ -32,6 +32,7 @@ from evolution.settings import ControllerSettings
 from sim.settings import PhysicsSettings, settings_from_dict
 from sim.trajectory import trajectory_hash
 
+from .store import stored_pushes
 from .version import platform_fingerprint
 
 __all__ = ["DriftReport", "Verifier", "verify_elite", "verify_run", "eval_context", "trajectory_hash",
@@ -110,19 +111,21 @@ class Verifier:
         self.ctx = ctx
         self.evaluator = EpisodeEvaluator(ctx)
 
-    def replay(self, genome: np.ndarray, prev_best: float | None) -> Evaluation:
-        """The elite's episode today, recorded like the run records it."""
-        return self.evaluator.evaluate(np.ascontiguousarray(genome, dtype=np.float64), prev_best, record=True)
+    def replay(self, genome: np.ndarray, prev_best: float | None, pushes: tuple = ()) -> Evaluation:
+        """The elite's episode today, recorded like the run records it (its training pushes
+        ``pushes`` applied again)."""
+        return self.evaluator.evaluate(np.ascontiguousarray(genome, dtype=np.float64), prev_best, record=True,
+                                       pushes=pushes)
 
     def check(self, genome: np.ndarray, prev_best: float | None = None, *, recorded_hash: str | None = None,
               recorded_fitness: float | None = None, recorded_positions: np.ndarray | None = None,
-              recorded_frames: np.ndarray | None = None) -> DriftReport:
+              recorded_frames: np.ndarray | None = None, pushes: tuple = ()) -> DriftReport:
         """Compare today's replay with what was recorded: ``recorded_positions`` (F, n)
         generalised coordinates, or ``recorded_frames`` (F, S, 7) float32 poses, locate the
         first difference; ``recorded_hash`` alone only says whether it differs."""
         if recorded_hash is None and recorded_positions is None and recorded_frames is None:
             raise ValueError("nothing recorded to compare with: give a hash, the coordinates or the frames")
-        ev = self.replay(genome, prev_best)
+        ev = self.replay(genome, prev_best, pushes)
         positions = ev.positions if ev.positions is not None else np.zeros((0, 0))
         hash_now = trajectory_hash(positions)
         identical = True
@@ -189,5 +192,6 @@ def verify_run(store, run_id: int, generations=None) -> list[tuple[int, DriftRep
         head = heads[traj.index if traj is not None else gen.elite_index]
         out.append((g, verifier.check(head.genome, head.prev_best, recorded_fitness=head.fitness,
                                       recorded_hash=None if traj is None else traj.hash,
-                                      recorded_frames=None if traj is None else traj.frames), traj))
+                                      recorded_frames=None if traj is None else traj.frames,
+                                      pushes=stored_pushes(head.metrics)), traj))
     return out

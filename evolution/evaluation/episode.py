@@ -27,6 +27,9 @@ from sim.settings import PhysicsSettings
 from sim.trajectory import trajectory_hash
 
 
+Pushes = tuple[tuple[float, float, float], ...]  # (time s, dv m/s, degrees from the facing), sim.rollout.run's
+
+
 @dataclass(frozen=True)
 class EvalContext:
     body_text: str
@@ -53,7 +56,10 @@ class EpisodeEvaluator:
         return self.controller.genome_length
 
     def evaluate(self, genome: np.ndarray, prev_best: float | None = None, record: bool = True,
-                 steps: int | None = None) -> Evaluation:
+                 steps: int | None = None, pushes: Pushes = ()) -> Evaluation:
+        """``pushes``: the generation's training pushes (time s, dv m/s, degrees from the
+        facing; :func:`evolution.evaluation.fitness.training_pushes`), kept with the evaluation."""
+        pushes = tuple((float(t), float(dv), float(a)) for t, dv, a in pushes)
         n = steps or self.ctx.physics.episode_steps
         t0 = time.perf_counter()
         monitor = make_monitor(n, prev_best, self.ctx.fitness)
@@ -61,7 +67,7 @@ class EpisodeEvaluator:
         try:
             self.controller.set_genome(genome)
             r = run(self.episode, self.controller, n, monitor, self.ctx.record_every if record else 0,
-                    tracker=self.tracker)
+                    pushes=pushes, tracker=self.tracker)
             fitness, outcome = monitor.finish(r.steps, r.blown_up)
             positions, steps_done, m = r.positions, r.steps, r.measurements
             if not np.isfinite(fitness):
@@ -76,6 +82,7 @@ class EpisodeEvaluator:
             prev_best=prev_best,
             frame_dt=self.ctx.record_every * self.ctx.physics.control_dt if positions is not None else 0.0,
             positions=positions,
+            pushes=pushes,
             **measured(m, outcome),
         )
 

@@ -30,6 +30,17 @@ episode while distance is worth a tenth of standing per body unit; its distance 
 base's, which a lunge moves as well as a step; and a 5 s episode pays for falling
 forward at its end. Here the trunk may bob, distance is the whole body's and counts
 only while upright, and the episodes are 10 s (the ``walk`` preset).
+
+Two options of the walking fitness, both off by default (README "Walking: robustness"):
+
+* the *heading term* (``heading_weight`` w_h) subtracts, while upright, the change of
+  w_h · (|y_COM − y_COM at rest| / 1 m + |heading| / 1 rad) every step: over an episode it
+  costs w_h per metre the centre of mass ends up sideways and per radian the facing ends up
+  turned — the style's ``lateral_m`` and ``heading_deg`` (:mod:`sim.measure`), the same
+  facts read the same way, at the last upright step;
+* *training pushes* (``pushes`` > 0): every episode of a generation is shoved the same way
+  (:func:`training_pushes`), so the comparison within a generation stays fair and the
+  pushes differ from generation to generation.
 """
 
 from __future__ import annotations
@@ -41,7 +52,11 @@ from enum import Enum
 import numpy as np
 
 from evolution.settings import FITNESSES
+from sim.episode import PUSH_DIRECTIONS
 from sim.rollout import DROP_HEIGHT
+
+PUSH_ANGLES = ("any", "axes")  # a push's direction: any angle from the facing, or back/forward/left/right
+_PUSH_STREAM = 0x50555348  # "PUSH": the push generator's own stream, apart from the strategy's draws
 
 
 class Outcome(str, Enum):
@@ -66,10 +81,29 @@ class FitnessRule:
     upright_weight: float = 1.0  # walking: per second upright
     forward_weight: float = 5.0  # walking: per metre of centre-of-mass travel forward
     control_weight: float = 0.1  # walking: per second of every motor at full speed
+    heading_weight: float = 0.0  # walking: per metre sideways and per radian turned at the end (0: off)
+    pushes: int = 0  # walking: training pushes per episode, the same for a whole generation (0: none)
+    push_min: float = 0.0  # m/s, the smallest training push
+    push_max: float = 1.0  # m/s, the largest training push
+    push_after: float = 1.0  # s: no training push before this time
+    push_before: float = 2.0  # s before the episode's end: none after it (time to recover)
+    push_angles: str = "any"  # one of PUSH_ANGLES
 
     def __post_init__(self):
         if self.kind not in FITNESSES:
             raise ValueError(f"fitness kind must be one of {', '.join(FITNESSES)}, found {self.kind!r}")
+        if not isinstance(self.pushes, int) or isinstance(self.pushes, bool) or self.pushes < 0:
+            raise ValueError(f"pushes must be an integer >= 0, found {self.pushes!r}")
+        if (self.pushes or self.heading_weight) and self.kind != "walking":
+            raise ValueError("training pushes and the heading term are options of the walking fitness")
+        for name in ("heading_weight", "push_min", "push_max", "push_after", "push_before"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a non-negative number, found {v!r}")
+        if self.push_min > self.push_max:
+            raise ValueError(f"push_min {self.push_min} is above push_max {self.push_max}")
+        if self.push_angles not in PUSH_ANGLES:
+            raise ValueError(f"push_angles must be one of {', '.join(PUSH_ANGLES)}, found {self.push_angles!r}")
 
     def increment(self, h: float, d: float) -> float:
         """One step's fitness increment for the running-minimum height h and distance d."""
@@ -153,6 +187,8 @@ class WalkingMonitor(FitnessMonitor):
     def __init__(self, total_steps: int, prev_best: float | None = None, rule: FitnessRule | None = None):
         super().__init__(total_steps, prev_best, rule or FitnessRule(kind="walking"))
         self._x = None
+        self._off = 0.0  # the heading term's |lateral| + |heading| at the last upright step
+        self._yaw = self._turn = 0.0  # the facing's last yaw and its unwrapped turn (rad)
 
     def __call__(self, episode) -> bool:
         r = self.rule
@@ -173,12 +209,60 @@ class WalkingMonitor(FitnessMonitor):
         if self._footless or any(episode.feet_down()):  # supported: walking, not flying
             gain = r.upright_weight * dt + r.forward_weight * (x - self._x)
         self._x = x
+        if r.heading_weight:
+            off = abs(float(episode.com()[1]) - float(episode.rest_com[1])) + abs(self._heading(episode))
+            gain -= r.heading_weight * (off - self._off)
+            self._off = off
         v = episode.last_command
         if v is not None and r.control_weight:
             vmax = episode.settings.max_joint_speed
             gain -= r.control_weight * dt * float(np.dot(v, v)) / (v.shape[0] * vmax * vmax)
         self.fitness += gain
         return self._stops(steps)
+
+    def _heading(self, episode) -> float:
+        """The facing's turn since rest (rad, + counter-clockwise), unwrapped step by step as
+        the style's ``heading_deg`` (:mod:`sim.measure`): a base with no facing (pointing
+        straight up or down) keeps its last yaw."""
+        f = episode.base_rotation()[:, 0]
+        if math.hypot(f[0], f[1]) > 1e-9:
+            yaw = math.atan2(f[1], f[0])
+            d = yaw - self._yaw
+            dm = (d + math.pi) % (2.0 * math.pi) - math.pi  # np.unwrap's rule
+            if dm == -math.pi and d > 0:
+                dm = math.pi
+            self._turn += dm if abs(d) >= math.pi else d
+            self._yaw = yaw
+        return self._turn
+
+
+def training_pushes(rule: FitnessRule, rng_state: dict, episode_seconds: float) -> tuple[tuple[float, float, float], ...]:
+    """The training pushes of one generation (``rule.pushes`` of them; ``()`` without):
+    (time s, dv m/s, degrees from the facing) for :func:`sim.rollout.run`, sorted by time.
+
+    Drawn from a generator of their own, seeded from the strategy's generator state
+    ``rng_state`` before the generation is bred (``state["rng"]`` of the run's checkpoint: a
+    function of the run's seed and of the generations so far), never from that generator
+    itself, so the strategy's draws, and every run without pushes, are unchanged; a resumed
+    run and a fork that continues the checkpoint draw the same pushes. The window
+    [push_after, episode − push_before] is cut into ``pushes`` equal parts and each push's
+    time is uniform in its own part (any gait phase; pushes never pile up), sizes in
+    [push_min, push_max], directions any angle or one of back, forward, left, right
+    (``push_angles``)."""
+    if not rule.pushes:
+        return ()
+    st = rng_state["state"]
+    rng = np.random.default_rng([int(st["state"]), int(st["inc"]), _PUSH_STREAM])
+    lo, hi = rule.push_after, max(rule.push_after, episode_seconds - rule.push_before)
+    part = (hi - lo) / rule.pushes
+    axes = tuple(PUSH_DIRECTIONS.values())
+    out = []
+    for k in range(rule.pushes):
+        t = float(lo + part * (k + rng.uniform()))
+        dv = float(rng.uniform(rule.push_min, rule.push_max))
+        angle = float(rng.uniform(-180.0, 180.0)) if rule.push_angles == "any" else axes[int(rng.integers(4))]
+        out.append((t, dv, angle))
+    return tuple(sorted(out))
 
 
 def make_monitor(total_steps: int, prev_best: float | None, rule: FitnessRule) -> FitnessMonitor:

@@ -48,8 +48,8 @@ def _worker_main(conn, ctx: EvalContext) -> None:  # pragma: no cover - runs in 
             return
         if msg is None:
             return
-        task, genome, prev_best, record = msg
-        conn.send((task, ev.evaluate(genome, prev_best, record)))
+        task, genome, prev_best, record, pushes = msg
+        conn.send((task, ev.evaluate(genome, prev_best, record, pushes=pushes)))
 
 
 class _Worker:
@@ -101,8 +101,9 @@ class ProcessEvaluator(Closing):
         self.replaced += 1
         return nw
 
-    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
+    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None, pushes=()):
         batch = Batch(len(genomes), prev_best, progress)
+        pushes = tuple(pushes)
         while not batch.finished:
             if cancel is not None and cancel():
                 self._drain()
@@ -111,7 +112,7 @@ class ProcessEvaluator(Closing):
                 if w.task is None and batch.queue:
                     t = batch.take()
                     try:
-                        w.conn.send((t, genomes[t], prev_best, record))
+                        w.conn.send((t, genomes[t], prev_best, record, pushes))
                         w.task = t
                     except (OSError, BrokenPipeError, EOFError):
                         batch.give_back(t)  # the worker is gone: its sentinel will fire

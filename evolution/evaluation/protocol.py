@@ -4,7 +4,7 @@ Every evaluator is a context manager (``with make_evaluator(...) as ev:``; leavi
 block closes it, however it is left).
 
 All evaluators give identical results for a given batch — an evaluation is a pure function
-of (genome, previous best) in a deterministic simulator — so a seed fixes a run whatever
+of (genome, previous best, training pushes) in a deterministic simulator — so a seed fixes a run whatever
 the backend and the number of workers. Results come back in batch order.
 """
 
@@ -36,7 +36,10 @@ class Evaluator(Protocol):
     workers: int
 
     def evaluate(self, genomes: list[np.ndarray], prev_best: float | None, record: bool = True,
-                 progress: Progress | None = None, cancel: Cancel | None = None) -> list[Evaluation]: ...
+                 progress: Progress | None = None, cancel: Cancel | None = None,
+                 pushes: tuple = ()) -> list[Evaluation]:
+        """``pushes``: the batch's training pushes, the same for every genome
+        (:func:`evolution.evaluation.fitness.training_pushes`)."""
 
     def close(self) -> None: ...
 

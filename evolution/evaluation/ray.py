@@ -53,8 +53,9 @@ class RayEvaluator(Closing):
         self._actors = [self._actor_cls.remote(ctx) for _ in range(self.workers)]
         self.replaced = 0
 
-    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
+    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None, pushes=()):
         ray = _ray()
+        pushes = tuple(pushes)
         batch = Batch(len(genomes), prev_best, progress)
         running = {}  # future -> (task, actor index)
         idle = list(range(len(self._actors)))
@@ -62,7 +63,7 @@ class RayEvaluator(Closing):
             while idle and batch.queue:
                 a = idle.pop()
                 t = batch.take()
-                running[self._actors[a].evaluate.remote(genomes[t], prev_best, record)] = (t, a)
+                running[self._actors[a].evaluate.remote(genomes[t], prev_best, record, pushes)] = (t, a)
             if cancel is not None and cancel():
                 ray.wait(list(running), num_returns=len(running))
                 raise Cancelled()
@@ -97,5 +98,5 @@ class _RayWorker:
     def pid(self) -> int:
         return os.getpid()
 
-    def evaluate(self, genome, prev_best, record):
-        return self.ev.evaluate(genome, prev_best, record)
+    def evaluate(self, genome, prev_best, record, pushes=()):
+        return self.ev.evaluate(genome, prev_best, record, pushes=pushes)

@@ -14,12 +14,12 @@ class SerialEvaluator(Closing):
         self.workers = 1
         self._ev = episode if episode is not None else EpisodeEvaluator(ctx)
 
-    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None):
+    def evaluate(self, genomes, prev_best, record=True, progress=None, cancel=None, pushes=()):
         out = []
         for i, g in enumerate(genomes):
             if cancel is not None and cancel():
                 raise Cancelled()
-            out.append(self._ev.evaluate(g, prev_best, record))
+            out.append(self._ev.evaluate(g, prev_best, record, pushes=pushes))
             if progress:
                 progress(i + 1, len(genomes))
         return out
