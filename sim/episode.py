@@ -9,7 +9,9 @@ episodes in a worker without rebuilding::
         ep.step(desired_velocities)     # (body.dof,) rad/s in the file's DOF order; None = motors off
         ep.height, ep.distance          # cheap scalars, updated every step
 
-Per-step scalars are updated by :meth:`step`; the larger observations (segment positions
+Per-step scalars are updated by :meth:`step` (``height``: the reference segment's COM over
+the ground under it — :meth:`sim.terrain.Ground.height`, 0 on flat ground — over its rest
+height, clamped to [0, 1]); the larger observations (segment positions
 and velocities relative to the base, joint angles and angular velocities, the whole-body
 centre of mass, the base's attitude, which feet touch the ground) and the pose snapshot
 are read on demand, into caller-owned buffers when given. :meth:`push` changes the base's
@@ -63,6 +65,8 @@ class Episode:
         self._sign = self.bw.dof_sign
         self._max_speed = self.settings.max_joint_speed
         self._h0 = self.bw.rest_reference_height
+        # the head's height over the ground under it (sim.terrain); the flat world's is z itself
+        self._surface = self.bw.terrain.height if self.bw.terrain is not None else None
         self._x0 = float(self.bw.rest_base_com[0])
         self._inv_unit = 1.0 / self.settings.unit_length
         self._blowup = self.settings.blowup_speed
@@ -129,7 +133,11 @@ class Episode:
             # first sub-step; we apply no other forces that would need clearing
             step(False)
         self.steps += 1
-        h = self._ref.getCOM()[2] / self._h0
+        if self._surface is None:
+            h = self._ref.getCOM()[2] / self._h0
+        else:
+            c = self._ref.getCOM()
+            h = (c[2] - self._surface(c[0], c[1])) / self._h0
         self.height = 0.0 if h < 0.0 else (1.0 if h > 1.0 else h)
         self.distance = (self._base.getCOM()[0] - self._x0) * self._inv_unit
         vel = self._skel.getVelocities()

@@ -22,11 +22,16 @@ sqrt(x²+y²+z²) of the file dimensions). Here everything is SI:
   reset so that replays are bit-identical. "dart", "bullet" and "ode" are accepted.
 * ``blowup_speed`` 200 (m/s or rad/s): any generalised velocity above it marks the
   episode as blown up (DART clamps and warns instead of producing NaN).
+* ``terrain`` "flat" (the world of docs/design.md §3), or ``slope:DEG``,
+  ``steps:HEIGHT_M[:SEED]``, ``rough:AMPLITUDE_M[:SEED]`` (:mod:`sim.terrain`), kept in its
+  canonical text; a stored run without it is on flat ground.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
+
+from .terrain import Terrain
 
 COLLISION_DETECTORS = ("fcl", "dart", "bullet", "ode")
 
@@ -46,11 +51,14 @@ class PhysicsSettings:
     episode_steps: int = 500
     collision_detector: str = "fcl"
     blowup_speed: float = 200.0
+    terrain: str = "flat"
 
     def __post_init__(self):
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "collision_detector":
+            if f.name == "terrain":
+                object.__setattr__(self, "terrain", str(Terrain.parse(v)))  # TerrainError: one line
+            elif f.name == "collision_detector":
                 if v not in COLLISION_DETECTORS:
                     raise ValueError(
                         f"collision_detector must be one of {', '.join(COLLISION_DETECTORS)}, found {v!r}"

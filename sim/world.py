@@ -15,6 +15,9 @@
   one (docs/design.md §2); inertia from the shape and that mass;
 * jointed neighbours do not collide, every other pair does, and everything collides with
   the ground (§7.1.1); every collision shape (ground included) has a dynamics aspect.
+* the ground is one welded body node named "ground": the flat world's 400 m box, or the
+  boxes of the settings' terrain (:mod:`sim.terrain`: a flat pad under the body at rest,
+  the terrain beyond it), all on that node, so every contact with them is "on the ground";
 * a capped cylinder is drawn as a ``CapsuleShape`` but, with FCL (the default) or DART's
   own detector, which do not support capsules, collides as a cylinder and two end spheres
   (collision-only shape nodes; see ``NATIVE_CAPSULE_DETECTORS``).
@@ -32,8 +35,9 @@ import dartpy as dart
 import numpy as np
 
 from .body import Body, JointType, SegmentType
-from .frames import FILE_TO_WORLD, to_world
+from .frames import FILE_TO_WORLD, FORWARD, to_world
 from .settings import PhysicsSettings
+from .terrain import PAD_MARGIN, Ground, Terrain
 
 ROOT_DOFS = 6  # the free joint of the base segment
 
@@ -67,6 +71,7 @@ class BodyWorld:
     rest_base_com: np.ndarray  # (3,) m
     masses: np.ndarray  # (n_segments,) kg, tree order
     ground: str = "ground"  # name of the ground's body node (contacts with it are "on the ground")
+    terrain: Ground | None = None  # the terrain's layout; None: the flat world
 
     @property
     def total_mass(self) -> float:
@@ -177,7 +182,8 @@ def _iso(rot: np.ndarray, trans: np.ndarray):
 
 
 def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorld:
-    """A DART world holding the body standing at rest on a flat ground (docs/design.md §2–3)."""
+    """A DART world holding the body standing at rest on the ground of ``settings.terrain``
+    (flat by default; docs/design.md §2–3)."""
     s = settings or PhysicsSettings()
     unit = s.unit_length
     skel = dart.dynamics.Skeleton(body.name or "body")
@@ -253,8 +259,14 @@ def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorl
     ground = dart.dynamics.Skeleton("ground")
     gj, gbn = ground.createWeldJointAndBodyNodePair(None)
     gbn.setName("ground")
-    gj.setTransformFromParentBodyNode(_iso(np.eye(3), np.array([0.0, 0.0, -0.5])))
-    _shape_node(gbn, dart.dynamics.BoxShape([400.0, 400.0, 1.0]), np.eye(3), s)
+    layout = terrain_ground(body, s)
+    if layout is None:  # the flat world, exactly as it always was (bit-identical episodes)
+        gj.setTransformFromParentBodyNode(_iso(np.eye(3), np.array([0.0, 0.0, -0.5])))
+        _shape_node(gbn, dart.dynamics.BoxShape([400.0, 400.0, 1.0]), np.eye(3), s)
+    else:
+        for b in layout.boxes:
+            node = _shape_node(gbn, dart.dynamics.BoxShape(np.array(b.size, dtype=float)), np.eye(3), s)
+            node.setRelativeTransform(_iso(b.rotation(), b.world_centre()))
 
     world = dart.simulation.World()
     world.setGravity([0.0, 0.0, -s.gravity])
@@ -283,7 +295,32 @@ def build_world(body: Body, settings: PhysicsSettings | None = None) -> BodyWorl
         rest_reference_height=float(body_nodes[ref_index].getCOM()[2]),
         rest_base_com=np.array(base_bn.getCOM(), dtype=float),
         masses=np.array(masses),
+        terrain=layout,
     )
+
+
+def rest_footprint(body: Body, settings: PhysicsSettings | None = None) -> tuple[float, float]:
+    """(behind, ahead): the body's extent at rest along the walking direction
+    (:data:`sim.frames.FORWARD`), m in the world (segments are axis-aligned at rest)."""
+    s = settings or PhysicsSettings()
+    lo, hi = np.inf, -np.inf
+    for sid in body.order:
+        c = float(to_world(body.rest_com[sid]) @ FORWARD) * s.unit_length
+        h = float(np.abs(to_world(body.segment(sid).half_extents)) @ np.abs(FORWARD)) * s.unit_length
+        lo, hi = min(lo, c - h), max(hi, c + h)
+    return lo, hi
+
+
+def terrain_ground(body: Body, settings: PhysicsSettings | None = None) -> Ground | None:
+    """The settings' terrain laid out for this body: its flat pad is the body's rest
+    footprint widened by :data:`sim.terrain.PAD_MARGIN` each way (so the episode starts as on
+    flat ground); None for flat ground. What the world is built with and the viewer draws."""
+    s = settings or PhysicsSettings()
+    t = Terrain.parse(s.terrain)
+    if t.flat:
+        return None
+    lo, hi = rest_footprint(body, s)
+    return t.layout((lo - PAD_MARGIN, hi + PAD_MARGIN))
 
 
 
@@ -301,4 +338,5 @@ def segment_geometry(body: Body, settings: PhysicsSettings | None = None) -> lis
     return out
 
 
-__all__ = ["BodyWorld", "build_world", "dof_axes", "make_collision_detector", "segment_geometry", "ROOT_DOFS", "FILE_TO_WORLD"]
+__all__ = ["BodyWorld", "build_world", "dof_axes", "make_collision_detector", "rest_footprint", "segment_geometry",
+           "terrain_ground", "ROOT_DOFS", "FILE_TO_WORLD"]

@@ -70,9 +70,10 @@ def cmd_simulate(args) -> int:
 
     body = load_body(args.file)
     d = simulate(body, controller=args.controller, variant=args.variant, seed=args.seed, genome_file=args.genome,
-                 seconds=args.seconds, pushes=tuple(args.push or ()))
+                 seconds=args.seconds, pushes=tuple(args.push or ()), terrain=args.terrain)
     d = {"file": args.file, **d}
-    lines = [f"{args.file}: controller {d['controller']}" + (f", variant {d['variant']}" if d.get("variant") else "")]
+    lines = [f"{args.file}: controller {d['controller']}" + (f", variant {d['variant']}" if d.get("variant") else "")
+             + f", terrain {d['terrain']}"]
     for key, label in SIMULATE_LINES:
         if key in d:
             lines.append(f"  {label:<26}{fmt(d[key], 6 if 'fitness' in key else 3)}")
@@ -125,6 +126,9 @@ def add_commands(sub) -> None:
     s.add_argument("--genome", default=None, help="replay a genome file written by `evolab export`")
     s.add_argument("--seconds", type=float, default=None,
                    help="simulated time (default: the episode's); may exceed a genome's own episode")
+    s.add_argument("--terrain", default=None, metavar="SPEC",
+                   help="the ground: flat, slope:DEG (> 0 uphill ahead), steps:HEIGHT_M[:SEED] or"
+                        " rough:AMPLITUDE_M[:SEED], beyond a flat pad under the body (default: the genome's, else flat)")
     s.add_argument("--push", type=_push, action="append", metavar="T:DV[:DIR]",
                    help="at T s, change the base's velocity by DV m/s towards DIR: back (default), forward,"
                         " left, right or degrees from the facing, counter-clockwise (repeatable)")

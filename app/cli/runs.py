@@ -77,7 +77,7 @@ def cmd_run(args) -> int:
     body = load_body(args.body)
     try:
         cfg = RunConfig.from_preset(body.name, body.source, args.preset, args.variant, args.seed,
-                                    args.generations, args.model, args.fitness, args.init_sigma)
+                                    args.generations, args.model, args.fitness, args.init_sigma, args.terrain)
     except ValueError as e:
         raise UserError(str(e)) from None
     if args.from_genome is not None:
@@ -86,7 +86,7 @@ def cmd_run(args) -> int:
         run_id = store.create_run(cfg)
         if not args.json:
             print(f"run {run_id}: {body.name}, preset {args.preset}, variant {cfg.variant}, model"
-                  f" {cfg.evolution.model}, {cfg.fitness.kind} fitness, seed {args.seed},"
+                  f" {cfg.evolution.model}, {cfg.fitness.kind} fitness, terrain {cfg.physics.terrain}, seed {args.seed},"
                   f" {cfg.evolution.generations} generations, backend {args.backend}"
                   + (f", from genome {args.from_genome}" if args.from_genome else ""), file=sys.stderr)
         return _drive(store, run_id, args, None)
@@ -143,6 +143,10 @@ def cmd_backup(args) -> int:
     return 0
 
 
+TERRAIN_HELP = ("the ground: flat, slope:DEG (> 0 uphill ahead), steps:HEIGHT_M[:SEED] or"
+                " rough:AMPLITUDE_M[:SEED], beyond a flat pad under the body (default: the preset's, else flat)")
+
+
 def evaluator_args(p) -> None:
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     p.add_argument("--backend", choices=BACKENDS, default="process")
@@ -170,6 +174,7 @@ def add_commands(sub) -> None:
                         " 0.1 starts them near zero output)")
     r.add_argument("--generations", type=int, default=None)
     r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--terrain", default=None, metavar="SPEC", help=TERRAIN_HELP)
     r.add_argument("--from-genome", default=None, metavar="FILE",
                    help="start CMA-ES' mean at this genome file (`evolab export`; `walker`: the bundled one),"
                         " remapped onto --body; its variant must be the run's")

@@ -21,6 +21,7 @@ import threading
 
 from evolution.evaluation.factory import BACKENDS
 from evolution.settings import PRESETS, VARIANTS, preset
+from sim.terrain import Terrain
 
 from ..lab.access import AccessPolicy, is_loopback
 from ..runs.errors import UserError
@@ -29,6 +30,12 @@ from .signals import STOP_SIGNALS, deferred_interrupt, terminate_as_interrupt
 
 def _workers(n: int) -> str:
     return f"{n} worker" if n == 1 else f"{n} workers"
+
+
+def _terrain(settings: dict | None) -> str:
+    """", terrain slope:5" for a run off flat ground (the run line), else nothing."""
+    t = ((settings or {}).get("physics") or {}).get("terrain", "flat")
+    return "" if t == "flat" else f", terrain {t}"
 
 
 def _num(v: float | None) -> str:
@@ -75,7 +82,7 @@ class Terminal:
         done = f", {s.generation} of {s.generations_target} generations complete" if resumed else ""
         parent = "" if s.parent_run is None or resumed else f" (from run {s.parent_run})"
         return (f"{'resumed' if resumed else 'new'} run {run_id}{parent}{done}: body {s.body}, preset {s.preset},"
-                f" variant {s.variant}, seed {s.seed}, {_workers(self.lab.workers())}")
+                f" variant {s.variant}, seed {s.seed}{_terrain(s.settings)}, {_workers(self.lab.workers())}")
 
     def __call__(self, event) -> None:
         from ..lab import GenerationCompleted, RunChanged, StatusChanged
@@ -107,6 +114,11 @@ def _port_free(host: str, port: int) -> bool:
 
 
 def _check(args) -> None:
+    if args.terrain is not None:
+        try:
+            Terrain.parse(args.terrain)
+        except ValueError as e:
+            raise UserError(str(e)) from None
     if not is_loopback(args.host) and not args.token:
         raise UserError(f"binding {args.host} (not loopback) requires --token; every state-changing call then needs it")
     for name, port in (("--port", args.port), ("--viser-port", args.viser_port)):
@@ -145,7 +157,8 @@ def _serve(args, body, interrupted) -> int:
     lab = Lab(store, LabOptions(body_name=body.name, body_text=body.source, preset=args.preset,
                                 variant=args.variant or preset(args.preset).variant or "sin", seed=args.seed,
                                 workers=args.workers, backend=args.backend, ray_address=args.ray_address,
-                                new_run=args.new, start_paused=args.paused, probe_timeout=args.probe_timeout))
+                                new_run=args.new, start_paused=args.paused, probe_timeout=args.probe_timeout,
+                                terrain=args.terrain))
     with contextlib.redirect_stdout(io.StringIO()):  # viser's own banner: the terminal says the lab's URL below
         viser_server = guarded_viser_server(policy, host=args.host, port=args.viser_port, verbose=False)
     viser_server.gui.configure_theme(dark_mode=False, control_width="large")
@@ -203,6 +216,9 @@ def add_command(sub) -> None:
                     help="default walk (a humanoid learning to walk); the thesis' own: interactive, thesis")
     sv.add_argument("--variant", choices=VARIANTS, default=None, help="default: the preset's (walk: cpg), else sin")
     sv.add_argument("--seed", type=int, default=0)
+    sv.add_argument("--terrain", default=None, metavar="SPEC",
+                    help="the ground of a new run: flat, slope:DEG (> 0 uphill ahead), steps:HEIGHT_M[:SEED] or"
+                         " rough:AMPLITUDE_M[:SEED] (default: the preset's, else flat); a resumed run keeps its own")
     sv.add_argument("--data", default="runs")
     sv.add_argument("--workers", type=int, default=None)
     sv.add_argument("--backend", choices=BACKENDS, default="process")

@@ -7,7 +7,9 @@ the genome's own episode and frozen where the evaluation would have stopped (dro
 early-out), which is exactly the value evolution recorded — the monitor never changes
 the physics. An episode cut short by ``--seconds`` before the rule decided reports the
 outcome ``incomplete``. ``upright_s``, ``forward_m`` and ``gait`` (:mod:`sim.measure`)
-describe the whole simulated time. ``pushes`` ((T, DV[, DIR]), ...) shove the body's base
+describe the whole simulated time. ``terrain`` (:mod:`sim.terrain`) replaces the ground
+(a genome's own physics otherwise; flat for the reference controllers): the summary names
+it. ``pushes`` ((T, DV[, DIR]), ...) shove the body's base
 by DV m/s at T s, towards DIR degrees from its facing (default 180: backwards;
 :meth:`sim.episode.Episode.push`). A genome on a body other than
 its own is remapped onto it (:func:`app.runs.genome_file.genome_on`; ``remap`` in the summary).
@@ -16,6 +18,8 @@ are given, which replace them; the summary's ``pushes`` are those applied.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 
@@ -51,6 +55,7 @@ def simulate(
     genome_file: str | None = None,
     seconds: float | None = None,
     pushes: tuple[tuple[float, ...], ...] = (),
+    terrain: str | None = None,
 ) -> dict:
     from ..runs.errors import UserError
 
@@ -86,6 +91,11 @@ def simulate(
         raise UserError("choose --controller none|hold|random or --genome FILE")
     if variant not in VARIANTS:
         raise UserError(f"unknown variant {variant!r}; choose one of {', '.join(VARIANTS)}")
+    if terrain is not None:
+        try:
+            physics = replace(physics, terrain=terrain)
+        except ValueError as e:  # sim.terrain.TerrainError: one line
+            raise UserError(str(e)) from None
     if seconds is not None:
         if not (seconds > 0):
             raise UserError(f"--seconds must be positive, found {seconds}")
@@ -126,6 +136,7 @@ def simulate(
     fitness, outcome = monitor.finish(monitor.steps, r.blown_up)
     return {
         **meta,
+        "terrain": physics.terrain,
         "seconds": steps * physics.control_dt,
         "fell_at": r.fell_at,
         "min_height": r.min_height,

@@ -38,7 +38,7 @@ def _fork(store: Store, args) -> int:
     try:
         f = fork_run(store, args.run_id, args.generation, seed=args.seed, variant=args.variant,
                      body_text=None if body is None else body.source, body_name=None if body is None else body.name,
-                     preset=args.preset, model=args.model, generations=args.generations)
+                     preset=args.preset, model=args.model, generations=args.generations, terrain=args.terrain)
     except (LookupError, ValueError) as e:
         raise UserError(str(e).strip("'\"")) from None
     if not args.json:
@@ -120,6 +120,9 @@ def add_commands(sub) -> None:
     f.add_argument("--body", default=None, help="an edited body (genomes remapped, §5.2 ids matched)")
     f.add_argument("--generations", type=int, default=None,
                    help="generations after the fork's first (default: what the parent had left)")
+    f.add_argument("--terrain", default=None, metavar="SPEC",
+                   help="another ground (flat, slope:DEG, steps:HEIGHT_M[:SEED], rough:AMPLITUDE_M[:SEED]):"
+                        " the genomes are simulated again (default: the parent's)")
     evaluator_args(f)
     f.add_argument("--data", default="runs")
     f.add_argument("--json", action="store_true")

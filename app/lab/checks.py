@@ -29,10 +29,11 @@ def probe_refusals(prefix: str = "") -> Iterator[None]:
         raise InvalidRequest(f"{prefix}{e}") from None
 
 
-def run_config(body: Body, preset: str, variant: str, seed: int) -> RunConfig:
-    """A new run's configuration; an unknown preset or variant, a negative seed: InvalidRequest."""
+def run_config(body: Body, preset: str, variant: str, seed: int, terrain: str | None = None) -> RunConfig:
+    """A new run's configuration (``terrain`` None: the preset's); an unknown preset or
+    variant, a negative seed, a bad terrain: InvalidRequest."""
     try:
-        return RunConfig.from_preset(body.name, body.source, preset, variant, seed)
+        return RunConfig.from_preset(body.name, body.source, preset, variant, seed, terrain=terrain)
     except ValueError as e:
         raise InvalidRequest(str(e)) from None
 

@@ -27,7 +27,7 @@ class Forks:
         self.s, self.lifecycle = state, lifecycle
 
     def keep_population(self, body_text: str | None, body_name: str | None, preset: str | None,
-                        variant: str | None, seed: int | None) -> int:
+                        variant: str | None, seed: int | None, terrain: str | None = None) -> int:
         """A restart from the current run's latest generation (:meth:`app.lab.Lab.restart`
         with ``keep_population``): a fork of it for a preset's worth of generations."""
         with self.s.lifecycle:
@@ -41,11 +41,11 @@ class Forks:
             except ValueError as e:
                 raise InvalidRequest(str(e)) from None
         return self.fork(cur.run_id, g, seed=seed, variant=variant, body_text=body_text,
-                         body_name=body_name, preset=preset, generations=more).run_id
+                         body_name=body_name, preset=preset, generations=more, terrain=terrain).run_id
 
     def fork(self, run_id: int, generation: int, seed: int | None = None, variant: str | None = None,
              body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
-             model: str | None = None, generations: int | None = None) -> ForkView:
+             model: str | None = None, generations: int | None = None, terrain: str | None = None) -> ForkView:
         """:meth:`app.lab.Lab.fork`."""
         s = self.s
         with s.forking:
@@ -56,7 +56,8 @@ class Forks:
                 body = parse_body_input(body_text, edited_name(body_name or base.body_name, body_text, base.body_name,
                                                                base.body_text, s.store.body_names()))
             changed = dict(seed=seed, variant=variant, body_text=None if body is None else body.source,
-                           body_name=None if body is None else body.name, preset=preset, model=model)
+                           body_name=None if body is None else body.name, preset=preset, model=model,
+                           terrain=terrain)
             try:
                 cfg = fork_config(rec.config, **changed)
             except ValueError as e:

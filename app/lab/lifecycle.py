@@ -71,7 +71,7 @@ class Lifecycle:
                     s.store.set_status(rec.id, "failed", None)
             o = s.options
             body = parse_body_input(o.body_text, o.body_name)
-            config = run_config(body, o.preset, o.variant, o.seed)
+            config = run_config(body, o.preset, o.variant, o.seed, o.terrain)
             checked = self.probe(config)
             run_id = s.store.create_run(config)
             self.start_run(run_id, paused=o.start_paused, checked=checked)
@@ -85,7 +85,7 @@ class Lifecycle:
         self.s.events.close()
 
     def restart(self, body_text: str | None, body_name: str | None, preset: str | None, variant: str | None,
-                seed: int | None) -> int:
+                seed: int | None, terrain: str | None = None) -> int:
         """A fresh run on the current run's settings, changed where given (:meth:`app.lab.Lab.restart`)."""
         s = self.s
         with s.lifecycle:
@@ -95,9 +95,11 @@ class Lifecycle:
             text = body_text if body_text is not None else cur_text
             name = edited_name(body_name or cur_name, text, cur_name, cur_text, s.store.body_names())
             body = parse_body_input(text, name)
+            if terrain is None and preset is None:  # the run's ground goes on; a preset brings its own
+                terrain = old.physics.terrain if old else s.options.terrain
             config = run_config(body, preset or (old.preset if old else s.options.preset),
                                 variant or (old.variant if old else s.options.variant),
-                                seed if seed is not None else (old.seed if old else s.options.seed))
+                                seed if seed is not None else (old.seed if old else s.options.seed), terrain)
             checked = self.probe(config)  # before anything stops: a refusal leaves the run going
             return self.switch(lambda: s.store.create_run(config, parent_run=cur.run_id if cur else None),
                                "the new run cannot start", new=True, checked=checked)

@@ -92,15 +92,18 @@ class Lab:
         self._runs.shutdown()
 
     def restart(self, body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
-                variant: str | None = None, seed: int | None = None, keep_population: bool = False) -> int:
+                variant: str | None = None, seed: int | None = None, keep_population: bool = False,
+                terrain: str | None = None) -> int:
         """A new run (the old one stays in the store, reachable, marked stopped); checked
         before anything stops, so a bad request leaves the current run running.
         ``keep_population``: the new run starts from the current run's latest generation,
         its genomes mapped onto the new body / variant (:meth:`fork`; :meth:`fork_message`
-        says how many weights were carried), for a preset's worth of generations."""
+        says how many weights were carried), for a preset's worth of generations.
+        ``terrain`` (:mod:`sim.terrain`): the ground; None keeps the current run's unless
+        ``preset`` is given (then the preset's)."""
         if keep_population:
-            return self._forks.keep_population(body_text, body_name, preset, variant, seed)
-        return self._runs.restart(body_text, body_name, preset, variant, seed)
+            return self._forks.keep_population(body_text, body_name, preset, variant, seed, terrain)
+        return self._runs.restart(body_text, body_name, preset, variant, seed, terrain)
 
     def resume_run(self, run_id: int) -> int:
         """Make stored run ``run_id`` the current one (the run browser's *resume*): it goes on
@@ -281,7 +284,7 @@ class Lab:
     # ---- runs as a tree (.forking) ----------------------------------------------------------
     def fork(self, run_id: int, generation: int, seed: int | None = None, variant: str | None = None,
              body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
-             model: str | None = None, generations: int | None = None) -> ForkView:
+             model: str | None = None, generations: int | None = None, terrain: str | None = None) -> ForkView:
         """*Fork from here*: a new run whose generation 0 is ``generation`` of ``run_id``
         (:func:`app.runs.fork.fork_run`: with nothing changed and no seed it reproduces the
         parent's later generations; another body or variant remaps every genome), which
@@ -289,9 +292,10 @@ class Lab:
         refusal is one line and changes nothing. The fork's first population is made (its
         generation 0 simulated, when it must be) outside the lifecycle lock: meanwhile the
         current run's controls (pause, step, mode, marks) answer at once; only the switch to
-        the fork holds it."""
+        the fork holds it. ``terrain``: another ground (every genome simulated again)."""
         return self._forks.fork(run_id, generation, seed=seed, variant=variant, body_text=body_text,
-                                body_name=body_name, preset=preset, model=model, generations=generations)
+                                body_name=body_name, preset=preset, model=model, generations=generations,
+                                terrain=terrain)
 
     def fork_message(self, run_id: int) -> str | None:
         """What a stored fork kept, in one line (None for a run that is not a fork)."""

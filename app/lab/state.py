@@ -43,6 +43,7 @@ class LabOptions:
     new_run: bool = False
     start_paused: bool = False
     probe_timeout: float = DEFAULT_TIMEOUT  # s for a new body's null-AI episode (validation = what runs)
+    terrain: str | None = None  # the ground of a new run (sim.terrain); None: the preset's
 
 
 @dataclass(frozen=True)

@@ -61,11 +61,13 @@ class RunConfig:
     @classmethod
     def from_preset(cls, body_name: str, body_text: str, preset_name: str = "interactive", variant: str | None = None,
                     seed: int = 0, generations: int | None = None, model: str | None = None,
-                    fitness: str | None = None, init_sigma: float | None = None) -> "RunConfig":
+                    fitness: str | None = None, init_sigma: float | None = None,
+                    terrain: str | None = None) -> "RunConfig":
         """A run of a named size (docs/design.md §9). ``None`` takes the preset's own choice (variant:
         else "sin"; model: the preset's; fitness: else the variant's default — §7.1.4 for the
-        thesis' variants, walking for cpg and hybrid); ``model`` "ga" and "cmaes" on a family
-        preset get its evaluation budget per generation."""
+        thesis' variants, walking for cpg and hybrid; terrain: the preset's physics, else flat);
+        ``model`` "ga" and "cmaes" on a family preset get its evaluation budget per generation.
+        A bad terrain is a ValueError of one line (:class:`sim.terrain.TerrainError`)."""
         p = preset(preset_name)
         variant = variant or p.variant or "sin"
         evo = p.evolution if model is None else p.evolution.with_model(model)
@@ -76,7 +78,7 @@ class RunConfig:
         kind = fitness or p.fitness or default_fitness(variant)
         if kind not in FITNESSES:
             raise ValueError(f"unknown fitness {kind!r}; choose one of {', '.join(FITNESSES)}")
-        physics = PhysicsSettings(**p.physics_overrides())
+        physics = PhysicsSettings(**{**p.physics_overrides(), **({} if terrain is None else {"terrain": terrain})})
         rule = FitnessRule(kind=kind, **(p.fitness_overrides() if kind == "walking" else {}))  # its walking options
         return cls(body_name, body_text, variant, preset_name, seed, evo, physics, fitness=rule)
 

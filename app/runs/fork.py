@@ -83,10 +83,11 @@ def describe_fork(run_id: int, parent_run: int, parent_generation: int, summary:
 
 def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | None = None,
                 body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
-                model: str | None = None) -> RunConfig:
+                model: str | None = None, terrain: str | None = None) -> RunConfig:
     """The fork's configuration: the parent's, with what is given replaced (a preset or a
     model takes that preset's evolution, physics and fitness, as ``evolab run`` would: a
-    preset alone brings its own model; a model alone applies to the parent's preset). A
+    preset alone brings its own model; a model alone applies to the parent's preset;
+    ``terrain`` replaces the ground, :mod:`sim.terrain`: other episodes). A
     parent's start genome (``run --from-genome``) is kept only on the parent's body and variant."""
     cfg = parent
     if preset is not None or model is not None:
@@ -94,6 +95,8 @@ def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | No
                                       variant or parent.variant, parent.seed, None, model)
         cfg = replace(cfg, preset=fresh.preset, evolution=fresh.evolution, physics=fresh.physics,
                       fitness=fresh.fitness)
+    if terrain is not None:
+        cfg = replace(cfg, physics=replace(cfg.physics, terrain=terrain))  # TerrainError (a ValueError)
     if body_text is not None:
         cfg = replace(cfg, body_text=body_text, body_name=body_name or parent.body_name)
     if variant is not None:
@@ -108,7 +111,7 @@ def fork_config(parent: RunConfig, *, seed: int | None = None, variant: str | No
 def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None = None, variant: str | None = None,
              body_text: str | None = None, body_name: str | None = None, preset: str | None = None,
              model: str | None = None, generations: int | None = None, scale: float = 1.0,
-             evaluator=None) -> Forked:
+             evaluator=None, terrain: str | None = None) -> Forked:
     """Create the fork (its generation 0 stored; drive it like any run, e.g.
     ``Runner(store, id, …).run()``). ``generations``: how many generations the fork evolves
     after its generation 0 (default: what the parent had left after G). ``evaluator`` (an
@@ -123,7 +126,7 @@ def fork_run(store: Store, parent_id: int, generation: int, *, seed: int | None 
         raise LookupError(f"run {parent_id} has complete generations {last}, not {generation}")
     parent = rec.config
     cfg = fork_config(parent, seed=seed, variant=variant, body_text=body_text, body_name=body_name, preset=preset,
-                      model=model)
+                      model=model, terrain=terrain)
     remaining = max(0, rec.generations_target - (generation + 1))
     more = remaining if generations is None else int(generations)
     if more < 0:

@@ -10,7 +10,7 @@ import numpy as np
 from sim.world import segment_geometry
 
 from .style import ELITE_COLOR, NEUTRAL_COLOR, OUTCOME_COLORS, lighten
-from .tableaux import Tableau, rest_box
+from .tableaux import Tableau, lay_terrain, rest_box
 
 RELATION_COLORS = {"selected": ELITE_COLOR, "parent": OUTCOME_COLORS["completed"], "grandparent": NEUTRAL_COLOR}
 
@@ -49,6 +49,7 @@ def ancestors_tableau(anc) -> tuple[Tableau, str]:
     dt = next(m.frame_dt for m in shown if m.frame_dt > 0) if any(m.frame_dt > 0 for m in shown) else 0.02
     tab = Tableau("ancestors", geometry, tracks, offsets, np.array(colors, np.uint8), labels, dt, (lo, hi),
                   anc.run_id, anc.generation, {"index": anc.index})
+    lay_terrain(tab, anc.body, anc.physics)
     missing = [m for m in anc.members if m.frames is None or not len(m.frames)]
     counts = ", ".join(f"{len(v)} {k}{'s' if len(v) > 1 and k != 'selected' else ''}" for k, v in rows.items())
     line = f"{anc.generation}-{anc.index} of run {anc.run_id} and its ancestors: {counts}"

@@ -16,7 +16,7 @@ import numpy as np
 from sim.world import segment_geometry
 
 from .style import PAIR_COLORS
-from .tableaux import LABEL_LIFT, Tableau, posed_box, rest_box, rest_pose
+from .tableaux import LABEL_LIFT, Tableau, lay_terrain, posed_box, rest_box, rest_pose
 
 NAMES = ("A", "B")
 LABEL_SCALE = 2.5  # the labels "A" and "B", large: the two are told apart at a glance
@@ -50,6 +50,7 @@ def pair_tableau(live, a: int, b: int, physics) -> Tableau:
     labels = [(name, off + lift) for name, off in zip(NAMES, offsets)]
     dt = next((live.heads[i].evaluation.frame_dt for i in (a, b) if live.heads[i].evaluation is not None
                and live.heads[i].evaluation.frame_dt), 0.02)
-    return Tableau("pair", geometry, frames, offsets, np.array(PAIR_COLORS, np.uint8), labels, dt,
-                   (boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)), live.run_id, live.generation,
-                   {"pair": (a, b), "label_scale": LABEL_SCALE}, boxes)
+    tab = Tableau("pair", geometry, frames, offsets, np.array(PAIR_COLORS, np.uint8), labels, dt,
+                  (boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)), live.run_id, live.generation,
+                  {"pair": (a, b), "label_scale": LABEL_SCALE}, boxes)
+    return lay_terrain(tab, live.body, physics)

@@ -16,7 +16,9 @@ its own colour, replayed with it. In a population (``info["labels_follow"]``) la
 follows track i: every tick moves it by the track's horizontal move since the loop's start
 (its height stays), so the ★ and the fitness stay over their walker. :meth:`Stage.hit`
 tells which track a ray from the camera meets, so a click on empty ground can be told from
-a click on a body.
+a click on a body. Off flat ground the tableau's terrain (``tab.terrain``, :mod:`sim.terrain`)
+is one more batched mesh of boxes, under every body's lane; the grid then lies just below its
+lowest box.
 """
 
 from __future__ import annotations
@@ -26,10 +28,10 @@ import time
 
 import numpy as np
 
-from .meshes import ShapeGroup, shape_groups, signature
+from .meshes import ShapeGroup, box, shape_groups, signature
 from .framing import LABEL_SCALE
 from .tableaux import Tableau, stack_tracks
-from .style import GROUND_COLOR, HALO_COLOR
+from .style import GROUND_COLOR, HALO_COLOR, TERRAIN_COLOR
 
 HALO_MARGIN = 0.025  # m the selection's outline stands out of each segment's surface
 LABEL_STEP = 0.01  # m a following label moves before its new place is sent
@@ -65,6 +67,8 @@ class Stage:
         self._last_k = -1
         self.tableau: Tableau | None = None
         self.instances = 0
+        self._terrain = None  # the batched mesh of the terrain's boxes, or None (flat ground)
+        self._terrain_shown: np.ndarray | None = None
         self.ground = scene.add_grid("/ground", width=10.0, height=10.0, plane="xy", cell_size=0.25,
                                             section_size=1.0, plane_color=GROUND_COLOR, plane_opacity=0.6)
 
@@ -136,10 +140,36 @@ class Stage:
             self.set_halo(halo)
             lo, hi = tab.bounds
             c = (lo + hi) / 2.0
-            self.ground.position = (float(c[0]), float(c[1]), 0.0)
+            floor = self._set_terrain(tab.terrain)
+            self.ground.position = (float(c[0]), float(c[1]), floor)
             self.ground.width = float(max(4.0, hi[0] - lo[0] + 3.0))
             self.ground.height = float(max(4.0, hi[1] - lo[1] + 3.0))
             self.tick(time.perf_counter())
+
+    def _set_terrain(self, terrain: np.ndarray | None) -> float:
+        """Draw the terrain's boxes ((T, 10): centre, wxyz, size) as one batched mesh (kept
+        when unchanged); the grid's height: 0, or just below the lowest box."""
+        if terrain is None or not len(terrain):
+            if self._terrain is not None:
+                self._terrain.remove()
+            self._terrain, self._terrain_shown = None, None
+            return 0.0
+        t = np.asarray(terrain, np.float32)
+        if self._terrain_shown is None or not np.array_equal(t, self._terrain_shown):
+            if self._terrain is not None:
+                self._terrain.remove()
+            v, f = box()
+            self._terrain = self.scene.add_batched_meshes_simple(
+                "/terrain", v, f, batched_wxyzs=t[:, 3:7], batched_positions=t[:, :3], batched_scales=t[:, 7:10],
+                batched_colors=np.array(TERRAIN_COLOR, np.uint8), flat_shading=True, lod="off", cast_shadow=False,
+                receive_shadow=True)
+            self._terrain_shown = t
+        return float(min(0.0, (t[:, 2] - 0.5 * np.abs(t[:, 9])).min())) - 0.005
+
+    @property
+    def terrain_boxes(self) -> int:
+        """How many terrain boxes the stage draws (0 on flat ground)."""
+        return 0 if self._terrain_shown is None else len(self._terrain_shown)
 
     def _set_colors(self, colors: np.ndarray) -> None:
         for g, h in self._meshes:
@@ -274,4 +304,5 @@ class Stage:
             for _, h in self._halo:
                 h.remove()
             self._meshes, self._labels, self._sig, self._halo, self._halo_track = [], [], None, [], None
+            self._set_terrain(None)
             self.ground.remove()

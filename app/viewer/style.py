@@ -21,6 +21,7 @@ ELITE_COLOR = (245, 195, 0)
 MARK_COLORS = {"favour": (20, 150, 50), "elite": (90, 20, 100), "veto": (235, 110, 190)}
 NEUTRAL_COLOR = (120, 144, 156)
 GROUND_COLOR = (236, 239, 241)  # the stage's ground plane
+TERRAIN_COLOR = (196, 178, 138)  # the boxes of a terrain (sim.terrain): sand, under every body colour
 NULL_COLOR = (150, 150, 150)
 MARK_WORDS = {"favour": "favoured", "elite": "made elite", "veto": "vetoed"}  # the marks of evolution.strategies.breeding.MARKS
 STANDING_WORDS = {"more": "more like", "less": "less like"}  # the standing preferences (docs/design.md §7, §10)

@@ -23,6 +23,12 @@ the view's worker) and the stage only swaps arrays.
   where its evaluation stopped (a label, paler poses after it). The camera frames every
   pose as recorded (:func:`posed_box`: a fall, a walk), not only the standing body;
 * preview: an edited body at rest as DART builds it.
+
+Off flat ground (:mod:`sim.terrain`) every tableau but the preview carries the terrain's
+boxes under each body it shows (:func:`lay_terrain`: the ground around where the track's
+poses are, moved with the track; one batched mesh on the stage). Where :func:`keep_on_stage`
+moves a population track's poses (beyond its lane), the body is drawn off the ground it
+walked on: there its heights are DART's over the ground it really had.
 """
 
 from __future__ import annotations
@@ -33,7 +39,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.episode import Episode
-from sim.world import segment_geometry
+from sim.frames import FORWARD
+from sim.terrain import ACROSS
+from sim.world import segment_geometry, terrain_ground
 
 from . import framing
 from .style import ELITE_COLOR, NEUTRAL_COLOR, NULL_COLOR, individual_color, lighten
@@ -60,6 +68,7 @@ class Tableau:
     generation: int | None = None
     info: dict = field(default_factory=dict)  # e.g. "elevation" of its camera, "label_scale", "labels_follow"
     boxes: np.ndarray | None = None  # (B, 2, 3) the rest box (lo, hi) of each body shown, where it stands: the camera frames them
+    terrain: np.ndarray | None = None  # (T, 10) the ground's boxes drawn (centre, wxyz, size; sim.terrain); None: flat
 
 
 def rest_box(frame: np.ndarray, geometry: list) -> tuple[np.ndarray, np.ndarray]:
@@ -160,6 +169,38 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(half(pts) + half(pts[::-1]), float)
 
 
+TERRAIN_MARGIN = 0.2  # m of ground drawn beside and behind a track's poses
+TERRAIN_AHEAD = 1.0  # m drawn ahead of them: where a body at rest would walk onto the terrain
+UNDER_MARGIN = 0.05  # m around a pose of a filmstrip (its neighbours stand close)
+
+
+def lay_terrain(tab: Tableau, body, physics, ahead: float = TERRAIN_AHEAD, lane=None,
+                tracks: int | None = None) -> Tableau:
+    """``tab`` with the ground of ``physics.terrain`` under each of its tracks
+    (:meth:`sim.terrain.Ground.patch` over the track's posed box — and ``lane``, a box (lo, hi)
+    every track keeps to — widened by :data:`TERRAIN_MARGIN`, and ``ahead`` m in the walking
+    direction, moved by the track's offset); the tracks from ``tracks`` on (a showcase's
+    filmstrip poses) only by :data:`UNDER_MARGIN`. Flat ground: none (the grid is the world).
+    One batched mesh on the stage whatever the number of boxes."""
+    ground = terrain_ground(body, physics)
+    if ground is None:
+        tab.terrain = None
+        return tab
+    parts = []
+    for i, (fr, off) in enumerate(zip(tab.frames, tab.offsets)):
+        lo, hi = posed_box(fr, tab.geometry)
+        if lane is not None:
+            lo, hi = np.minimum(lo, lane[0]), np.maximum(hi, lane[1])
+        corners = np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
+        u, v = corners @ FORWARD[:2], corners @ ACROSS[:2]
+        m, front = (TERRAIN_MARGIN, ahead) if tracks is None or i < tracks else (UNDER_MARGIN, UNDER_MARGIN)
+        patch = ground.patch((float(u.min()) - m, float(u.max()) + front), (float(v.min()) - m, float(v.max()) + m))
+        patch[:, :3] += np.asarray(off, float)
+        parts.append(patch)
+    tab.terrain = np.concatenate(parts) if parts else np.zeros((0, 10))
+    return tab
+
+
 def stack_tracks(frames: list[np.ndarray], offsets: np.ndarray) -> np.ndarray:
     """(F_max, N, S, 7) float32: every track padded with its last pose, translated."""
     f_max = max(f.shape[0] for f in frames)
@@ -239,7 +280,7 @@ def population(live, physics) -> Tableau:
                    "short_labels": short, "labels_follow": True, "room": room},
                   np.stack([offsets + w_lo, offsets + w_hi], axis=1))
     tab.colors, tab.labels = population_looks(live, tab)
-    return tab
+    return lay_terrain(tab, live.body, physics, ahead=TERRAIN_MARGIN, lane=(w_lo, w_hi))  # the lanes, not beyond
 
 
 def population_looks(live, tab: Tableau) -> tuple[np.ndarray, list]:
@@ -268,9 +309,10 @@ def waiting(run_id: int, body, physics, null_evaluation) -> Tableau | None:
     geometry = segment_geometry(body, physics)
     still = ev.frames[:1]
     lo, hi = rest_box(still[0], geometry)
-    return Tableau("waiting", geometry, [still], np.zeros((1, 3)), np.array([NEUTRAL_COLOR], np.uint8),
-                   [(f"run {run_id}: generation 0 in flight", np.array([0.0, 0.0, hi[2] + 0.1]))],
-                   ev.frame_dt or 0.02, (lo, hi), run_id)
+    tab = Tableau("waiting", geometry, [still], np.zeros((1, 3)), np.array([NEUTRAL_COLOR], np.uint8),
+                  [(f"run {run_id}: generation 0 in flight", np.array([0.0, 0.0, hi[2] + 0.1]))],
+                  ev.frame_dt or 0.02, (lo, hi), run_id)
+    return lay_terrain(tab, body, physics)
 
 
 def preview(body, physics, current=None) -> tuple[Tableau, str]:
@@ -375,7 +417,8 @@ def showcase(run_id: int | None, generation: int | None, elite, stats, body, phy
     tab = Tableau("showcase", geometry, tracks, offsets, np.array(colors, np.uint8), labels, dt,
                   (offsets.min(axis=0) + lo, offsets.max(axis=0) + hi), run_id, generation,
                   {"elevation": SHOWCASE_ELEVATION, "stopped_at": stopped_at}, np.array(boxes))
-    return _declutter(tab, 2 if null_frames is not None else 1)
+    replays = 2 if null_frames is not None else 1
+    return lay_terrain(_declutter(tab, replays), body, physics, tracks=replays)
 
 
 def _declutter(tab: Tableau, titles: int) -> Tableau:

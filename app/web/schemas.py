@@ -94,10 +94,15 @@ class BodyText(BaseModel):
     keep_population: bool = Field(False, description="apply & restart: keep the population, remapped")
 
 
+TERRAIN = ("the ground (sim.terrain): flat, slope:DEG (> 0 uphill ahead), steps:HEIGHT_M[:SEED] or"
+           " rough:AMPLITUDE_M[:SEED]; default: the current run's (with a preset: the preset's)")
+
+
 class RestartRequest(BaseModel):
     preset: Preset | None = None
     variant: Variant | None = None
     seed: Count | None = None
+    terrain: str | None = Field(None, max_length=64, description=TERRAIN)
     keep_population: bool = Field(False, description="start from the current generation, remapped")
 
 
@@ -112,6 +117,8 @@ class ForkRequest(BaseModel):
     body_name: str | None = Field(None, description="with body_text: an edited body (genomes remapped)")
     body_text: str | None = None
     generations: Count | None = Field(None, description="after the fork's first (default: the parent's rest)")
+    terrain: str | None = Field(None, max_length=64, description="another ground (sim.terrain): the genomes are"
+                                " simulated again; default: the parent's")
 
 
 class ModeRequest(BaseModel):

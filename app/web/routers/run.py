@@ -44,7 +44,9 @@ def mode(req: ModeRequest, lab: Lab = Depends(get_lab)):
 
 @router.post("/restart", response_model=Ack, dependencies=CHANGES)
 def restart(req: RestartRequest | None = None, lab: Lab = Depends(get_lab)):
-    """A new run on the current body (the old one stays in the store)."""
+    """A new run on the current body (the old one stays in the store); ``terrain`` the ground
+    (default: the current run's; a preset given: the preset's); a bad one is 422 with the reason."""
     req = req or RestartRequest()
-    run_id = lab.restart(preset=req.preset, variant=req.variant, seed=req.seed, keep_population=req.keep_population)
+    run_id = lab.restart(preset=req.preset, variant=req.variant, seed=req.seed, keep_population=req.keep_population,
+                         terrain=req.terrain)
     return Ack(run_id=run_id, message=lab.fork_message(run_id) if req.keep_population else "restarted")

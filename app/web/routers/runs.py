@@ -90,7 +90,9 @@ def fork(run_id: RunId, req: ForkRequest, lab: Lab = Depends(get_lab)):
     """*Fork from here*: a new run whose generation 0 is generation ``generation`` of this
     run; it becomes the current run. Nothing changed and no seed: it reproduces the
     parent's later generations; ``body_text`` / ``variant``: every genome is remapped
-    (``remap`` says how many weights were carried). 404 for an unknown run or generation,
+    (``remap`` says how many weights were carried); ``terrain``: another ground, every genome
+    simulated again. 404 for an unknown run or generation,
     422 for a change that cannot be made (e.g. cpg genomes onto a network variant)."""
     return lab.fork(run_id, req.generation, seed=req.seed, variant=req.variant, body_text=req.body_text,
-                    body_name=req.body_name, preset=req.preset, model=req.model, generations=req.generations)
+                    body_name=req.body_name, preset=req.preset, model=req.model, generations=req.generations,
+                    terrain=req.terrain)
