@@ -139,6 +139,7 @@ def test_simulate_reports_metrics_runs_longer_and_pushes():
                                  f"1:0.4:{where}", "--json").stdout)
         assert side["pushes"] == [[1.0, 0.4, 90.0 if where == "left" else -90.0]]
         drift[where] = side["style"]["lateral_m"]
+        assert side["lateral_m"] == drift[where] and side["heading_deg"] == side["style"]["heading_deg"]
     assert drift["left"] > 0.02 and drift["right"] < -0.02, drift  # carried sideways, each its own way
     fell = json.loads(evolab("simulate", HUMANOID, "--controller", "hold", "--push", "1:1.5", "--json").stdout)
     assert fell["upright_s"] < 5.0 and fell["outcome"] == "dropped"

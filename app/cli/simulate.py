@@ -6,8 +6,9 @@ stand; the fitness (§7.1.4, or the genome's walking fitness) is tracked alongsi
 the genome's own episode and frozen where the evaluation would have stopped (dropped,
 early-out), which is exactly the value evolution recorded — the monitor never changes
 the physics. An episode cut short by ``--seconds`` before the rule decided reports the
-outcome ``incomplete``. ``upright_s``, ``forward_m`` and ``gait`` (:mod:`sim.measure`)
-describe the whole simulated time. ``terrain`` (:mod:`sim.terrain`) replaces the ground
+outcome ``incomplete``. ``upright_s``, ``forward_m``, ``gait``, ``style`` and its drift and turn
+``lateral_m`` and ``heading_deg``, repeated at the top (:mod:`sim.measure`), describe the
+whole simulated time. ``terrain`` (:mod:`sim.terrain`) replaces the ground
 (a genome's own physics otherwise; flat for the reference controllers): the summary names
 it. ``pushes`` ((T, DV[, DIR]), ...) shove the body's base
 by DV m/s at T s, towards DIR degrees from its facing (default 180: backwards;
@@ -146,6 +147,9 @@ def simulate(
         "fitness_kind": rule.kind,
         "outcome": outcome.value if decided else "incomplete",
         **m.to_dict(),
+        # the walk's drift and turn, as the style measures them (sim.measure), at the top too
+        "lateral_m": m.style.lateral_m if m.style is not None else None,
+        "heading_deg": m.style.heading_deg if m.style is not None else None,
         "pushes": [[t, dv, angle] for t, dv, angle in pushes],
         "steps": r.steps,
         "wall_seconds": r.wall_seconds,
