@@ -187,11 +187,13 @@ PRESETS: dict[str, Preset] = {
     "walk": Preset(EvolutionSettings(model="cmaes", families=16, members=1, rounds=1, generations=80),
                    (("episode_steps", 1000),), variant="cpg", fitness="walking", body="humanoid"),
     # walk, trained to take pushes and keep its heading (README "Walking: robustness"): every
-    # episode of a generation shoved twice the same way, back/forward/left/right, 0.2-1.0 m/s
+    # episode of a generation shoved once the same way, back or forward up to 1 m/s, left or
+    # right up to 0.5 m/s; no comparative early-out (the previous generation had other pushes)
     "walk-robust": Preset(EvolutionSettings(model="cmaes", families=16, members=1, rounds=1, generations=80),
                           (("episode_steps", 1000),), variant="cpg", fitness="walking", body="humanoid",
-                          fitness_options=(("pushes", 2), ("push_min", 0.2), ("push_max", 1.0),
-                                           ("push_angles", "axes"), ("heading_weight", 5.0))),
+                          fitness_options=(("pushes", 1), ("push_min", 0.0), ("push_max", 1.0),
+                                           ("push_side_max", 0.5), ("push_angles", "axes"),
+                                           ("heading_weight", 5.0), ("early_out_from", 1.0))),
 }
 
 

@@ -67,6 +67,19 @@ def test_the_pushes_are_the_same_for_a_whole_generation_and_differ_between_gener
     store.close()
 
 
+def test_sideways_pushes_scale_along_an_ellipse_to_push_side_max():
+    rule = replace(PUSHED, pushes=40, push_min=1.0, push_side_max=0.5, push_angles="axes")
+    drawn = training_pushes(rule, {"state": {"state": 12345, "inc": 7}}, 10.0)
+    sizes = {a: {round(dv, 12) for _, dv, b in drawn if b == a} for a in (0.0, 90.0, 180.0, -90.0)}
+    assert sizes[0.0] == sizes[180.0] == {1.0} and sizes[90.0] == sizes[-90.0] == {0.5}
+    tilted = training_pushes(replace(rule, push_angles="any"), {"state": {"state": 5, "inc": 9}}, 10.0)
+    for _, dv, a in tilted:  # on the ellipse with half-axes 1 (forward, back) and 0.5 (sideways)
+        r = math.radians(a)
+        assert (dv * math.cos(r)) ** 2 + (dv * math.sin(r) / 0.5) ** 2 == pytest.approx(1.0)
+    assert training_pushes(PUSHED, {"state": {"state": 5, "inc": 9}}, 10.0) == training_pushes(
+        replace(PUSHED, push_side_max=PUSHED.push_max), {"state": {"state": 5, "inc": 9}}, 10.0)
+
+
 def _initial_state(cfg: RunConfig) -> dict:
     from evolution.genome import GenomeSpace
     from evolution.strategies.factory import make_strategy
@@ -121,7 +134,7 @@ def test_a_walk_robust_run_killed_mid_run_resumes_to_the_uninterrupted_statistic
     rec = store.list_runs()[0]
     assert rec.preset == "walk-robust"
     pushes = [store.head_individuals(rec.id, g, frames=False)[0].evaluation.pushes for g in range(5)]
-    assert all(len(p) == 2 for p in pushes) and len(set(pushes)) == 5
+    assert all(len(p) == rec.config.fitness.pushes >= 1 for p in pushes) and len(set(pushes)) == 5
     store.close()
 
 
@@ -173,7 +186,7 @@ def test_the_walk_robust_preset_is_the_walk_preset_with_pushes_and_the_heading_t
     store = Store(tmp_path)
     cfg = store.get_run(out["run_id"]).config
     assert cfg.preset == "walk-robust" and cfg.variant == "cpg" and cfg.evolution.model == "cmaes"
-    assert cfg.fitness.pushes == 2 and cfg.fitness.push_max == 1.0 and cfg.fitness.heading_weight > 0
+    assert cfg.fitness.pushes >= 1 and cfg.fitness.push_max == 1.0 and cfg.fitness.heading_weight > 0
     assert cfg.fitness == FitnessRule(kind="walking", **robust.fitness_overrides())
     store.close()
     listed = json.loads(evolab("runs", "--data", tmp_path, "--json").stdout)

@@ -84,7 +84,8 @@ class FitnessRule:
     heading_weight: float = 0.0  # walking: per metre sideways and per radian turned at the end (0: off)
     pushes: int = 0  # walking: training pushes per episode, the same for a whole generation (0: none)
     push_min: float = 0.0  # m/s, the smallest training push
-    push_max: float = 1.0  # m/s, the largest training push
+    push_max: float = 1.0  # m/s, the largest training push (forward or back)
+    push_side_max: float | None = None  # m/s, the largest sideways one (None: push_max); an ellipse between
     push_after: float = 1.0  # s: no training push before this time
     push_before: float = 2.0  # s before the episode's end: none after it (time to recover)
     push_angles: str = "any"  # one of PUSH_ANGLES
@@ -96,8 +97,10 @@ class FitnessRule:
             raise ValueError(f"pushes must be an integer >= 0, found {self.pushes!r}")
         if (self.pushes or self.heading_weight) and self.kind != "walking":
             raise ValueError("training pushes and the heading term are options of the walking fitness")
-        for name in ("heading_weight", "push_min", "push_max", "push_after", "push_before"):
+        for name in ("heading_weight", "push_min", "push_max", "push_side_max", "push_after", "push_before"):
             v = getattr(self, name)
+            if v is None and name == "push_side_max":
+                continue
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a non-negative number, found {v!r}")
         if self.push_min > self.push_max:
@@ -246,9 +249,10 @@ def training_pushes(rule: FitnessRule, rng_state: dict, episode_seconds: float) 
     itself, so the strategy's draws, and every run without pushes, are unchanged; a resumed
     run and a fork that continues the checkpoint draw the same pushes. The window
     [push_after, episode − push_before] is cut into ``pushes`` equal parts and each push's
-    time is uniform in its own part (any gait phase; pushes never pile up), sizes in
-    [push_min, push_max], directions any angle or one of back, forward, left, right
-    (``push_angles``)."""
+    time is uniform in its own part (any gait phase; pushes never pile up), directions any
+    angle or one of back, forward, left, right (``push_angles``), sizes uniform in
+    [push_min, push_max] scaled by the direction along an ellipse, 1 forward and back,
+    push_side_max / push_max sideways (a body is weaker across its stance)."""
     if not rule.pushes:
         return ()
     st = rng_state["state"]
@@ -261,6 +265,11 @@ def training_pushes(rule: FitnessRule, rng_state: dict, episode_seconds: float) 
         t = float(lo + part * (k + rng.uniform()))
         dv = float(rng.uniform(rule.push_min, rule.push_max))
         angle = float(rng.uniform(-180.0, 180.0)) if rule.push_angles == "any" else axes[int(rng.integers(4))]
+        side = rule.push_side_max
+        if side is not None and side != rule.push_max:
+            a = math.radians(angle)
+            dv /= math.hypot(math.cos(a), rule.push_max / side * math.sin(a)) if side > 0 else (
+                1.0 if abs(math.sin(a)) < 1e-12 else math.inf)
         out.append((t, dv, angle))
     return tuple(sorted(out))
 
