@@ -35,12 +35,19 @@ def slowdown() -> float:
     given = os.environ.get("EVOLAB_TEST_SLOWDOWN")
     if given:
         return max(1.0, float(given))
+    from sim.parser import load_body
+
+    return max(1.0, REFERENCE_STEPS_PER_S / bare_dart_rate(load_body(REPO / "bodies" / "humanoid.body")))
+
+
+def bare_dart_rate(body) -> float:
+    """Bare DART physics steps/s of ``body`` now: 1 000 ``world.step(False)`` with zero SERVO
+    commands, the best of three (what the suite's deadlines and the benchmarks scale by)."""
     import numpy as np
 
     from sim.episode import Episode
-    from sim.parser import load_body
 
-    ep = Episode(load_body(REPO / "bodies" / "humanoid.body"))
+    ep = Episode(body)
     world, skel = ep.bw.world, ep.bw.skeleton
     best = float("inf")
     for _ in range(3):
@@ -50,7 +57,7 @@ def slowdown() -> float:
         for _ in range(1000):
             world.step(False)
         best = min(best, time.perf_counter() - t0)
-    return max(1.0, REFERENCE_STEPS_PER_S / (1000.0 / best))
+    return 1000.0 / best
 
 
 def scaled(seconds: float) -> float:
@@ -284,23 +291,27 @@ def completed(client, n: int = 1, idle: tuple[str, ...] = ("paused",)) -> dict:
 
 
 @contextmanager
-def small_lab(data, start: bool = True, **options):
-    """A Lab on the small body (smoke preset, serial backend, started paused) on a store in
-    ``data``, started unless ``start`` is false; ``options`` are further LabOptions (seed,
-    variant, ...). Shut down and its store closed on leaving."""
+def small_lab(data, start: bool = True, body: str = "small", first_generation: bool = False, **options):
+    """A Lab on a bundled body (default the small one; smoke preset, serial backend, started
+    paused) on a store in ``data``, started unless ``start`` is false, stepped through its
+    generation 0 when ``first_generation``; ``options`` are further LabOptions (seed, variant,
+    ...). Shut down and its store closed on leaving."""
     from pathlib import Path
 
     from app.lab import Lab, LabOptions
     from app.runs.store import Store
     from sim.parser import load_body
 
-    small = load_body(Path(__file__).resolve().parent.parent / "bodies" / "small.body")
+    b = load_body(Path(__file__).resolve().parent.parent / "bodies" / f"{body}.body")
     store = Store(data)
-    lab = Lab(store, LabOptions(body_name=small.name, body_text=small.source, preset="smoke", backend="serial",
+    lab = Lab(store, LabOptions(body_name=b.name, body_text=b.source, preset="smoke", backend="serial",
                                 start_paused=True, **options))
     try:
-        if start:
-            lab.start()
+        if start or first_generation:
+            run_id = lab.start()
+            if first_generation:
+                lab.step()
+                wait_until(lambda: lab.generations(run_id), 120, what="generation 0")
         yield lab
     finally:
         lab.shutdown()
@@ -359,3 +370,19 @@ def one_generation(lab) -> None:
     wait_until(lambda: lab.snapshot().generation == n + 1 and lab.snapshot().status in ("paused", "finished"), 120,
                what=f"generation {n}")
     lab.flush_events()
+
+
+@contextmanager
+def lab_view(lab):
+    """The lab's Viser viewer (:class:`app.viewer.view.LabView`) on a fresh loopback server, closed after."""
+    import viser
+
+    from app.viewer.view import LabView
+
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    view = LabView(server, lab)
+    try:
+        yield view
+    finally:
+        view.close()
+        server.stop()

@@ -14,7 +14,6 @@ import time
 from types import SimpleNamespace
 
 import pytest
-import viser
 from fastapi.testclient import TestClient
 
 from app.lab import InvalidRequest, Lab, LabOptions
@@ -25,12 +24,11 @@ from app.viewer import client as client_module
 from app.viewer import tableaux
 from app.viewer.gui import MESSAGE_SECONDS, eta_seconds, generations_text
 from app.viewer.style import MARK_COLORS
-from app.viewer.view import LabView
 from app.web.app import create_app
 from evolution.evaluation.factory import make_evaluator
 from evolution.evaluation.serial import SerialEvaluator
 from sim.parser import load_body
-from support import FakeClient, free_port, one_generation, REPO, scaled, wait_until, watching
+from support import lab_view, FakeClient, one_generation, REPO, scaled, wait_until, watching
 
 SMALL = load_body(REPO / "bodies" / "small.body")
 EMOJI = re.compile("[\U0001F300-\U0001FAFF\u2600-\u2604\u2606-\u27BF]")  # ★ (U+2605) is a text symbol every font has
@@ -88,11 +86,8 @@ def lab(tmp_path):
 
 @pytest.fixture
 def hub(lab):
-    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    h = LabView(server, lab)
-    yield h
-    h.close()
-    server.stop()
+    with lab_view(lab) as h:
+        yield h
 
 
 # ---- the runner's schedule, idempotent marks, the bred-with mode -----------------------------------

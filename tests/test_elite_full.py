@@ -3,30 +3,17 @@ process past the point where its fitness evaluation stopped, identical up to the
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from app.lab import Lab, LabOptions, NotFound
-from app.runs.store import Store
-from sim.parser import parse_body
-from support import wait_until
-
-SMALL = parse_body((Path(__file__).resolve().parent.parent / "bodies" / "small.body").read_text(), "small")
+from app.lab import NotFound
+from support import small_lab
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    store = Store(tmp_path_factory.mktemp("elite"))
-    lab = Lab(store, LabOptions(body_name=SMALL.name, body_text=SMALL.source, preset="smoke", backend="serial",
-                                seed=5, start_paused=True))
-    run_id = lab.start()
-    lab.step()
-    wait_until(lambda: lab.generations(run_id), 120, what="generation 0")
-    yield lab
-    lab.shutdown()
-    store.close()
+    with small_lab(tmp_path_factory.mktemp("elite"), first_generation=True, seed=5) as lab:
+        yield lab
 
 
 def test_the_elite_is_re_simulated_over_the_whole_episode(lab):

@@ -13,26 +13,19 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app.lab import PUSH_DIRECTIONS, InvalidRequest, Lab, LabOptions, NotFound
-from app.runs.store import Store
+from app.lab import PUSH_DIRECTIONS, InvalidRequest, NotFound
 from app.web.app import create_app
 from sim.parser import load_body
-from support import REPO, api_client, wait_until
+from support import REPO, api_client, small_lab
 
 HUMANOID = load_body(REPO / "bodies" / "humanoid.body")
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    store = Store(tmp_path_factory.mktemp("push"))
-    lab = Lab(store, LabOptions(body_name=HUMANOID.name, body_text=HUMANOID.source, preset="smoke", variant="cpg",
-                                backend="serial", seed=3, start_paused=True))
-    run_id = lab.start()
-    lab.step()
-    wait_until(lambda: lab.generations(run_id), 120, what="generation 0")
-    yield lab
-    lab.shutdown()
-    store.close()
+    with small_lab(tmp_path_factory.mktemp("push"), body="humanoid", first_generation=True, variant="cpg",
+                   seed=3) as lab:
+        yield lab
 
 
 @pytest.fixture

@@ -10,12 +10,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-import viser
 
 from app.viewer.showcase import MARK_AFTER, MARK_BEFORE
 from app.viewer.style import PUSH_COLOR
-from app.viewer.view import LabView
-from support import free_port, small_lab, wait_until, watching
+from support import lab_view, small_lab, wait_until, watching
 
 
 @pytest.fixture
@@ -26,11 +24,8 @@ def lab(tmp_path):
 
 @pytest.fixture
 def hub(lab):
-    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    h = LabView(server, lab)
-    yield h
-    h.close()
-    server.stop()
+    with lab_view(lab) as h:
+        yield h
 
 
 def click(handle):

@@ -49,6 +49,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))
 
 from app.runs.export import export_genome  # noqa: E402
 from app.runs.config import RunConfig  # noqa: E402
@@ -60,30 +61,13 @@ from evolution.settings import ANIMATION_VARIANTS, PRESETS, THESIS_VARIANTS, pre
 from sim.episode import Episode  # noqa: E402
 from sim.parser import load_body, parse_body  # noqa: E402
 from sim.rollout import run  # noqa: E402
+from support import bare_dart_rate  # noqa: E402  (the suite's measure of bare DART)
 
 WALK_MIN_FORWARD_M = 2.0
 WALK_MIN_TOUCHDOWNS = 10
 WALK_MAX_AIRBORNE = 0.05
 ENDURANCE_S = 20.0
 REFERENCE_STEPS_PER_S = 7000.0  # bare DART humanoid physics steps/s the suite's deadlines assume (tests/support.py)
-
-
-def physics_rate(body) -> float:
-    """Bare DART physics steps/s of ``body`` now: 1 000 ``world.step(False)`` with zero SERVO
-    commands, the best of three (as ``tests/support.py``'s ``slowdown`` and bench_physics.py)."""
-    import numpy as np
-
-    ep = Episode(body)
-    world, skel = ep.bw.world, ep.bw.skeleton
-    best = float("inf")
-    for _ in range(3):
-        ep.reset()
-        skel.setCommands(np.zeros(skel.getNumDofs()))
-        t0 = time.perf_counter()
-        for _ in range(1000):
-            world.step(False)
-        best = min(best, time.perf_counter() - t0)
-    return 1000.0 / best
 
 
 def _median(values: list[float]) -> float:
@@ -282,14 +266,14 @@ def main() -> None:
     args = ap.parse_args()
     body = load_body(REPO / "bodies" / "humanoid.body")
     rows = []
-    rates = [physics_rate(body)]  # before the first row, then after each (the machine may be shared)
+    rates = [bare_dart_rate(body)]  # before the first row, then after each (the machine may be shared)
     with tempfile.TemporaryDirectory() as tmp:
         for spec in expand(args.configs):
             for seed in args.seeds:
                 data = Path(tmp) / f"{spec.replace('/', '_')}-{seed}"
                 r = bench(spec, seed, args.minutes, args.workers, data, body, args.until_walk)
                 rows.append(r)
-                rates.append(physics_rate(body))
+                rates.append(bare_dart_rate(body))
                 print(fmt(r) if not args.json else json.dumps(r), file=sys.stderr, flush=True)
                 if args.rows:
                     Path(args.rows).write_text(json.dumps(rows, indent=1))
