@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from app.viewer.style import LEGEND_ITEMS
-from browser_support import (INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, click_button, lab_page, open_tab, scaled,
+from browser_support import (INSTANCES_JS, LABELS_JS, SMALL_SEGMENTS, click_button, field, lab_page, open_tab, scaled,
                              serve_small, wait_until)
 
 pytestmark = pytest.mark.browser
@@ -244,3 +244,33 @@ def test_the_segment_sliders_edit_the_text_while_the_run_goes_on(lab, page):
     assert box.input_value() == edited  # a new generation does not touch the edit
     wait_until(lambda: any(t.startswith("edited: ") for t in page.evaluate(LABELS_JS)), SLOW, what="the preview")
     click_button(page, "back to the population")
+
+
+def test_push_it_replays_the_selected_body_pushed_with_the_arrow_while_the_run_goes_on(lab, page):
+    """Showcase → *push it* on the body selected in the Selection tab: its episode comes back
+    re-simulated with a push (direction, size and time from the folder's controls), the title
+    and the note say what followed, the arrow is on this page's scene, and a new generation
+    meanwhile leaves the pushed replay on screen until *back to the population*."""
+    run_id = lab.run()["id"]
+    open_tab(page, "Selection")
+    g, k = _shown(page), 1
+    page.get_by_role("button", name=re.compile(rf"^#{k} · ")).first.click()
+    page.get_by_text(re.compile(rf"selected: #{k} of generation {g}\b")).first.wait_for(timeout=scaled(SLOW) * 1000)
+    open_tab(page, "Showcase")
+    t = field(page, "push time (s)", "input")
+    t.fill("0.5")
+    t.press("Enter")
+    click_button(page, "push it")
+    said = re.compile(r"pushed 1\.0 m/s back at 0\.5 s: (stayed up|fell at) ")
+    note = page.get_by_text(said).first
+    note.wait_for(timeout=scaled(SLOW) * 1000)
+    wait_until(lambda: page.evaluate("() => !!(window.__viserSceneTree.getState()['/lab/push'] || {}).message"),
+               SLOW, what="the push arrow on the scene")
+    # the same push through the API tells the same outcome
+    out = lab.post(f"/api/runs/{run_id}/individuals/{g}-{k}/push", {"time_s": 0.5, "dv_mps": 1.0,
+                                                                   "direction": "back"})["outcome"]
+    assert out["text"] in note.inner_text(), (out["text"], note.inner_text())
+    _turn_over(lab, page)
+    assert page.get_by_text(said).count() >= 1  # the pushed replay stays until the person leaves it
+    click_button(page, "back to the population")
+    wait_until(lambda: any(x.startswith(f"#{k} ") for x in page.evaluate(LABELS_JS)), SLOW, what="the population")
