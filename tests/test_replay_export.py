@@ -184,3 +184,33 @@ def test_a_lab_tableau_exports_as_shown_and_zips(fall, tmp_path):
     assert at == pytest.approx([0.0, -0.5, 1.2])
     names = zipfile.ZipFile(io.BytesIO(zip_directory(e.directory))).namelist()
     assert set(names) == {"index.html", "replay.viser", "replay.json", "viser-client/index.html"}
+
+
+def test_a_tableau_on_other_ground_exports_its_terrain(fall, tmp_path):
+    """Off flat ground the exported replay draws the boxes the lab's tableau carries
+    (app.viewer.tableaux.lay_terrain), as one batched mesh, the grid just below the lowest."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from app.viewer.replay_export import export_tableau
+    from app.viewer.tableaux import lay_terrain
+
+    body, physics, frames, dt = fall
+    rough = replace(physics, terrain="steps:0.05:3")
+    tab = SimpleNamespace(kind="population", geometry=segment_geometry(body, rough), frames=[frames],
+                          offsets=np.zeros((1, 3)), colors=np.array([RED], np.uint8), labels=[], frame_dt=dt)
+    lay_terrain(tab, body, rough)
+    assert tab.terrain is not None and len(tab.terrain) > 1
+    e = export_tableau(tmp_path / "steps", tab, standalone=False)
+    assert e.info["terrain_boxes"] == len(tab.terrain)
+    rec = decode_recording(e.recording.read_bytes())
+    assert [m["type"] for _, m in rec["messages"] if m.get("name") == "/terrain"][0] == "BatchedMeshesMessage"
+    (at,) = [m["position"] for _, m in rec["messages"] if m["type"] == "SetPositionMessage" and m["name"] == "/ground"]
+    lowest = float((tab.terrain[:, 2] - 0.5 * np.abs(tab.terrain[:, 9])).min())
+    assert lowest < 0.0 and at[2] == pytest.approx(lowest - 0.005, abs=1e-6)
+    flat = export_tableau(tmp_path / "flat", SimpleNamespace(**{**vars(tab), "terrain": None}), standalone=False)
+    assert flat.info["terrain_boxes"] == 0
+    rec = decode_recording(flat.recording.read_bytes())
+    assert not [m for _, m in rec["messages"] if m.get("name") == "/terrain"]
+    (at,) = [m["position"] for _, m in rec["messages"] if m["type"] == "SetPositionMessage" and m["name"] == "/ground"]
+    assert at[2] == 0.0

@@ -43,7 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .meshes import shape_groups
+from .meshes import box, shape_groups
+from .style import TERRAIN_COLOR
 
 __all__ = ["ReplayTrack", "ExportedReplay", "record_replay", "export_replay", "export_tableau", "zip_directory",
            "client_build_dir", "PLAYBACK_URL"]
@@ -132,11 +133,14 @@ def _camera(lo: np.ndarray, hi: np.ndarray) -> tuple[tuple, tuple]:
 
 
 def record_replay(geometry: list, tracks: list[ReplayTrack], frame_dt: float, *, hold_seconds: float = 0.5,
-                  ground: bool = True, labels: list[tuple[str, np.ndarray]] | None = None) -> tuple[bytes, dict]:
+                  ground: bool = True, labels: list[tuple[str, np.ndarray]] | None = None,
+                  terrain: np.ndarray | None = None) -> tuple[bytes, dict]:
     """The ``.viser`` recording of ``tracks`` replaying side by side (shorter tracks hold their
     last pose), one pose update per ``frame_dt`` s, the last pose held ``hold_seconds`` before
     the loop restarts. ``geometry`` is :func:`sim.world.segment_geometry` of the body.
     ``labels`` [(text, xyz)] replace the tracks' own labels (which float above each track).
+    ``terrain`` (T, 10) — centre, wxyz, size of each box, as a tableau holds it (None or empty:
+    flat ground) — is drawn as the lab's stage draws it, the grid just below its lowest box.
     Returns (bytes, info)."""
     import viser
 
@@ -159,11 +163,11 @@ def record_replay(geometry: list, tracks: list[ReplayTrack], frame_dt: float, *,
     # callers that print JSON there (evolab export-replay --json)
     with contextlib.redirect_stdout(sys.stderr):
         return _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, frame_dt, hold_seconds,
-                       ground, labels)
+                       ground, labels, None if terrain is None or not len(terrain) else np.asarray(terrain, np.float32))
 
 
 def _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, frame_dt, hold_seconds, ground,
-            labels):
+            labels, terrain):
     n = len(tracks)
     server = viser.ViserServer(host="127.0.0.1", port=_free_loopback_port(), verbose=False)
     try:
@@ -173,11 +177,19 @@ def _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, 
         pos, look = _camera(lo, hi)
         server.initial_camera.position = pos
         server.initial_camera.look_at = look
+        floor = 0.0
+        if terrain is not None:
+            v, f = box()
+            scene.add_batched_meshes_simple(
+                "/terrain", v, f, batched_wxyzs=terrain[:, 3:7], batched_positions=terrain[:, :3],
+                batched_scales=terrain[:, 7:10], batched_colors=np.array(TERRAIN_COLOR, np.uint8), flat_shading=True,
+                lod="off", cast_shadow=False, receive_shadow=True)
+            floor = float(min(0.0, (terrain[:, 2] - 0.5 * np.abs(terrain[:, 9])).min())) - 0.005
         if ground:
             c = (lo + hi) / 2.0
             scene.add_grid("/ground", width=float(max(4.0, hi[0] - lo[0] + 3.0)),
                            height=float(max(4.0, hi[1] - lo[1] + 3.0)), plane="xy", cell_size=0.25,
-                           section_size=1.0, position=(float(c[0]), float(c[1]), 0.0),
+                           section_size=1.0, position=(float(c[0]), float(c[1]), floor),
                            plane_color=(236, 239, 241), plane_opacity=0.6)
         meshes = []
         for g in groups:
@@ -216,6 +228,7 @@ def _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, 
         "tracks": [{"label": t.label, "frames": int(np.asarray(t.frames).shape[0]),
                     "offset": [float(v) for v in t.offset], "color": [int(v) for v in t.color]} for t in tracks],
         "segments": len(geometry),
+        "terrain_boxes": 0 if terrain is None else len(terrain),
         "viser": viser.__version__,
         "camera": {"position": pos, "look_at": look},
     }
@@ -242,12 +255,13 @@ INDEX_HTML = """<!doctype html>
 
 def export_replay(out_dir, geometry: list, tracks: list[ReplayTrack], frame_dt: float, *,
                   title: str = "evolab replay", standalone: bool = True, meta: dict | None = None,
-                  hold_seconds: float = 0.5, labels: list[tuple[str, np.ndarray]] | None = None) -> ExportedReplay:
+                  hold_seconds: float = 0.5, labels: list[tuple[str, np.ndarray]] | None = None,
+                  terrain: np.ndarray | None = None) -> ExportedReplay:
     """Write the replay directory (see the module docstring) and return what was written.
     ``out_dir`` may exist; the files this writes are replaced, nothing else is touched."""
     out = Path(out_dir)
     build = client_build_dir()
-    data, info = record_replay(geometry, tracks, frame_dt, hold_seconds=hold_seconds, labels=labels)
+    data, info = record_replay(geometry, tracks, frame_dt, hold_seconds=hold_seconds, labels=labels, terrain=terrain)
     out.mkdir(parents=True, exist_ok=True)
     client = out / CLIENT_DIR
     if client.exists():
@@ -270,14 +284,14 @@ def export_replay(out_dir, geometry: list, tracks: list[ReplayTrack], frame_dt: 
 
 def export_tableau(out_dir, tab, **kw) -> ExportedReplay:
     """Export what a lab view shows (:class:`app.viewer.scene.Tableau`: ``geometry``,
-    ``frames``, ``offsets``, ``colors``, ``labels`` [(text, xyz)], ``frame_dt``) — the
-    generation's replay loop or the elite's showcase, as on screen."""
+    ``frames``, ``offsets``, ``colors``, ``labels`` [(text, xyz)], ``frame_dt``, ``terrain``) —
+    the generation's replay loop or the elite's showcase, as on screen, on its ground."""
     tracks = [ReplayTrack(np.asarray(f), tuple(float(v) for v in off), tuple(int(c) for c in col))
               for f, off, col in zip(tab.frames, tab.offsets, tab.colors)]
     meta = {"kind": getattr(tab, "kind", None), "run": getattr(tab, "run_id", None),
             "generation": getattr(tab, "generation", None), **kw.pop("meta", {})}
     return export_replay(out_dir, tab.geometry, tracks, tab.frame_dt or 0.02, labels=list(tab.labels), meta=meta,
-                         **kw)
+                         terrain=getattr(tab, "terrain", None), **kw)
 
 
 def zip_directory(directory) -> bytes:
