@@ -14,6 +14,9 @@ applied — only the trial's push):
   ``--trials`` episodes of the genome's length, each pushed once at a time drawn uniformly in
   [2 s, 6 s] (a random gait phase, seeded by ``--seed``: the same times for every genome),
   *survived* when the head never drops below 75 % in the whole episode;
+* on other ground (no push, the genome's length): a 5° uphill, a 5° downhill and random
+  3 cm steps of ``--step-seeds`` layouts (``steps:0.03:K``), each *walked* when upright the
+  whole episode and ≥ 2 m forward;
 * a 60 s endurance replay (no push): upright seconds and forward metres.
 """
 
@@ -42,9 +45,17 @@ from sim.rollout import run  # noqa: E402
 KINDS = (("back", 1.0, ("back",)), ("forward", 0.8, ("forward",)), ("sideways", 0.5, ("left", "right")))
 PUSH_WINDOW = (2.0, 6.0)  # s
 ENDURANCE_S = 60.0
+SLOPES = ("slope:5", "slope:-5")
+WALKS_M = 2.0  # forward metres of a walk on other ground
 
 
-def measure(genome_file: str, trials: int, seed: int) -> dict:
+def _walk(body, physics, ctl, terrain: str) -> dict:
+    m = run(Episode(body, replace(physics, terrain=terrain)), ctl).measurements
+    ok = m.upright_s >= physics.episode_steps * physics.control_dt - 1e-9 and m.forward_m >= WALKS_M
+    return {"terrain": terrain, "upright_s": m.upright_s, "forward_m": m.forward_m, "walked": bool(ok)}
+
+
+def measure(genome_file: str, trials: int, seed: int, step_seeds: int = 5) -> dict:
     gf = read_genome_file(str(resolve_genome(genome_file)))
     cfg = gf.config
     body = parse_body(cfg.body_text, cfg.body_name)
@@ -62,6 +73,8 @@ def measure(genome_file: str, trials: int, seed: int) -> dict:
             survived.append(r.fell_at is None and not r.blown_up)
         pushes[name] = {"dv": dv, "directions": list(directions), "survived": int(sum(survived)), "trials": trials,
                         "fell_at_times": [round(float(t), 3) for t, ok in zip(times, survived) if not ok]}
+    ground = [_walk(body, cfg.physics, ctl, t) for t in SLOPES]
+    ground += [_walk(body, cfg.physics, ctl, f"steps:0.03:{k}") for k in range(step_seeds)]
     long = Episode(body, replace(cfg.physics, episode_steps=round(ENDURANCE_S / cfg.physics.control_dt)))
     endurance = run(long, ctl).measurements
     s = calm.style
@@ -72,6 +85,7 @@ def measure(genome_file: str, trials: int, seed: int) -> dict:
         "lateral_m": s.lateral_m, "heading_deg": s.heading_deg,
         "drift_per_5m": abs(s.lateral_m) * 5.0 / calm.forward_m if calm.forward_m > 0 else None,
         "pushes": pushes,
+        "terrain": ground,
         "endurance": {"seconds": ENDURANCE_S, "upright_s": endurance.upright_s, "forward_m": endurance.forward_m},
     }
 
@@ -81,14 +95,16 @@ def main(argv=None) -> int:
     ap.add_argument("genomes", nargs="*", default=["walker"])
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--step-seeds", type=int, default=5)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    out = [measure(g, a.trials, a.seed) for g in a.genomes]
+    out = [measure(g, a.trials, a.seed, a.step_seeds) for g in a.genomes]
     if a.json:
         print(json.dumps(out, indent=1))
         return 0
     print(f"{'genome':<32} {'fitness (rec/replay)':>22} {'up s':>5} {'fwd m':>6} {'lat m':>6} {'head °':>7}"
-          f" {'drift/5m':>8} {'back 1.0':>8} {'fwd 0.8':>8} {'side 0.5':>8} {'60 s up':>8} {'60 s m':>7}")
+          f" {'drift/5m':>8} {'back 1.0':>8} {'fwd 0.8':>8} {'side 0.5':>8} {'up 5°':>9} {'down 5°':>9}"
+          f" {'steps 3cm':>9} {'60 s up':>8} {'60 s m':>7}")
     for r in out:
         p = r["pushes"]
         drift = "—" if r["drift_per_5m"] is None else f"{r['drift_per_5m']:.2f}"
@@ -96,6 +112,8 @@ def main(argv=None) -> int:
               f" {r['upright_s']:>5.2f} {r['forward_m']:>6.2f} {r['lateral_m']:>6.2f} {r['heading_deg']:>7.1f}"
               f" {drift:>8} "
               + " ".join(f"{p[k]['survived']:>3}/{p[k]['trials']:<4}" for k in ("back", "forward", "sideways"))
+              + "".join(f" {g['upright_s']:>4.1f}/{g['forward_m']:<4.2f}" for g in r["terrain"][:2])
+              + f" {sum(g['walked'] for g in r['terrain'][2:]):>5}/{len(r['terrain'][2:]):<3}"
               + f" {r['endurance']['upright_s']:>8.1f} {r['endurance']['forward_m']:>7.2f}")
     return 0
 
