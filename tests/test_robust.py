@@ -134,7 +134,8 @@ def test_a_walk_robust_run_killed_mid_run_resumes_to_the_uninterrupted_statistic
     rec = store.list_runs()[0]
     assert rec.preset == "walk-robust"
     pushes = [store.head_individuals(rec.id, g, frames=False)[0].evaluation.pushes for g in range(5)]
-    assert all(len(p) == rec.config.fitness.pushes >= 1 for p in pushes) and len(set(pushes)) == 5
+    rules = store.get_run(rec.id).config.fitness.pushes
+    assert all(len(p) == rules >= 1 for p in pushes) and len(set(pushes)) == 5
     store.close()
 
 
