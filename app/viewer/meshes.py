@@ -33,6 +33,21 @@ def box() -> tuple[np.ndarray, np.ndarray]:
     return _arrays(trimesh.creation.box(extents=(1.0, 1.0, 1.0)))
 
 
+def add_terrain(scene, boxes: np.ndarray, color: tuple[int, int, int]):
+    """A terrain's boxes ((T, 10) float32: centre, wxyz, size; :mod:`sim.terrain`) as one
+    batched mesh ``/terrain`` on a viser scene (the lab's stage, a recorded replay)."""
+    v, f = box()
+    return scene.add_batched_meshes_simple(
+        "/terrain", v, f, batched_wxyzs=boxes[:, 3:7], batched_positions=boxes[:, :3], batched_scales=boxes[:, 7:10],
+        batched_colors=np.array(color, np.uint8), flat_shading=True, lod="off", cast_shadow=False,
+        receive_shadow=True)
+
+
+def terrain_floor(boxes: np.ndarray) -> float:
+    """The grid's height under a terrain's boxes: 0, or just below the lowest box."""
+    return float(min(0.0, (boxes[:, 2] - 0.5 * np.abs(boxes[:, 9])).min())) - 0.005
+
+
 def icosphere(subdivisions: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """A sphere of diameter 1 (an icosahedron subdivided ``subdivisions`` times)."""
     return _arrays(trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.5))

@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .meshes import box, shape_groups
+from .meshes import add_terrain, shape_groups, terrain_floor
 from .style import TERRAIN_COLOR
 
 __all__ = ["ReplayTrack", "ExportedReplay", "record_replay", "export_replay", "export_tableau", "zip_directory",
@@ -179,12 +179,8 @@ def _record(viser, geometry, groups, stacked, colors, tracks, lo, hi, n_frames, 
         server.initial_camera.look_at = look
         floor = 0.0
         if terrain is not None:
-            v, f = box()
-            scene.add_batched_meshes_simple(
-                "/terrain", v, f, batched_wxyzs=terrain[:, 3:7], batched_positions=terrain[:, :3],
-                batched_scales=terrain[:, 7:10], batched_colors=np.array(TERRAIN_COLOR, np.uint8), flat_shading=True,
-                lod="off", cast_shadow=False, receive_shadow=True)
-            floor = float(min(0.0, (terrain[:, 2] - 0.5 * np.abs(terrain[:, 9])).min())) - 0.005
+            add_terrain(scene, terrain, TERRAIN_COLOR)
+            floor = terrain_floor(terrain)
         if ground:
             c = (lo + hi) / 2.0
             scene.add_grid("/ground", width=float(max(4.0, hi[0] - lo[0] + 3.0)),

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from .meshes import ShapeGroup, box, shape_groups, signature
+from .meshes import ShapeGroup, add_terrain, shape_groups, signature, terrain_floor
 from .framing import LABEL_SCALE
 from .tableaux import Tableau, stack_tracks
 from .style import GROUND_COLOR, HALO_COLOR, TERRAIN_COLOR
@@ -158,13 +158,9 @@ class Stage:
         if self._terrain_shown is None or not np.array_equal(t, self._terrain_shown):
             if self._terrain is not None:
                 self._terrain.remove()
-            v, f = box()
-            self._terrain = self.scene.add_batched_meshes_simple(
-                "/terrain", v, f, batched_wxyzs=t[:, 3:7], batched_positions=t[:, :3], batched_scales=t[:, 7:10],
-                batched_colors=np.array(TERRAIN_COLOR, np.uint8), flat_shading=True, lod="off", cast_shadow=False,
-                receive_shadow=True)
+            self._terrain = add_terrain(self.scene, t, TERRAIN_COLOR)
             self._terrain_shown = t
-        return float(min(0.0, (t[:, 2] - 0.5 * np.abs(t[:, 9])).min())) - 0.005
+        return terrain_floor(t)
 
     @property
     def terrain_boxes(self) -> int:
