@@ -31,10 +31,12 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from app.runs.bodies import resolve_genome  # noqa: E402
+from bench_walking import WALK_MIN_FORWARD_M  # noqa: E402
 from app.runs.genome_file import read_genome_file  # noqa: E402
 from evolution.controllers.factory import make_controller  # noqa: E402
 from evolution.evaluation.episode import EpisodeEvaluator  # noqa: E402
@@ -46,12 +48,11 @@ KINDS = (("back", 1.0, ("back",)), ("forward", 0.8, ("forward",)), ("sideways", 
 PUSH_WINDOW = (2.0, 6.0)  # s
 ENDURANCE_S = 60.0
 SLOPES = ("slope:5", "slope:-5")
-WALKS_M = 2.0  # forward metres of a walk on other ground
 
 
 def _walk(body, physics, ctl, terrain: str) -> dict:
     m = run(Episode(body, replace(physics, terrain=terrain)), ctl).measurements
-    ok = m.upright_s >= physics.episode_steps * physics.control_dt - 1e-9 and m.forward_m >= WALKS_M
+    ok = m.upright_s >= physics.episode_steps * physics.control_dt - 1e-9 and m.forward_m >= WALK_MIN_FORWARD_M
     return {"terrain": terrain, "upright_s": m.upright_s, "forward_m": m.forward_m, "walked": bool(ok)}
 
 
