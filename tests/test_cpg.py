@@ -55,8 +55,11 @@ def test_the_humanoid_cpg_genome_layout_matches_the_readme():
     # trunk: lower -> upper chest, upper chest -> neck, neck -> head; arms: shoulder 3, elbow 1, wrist 3
     assert kinds["trunk"].count("symmetric") == 3 and kinds["trunk"].count("antisymmetric") == 6
     assert kinds["arms"] == ["pair"] * 7
-    assert lay.length == 45 + 3 * 3 + 6 * 2 + 7 * 3 + 1 == 88  # + the turn gene
+    assert lay.turn_length == 45 + 3 * 3 + 6 * 2 + 7 * 3 + 1 == 88  # + the turn gene
     assert lay.turn_gene == 87 and sorted(lay.turn_dofs.tolist()) == [11, 14, 33, 36]  # hip and ankle yaw
+    assert lay.swing_genes == (88, 89, 90) and lay.length == 91  # knee, hip pitch, duration
+    assert lay.swing_knee.tolist() == [24, 25] and lay.swing_knee_sign.tolist() == [1.0, 1.0]  # knees flex +
+    assert lay.swing_hip.tolist() == [9, 12] and lay.swing_hip_sign.tolist() == [1.0, -1.0]  # mirrored pitch
     hybrid = HybridController(body("humanoid"))
     text = (REPO / "README.md").read_text()
     rows = dict(re.findall(r"^\|\s*`(cpg|hybrid)`\s*\|\s*[^|]*\|\s*(\d+)\s*\|", text, flags=re.M))
@@ -153,6 +156,61 @@ def test_arms_hang_and_swing_mirrored_and_the_turn_gene_is_antisymmetric():
     rest = [k for k in range(45) if k not in knee]
     assert np.array_equal(long[rest], short[rest]) and not np.any(long[45:])
     assert np.array_equal(long[knee] * 0.5, short[knee] * 0.1)  # bit for bit the same targets
+
+
+class FeetUp:
+    """An episode stand-in for the swing: the real episode's state, chosen feet in the air."""
+
+    def __init__(self, ep: Episode, up: set[int]):
+        self._ep, self.up = ep, up
+
+    def feet_down(self):
+        return tuple(k not in self.up for k in range(len(self._ep.feet)))
+
+    def __getattr__(self, name):
+        return getattr(self._ep, name)
+
+
+def test_the_swing_flexes_a_lifted_legs_knee_and_hip_and_ends_before_t_s():
+    ctl = CpgController(body("humanoid"), PHYS)
+    k, h, t = ctl.layout.swing_genes
+    g = genes(ctl)
+    g[[k, h, t]] = (0.5, 1.0, 0.0)  # K = 0.5 rad, H = 0.3 rad, T_s = 0.15 s = 15 control steps
+    ctl.set_genome(g)
+    ep = episode("humanoid")
+    ep.reset()
+    ctl.reset(ep)
+    rest = ctl.targets(FeetUp(ep, set())).copy()  # both feet down: no swing
+    lifted = FeetUp(ep, {1})  # the left foot in the air from now on
+    seen = [ctl.targets(lifted).copy() for _ in range(16)]
+    steps = 0.15 / PHYS.control_dt
+    for n, tg in enumerate(seen, start=1):
+        bump = math.sin(math.pi * n / steps) if n < steps else 0.0
+        assert tg[25] == pytest.approx(rest[25] + 0.5 * bump, abs=1e-12)  # the left knee flexes (+)
+        assert tg[12] == pytest.approx(rest[12] - 0.3 * bump, abs=1e-12)  # left hip pitch: mirror sign -1
+        assert tg[24] == rest[24] and tg[9] == rest[9]  # the right leg stands
+    assert max(s[25] for s in seen) == pytest.approx(rest[25] + 0.5, abs=0.01)  # the peak mid-swing
+    assert np.array_equal(seen[-1], rest)  # over by T_s: the leg lands straight
+    ctl.targets(FeetUp(ep, set()))  # touchdown: the next lift-off starts a new swing
+    assert ctl.targets(lifted)[25] == pytest.approx(rest[25] + 0.5 * math.sin(math.pi / steps), abs=1e-12)
+
+
+def test_a_genome_of_the_layout_before_the_swing_reads_as_the_same_motion(tmp_path):
+    from app.runs.bodies import resolve_genome
+    from app.runs.genome_file import read_genome_file
+    import json
+
+    lay = CpgLayout(body("humanoid"))
+    d = json.loads(resolve_genome("walker").read_text())
+    assert d["genome_length"] == lay.turn_length  # the bundled walker predates the swing genes
+    gf = read_genome_file(str(resolve_genome("walker")))
+    assert gf.genome.shape == (lay.length,) and not np.any(gf.genome[lay.turn_length:])
+    ctl = CpgController(body("humanoid"), PHYS)
+    ctl.set_genome(gf.genome)
+    ep = episode("humanoid")
+    ep.reset()
+    ctl.reset(ep)
+    assert ctl._swing == (0.0, 0.0)  # no swing: its targets are the oscillators' and reflexes'
 
 
 def test_central_dofs_obey_the_mirror_rule():

@@ -138,14 +138,14 @@ def test_the_pull_points_the_search_along_the_genes_that_make_the_taste():
     from sim.measure import Style
 
     rng = np.random.default_rng(4)
-    stds = np.full(88, 0.1)
+    stds = np.full(91, 0.1)
     stds[3], stds[40] = 0.06, 0.45
     knees, hang = STYLE_KEYS.index("knee_flexion_deg"), STYLE_KEYS.index("arm_hang_deg")
 
     def generation(n=16):
         out = []
         for i in range(n):
-            x = rng.standard_normal(88) * stds
+            x = rng.standard_normal(91) * stds
             s = dict.fromkeys(STYLE_KEYS, 0.0) | {"knee_flexion_deg": 5 + 100 * x[3] + rng.normal(0, 1),
                                                   "arm_hang_deg": 60 + 40 * x[40] + rng.normal(0, 3)}
             s = {k: v + (rng.normal() if k not in ("knee_flexion_deg", "arm_hang_deg") else 0) for k, v in s.items()}

@@ -6,7 +6,8 @@ physics, controller and fitness settings), where the individual comes from, the 
 evaluation (fitness, outcome, steps and the comparative early-out's reference
 ``prev_best``, so that a replay stops exactly where the evaluation did), and the genome
 itself as little-endian float64 bytes in base64 (``genome_b64``, ``genome_length``
-values): bit-exact, unlike decimal text; ``pushes``, present only when the evaluation had
+values): bit-exact, unlike decimal text (a cpg or hybrid genome of an earlier, shorter
+layout is read padded to today's, the same motion: ``upgrade_genome``); ``pushes``, present only when the evaluation had
 training pushes (README "Walking"), lists them as (time s, dv m/s, degrees), so a replay applies
 them again. Files of format ``evolab-genome/1`` (flat body,
 variant, physics, controller and ``fitness_rule`` keys) are still read.
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evolution.controllers.cpg import upgrade_genome
 from evolution.remap.plan import plan_remap
 from evolution.remap.population import same_body
 from sim.body import Body
@@ -101,7 +103,10 @@ def read_genome_file(path: str) -> GenomeFile:
         genome = np.frombuffer(raw, dtype="<f8").astype(np.float64)
         if genome.shape[0] != d["genome_length"]:
             raise ValueError(f"genome_length {d['genome_length']} but {genome.shape[0]} values")
-        return GenomeFile(genome=genome, config=_config_of(d), fitness=d.get("fitness"), outcome=d.get("outcome"),
+        config = _config_of(d)
+        genome = upgrade_genome(parse_body(config.body_text, config.body_name), config.variant, genome,
+                                config.physics, config.controller)
+        return GenomeFile(genome=genome, config=config, fitness=d.get("fitness"), outcome=d.get("outcome"),
                           steps=d.get("steps"), prev_best=d.get("prev_best"), run_id=d.get("run_id"),
                           generation=d.get("generation"), index=d.get("index"),
                           pushes=tuple((float(t), float(dv), float(a)) for t, dv, a in d.get("pushes", ())))

@@ -33,10 +33,20 @@ motion — that the AI learns to adapt. Variant ``cpg`` is that animation, evolv
   roll DOFs are those whose rest axis lies within 30° of the lateral / forward axis. A
   symmetric feature (forward offset, pitch) moves mirrored DOFs as mirror images, an
   antisymmetric one (lateral offset, roll) as opposite ones;
+* a *swing* flexes each leg while its foot is off the ground (the swing/stance phases of
+  SIMBICON-style gait controllers; docs/design.md §4): for the first T_s seconds after the
+  foot leaves the ground its knee's target (the leg's knee, :mod:`sim.anatomy`) adds
+  ``K · sin(π τ / T_s)``, τ the time since lift-off, towards the knee's larger range
+  (flexion), and its hip's pitch target adds the mirrored ``H · sin(π τ / T_s)``: the knee
+  bends early in the swing and is straight again before the foot lands, so the stance leg
+  never buckles. A symmetric oscillator cannot do this (a knee that bends at a fixed phase
+  bends in stance as often as in swing): with the swing off (K = H = 0) an evolved knee
+  reached 9° of swing flexion while walking, with it 22° in the same search
+  (README "Steering");
 * the targets are clipped to the joint limits and driven through the velocity servos:
   ``v = k · (target − angle)``, k the evolved servo gain.
 
-With every gene 0 (amplitudes 0, offsets at rest, no reflexes, no turn, k = 10/s) this *is*
+With every gene 0 (amplitudes 0, offsets at rest, no reflexes, no turn, no swing, k = 10/s) this *is*
 the ``hold`` controller, bit for bit: evolution starts from a body that stands.
 
 Genome (gene units chosen so that 1 is a large but plausible value; the initial
@@ -53,11 +63,13 @@ genes                 meaning                                         1 unit
 next 8                reflex gains, in :data:`REFLEXES` order         see the table
 then                  ``trunk`` oscillators, likewise                 0.1 rad
 then                  ``arms`` oscillators, likewise                  0.3 rad
-last                  turn: yaw offset of the legs, antisymmetric     0.05 rad
+then                  turn: yaw offset of the legs, antisymmetric     0.05 rad
+last 3                swing: knee flexion K, hip pitch H, duration    1 rad, 0.3 rad,
+                      T_s = 0.15 s · exp(0.5 g)                       ×1.65
 ====================  ==============================================  ===============
 
-The genome of the layout before the trunk, arm and turn genes (legs and reflexes only) is
-this genome's prefix: :meth:`CpgLayout.extend` pads it with zeros (the same motion).
+The genomes of the earlier layouts (legs and reflexes only; then without the swing genes)
+are this genome's prefixes: :meth:`CpgLayout.extend` pads them with zeros (the same motion).
 
 Variant ``hybrid`` (:class:`HybridController`) is the same plus a network of the thesis'
 kind (§7.2; input variant ``ControllerSettings.hybrid_input``) whose output, scaled by
@@ -79,6 +91,7 @@ import numpy as np
 
 from evolution.controllers.limits import joint_limits
 from evolution.settings import ControllerSettings
+from sim.anatomy import find_anatomy
 from sim.body import Body, JointType
 from sim.controllers import HOLD_GAIN
 from sim.episode import Episode
@@ -106,6 +119,10 @@ GROUPS = {"legs": Group(OSC_UNIT, 0.35, 0.35), "knees": Group(0.5, 0.2, 0.2), "t
           "arms": Group(0.4, 1.5, 1.2)}
 TURN_UNIT = 0.05  # rad of antisymmetric leg-yaw offset per gene unit
 TURN_SCALE = 1.0  # relative initial spread of the turn gene
+SWING_UNITS = (1.0, 0.3)  # rad per gene unit of the swing's knee flexion K and hip pitch H
+SWING_T0 = 0.15  # s: the swing's flexion lasts T_s = SWING_T0 exp(SWING_T_UNIT g)
+SWING_T_UNIT = 0.5
+SWING_SCALE = 0.3  # relative initial spread of the swing genes (measured: 1.0 slowed time-to-walk)
 REFLEX_SCALE = 0.5  # relative initial spread of the reflex gains
 BASE_SCALE = 0.5  # relative initial spread of the frequency and servo-gain genes
 FREQ_UNIT = 0.3  # f = f0 exp(FREQ_UNIT g)
@@ -198,7 +215,10 @@ class CpgLayout:
         self.turn_dofs = np.array(sorted(yaw), dtype=np.intp)
         self.turn_signs = np.array([yaw[i] for i in sorted(yaw)])
         self.turn_gene = g if len(yaw) else None
-        self.length = g + (1 if len(yaw) else 0)
+        g += 1 if len(yaw) else 0
+        self.turn_length = g  # the genome's length before the swing genes
+        self._add_swing(chains, shared, sym, g)
+        self.length = g + (len(self.swing_genes))
         side = {l: s for _, l, s in sym.dof_pairs}  # a left DOF -> its pair's sign convention
         lefts = self.lefts
         entries: dict[int, np.ndarray] = {}
@@ -220,6 +240,27 @@ class CpgLayout:
         self.reflex_dofs = np.array(sorted(entries), dtype=np.intp)
         self.reflex_matrix = (np.array([entries[i] for i in sorted(entries)]) if entries
                               else np.zeros((0, len(REFLEXES))))
+
+    def _add_swing(self, chains: list[list[int]], shared: set[int], sym: Symmetry, g: int) -> None:
+        """The swing genes and, per foot (body.feet order), its knee DOF and flexion sign and
+        its hip pitch DOF and mirror sign (-1 where the leg has none); no genes without a leg
+        that has a knee or a hip pitch."""
+        lo, hi = joint_limits(self.body)
+        legs = {leg.foot: leg for leg in find_anatomy(self.body).legs}
+        side = {l: s for _, l, s in sym.dof_pairs}
+        knee, ksign, hip, hsign = [], [], [], []
+        for f, chain in zip(self.body.feet, chains):
+            k = legs[f].knee
+            i = sym.joint_dofs[k][0] if k is not None else -1
+            knee.append(i)
+            ksign.append(0.0 if i < 0 else (1.0 if hi[i] >= -lo[i] else -1.0))
+            unshared = [j for j in chain if j not in shared]
+            h = self.role_dof(unshared[0], "pitch") if unshared else None
+            hip.append(-1 if h is None else h)
+            hsign.append(0.0 if h is None else (side[h] if h in self.lefts else 1.0))
+        self.swing_knee, self.swing_knee_sign = np.array(knee, dtype=np.intp), np.array(ksign)
+        self.swing_hip, self.swing_hip_sign = np.array(hip, dtype=np.intp), np.array(hsign)
+        self.swing_genes = (g, g + 1, g + 2) if any(i >= 0 for i in knee + hip) else ()
 
     def _add_oscillators(self, dofs: list[int], group: str, g: int, knees: set[int] = frozenset()) -> int:
         """Oscillators for these DOFs (the right one of each pair), genes from g on; the
@@ -252,18 +293,22 @@ class CpgLayout:
                 scale[o.genes[0]] = grp.offset_scale
         if self.turn_gene is not None:
             scale[self.turn_gene] = TURN_SCALE
+        scale[list(self.swing_genes)] = SWING_SCALE
         return scale
 
     def extend(self, genome: np.ndarray) -> np.ndarray:
-        """A genome of the legs-and-reflexes layout (its prefix, knees in leg units) padded with
-        zeros and its knee genes rescaled to their unit: the same motion, bit for bit (the unit
-        ratio 0.1/0.5 = 0.2 is exact up to a power of two)."""
-        if genome.shape != (self.legacy_length,) or self.legacy_length == self.length:
+        """A genome of an earlier layout padded with zeros: the same motion, bit for bit. One
+        without the swing genes is this one's prefix; one of the legs-and-reflexes layout also
+        has its knee genes rescaled to their unit (the ratio 0.1/0.5 = 0.2 is exact up to a
+        power of two)."""
+        n = genome.shape[0]
+        if genome.ndim != 1 or n == self.length or n not in (self.legacy_length, self.turn_length):
             return genome
-        out = np.concatenate([genome, np.zeros(self.length - self.legacy_length)])
-        for o in self.oscillators:
-            if o.group == "knees":
-                out[list(o.genes)] *= OSC_UNIT / GROUPS["knees"].unit
+        out = np.concatenate([genome, np.zeros(self.length - n)])
+        if n == self.legacy_length:
+            for o in self.oscillators:
+                if o.group == "knees":
+                    out[list(o.genes)] *= OSC_UNIT / GROUPS["knees"].unit
         return out
 
     def role_dof(self, joint: int, role: str) -> int | None:
@@ -291,6 +336,13 @@ class CpgLayout:
         if self.turn_gene is not None:
             out.append({"genes": [self.turn_gene],
                         "what": f"turn: antisymmetric yaw offset of DOFs {self.turn_dofs.tolist()} ({TURN_UNIT} rad/unit)"})
+        if self.swing_genes:
+            k, h, t = self.swing_genes
+            out += [{"genes": [k], "what": f"swing: knee flexion of DOFs {self.swing_knee.tolist()} while the foot is"
+                                            f" off the ground ({SWING_UNITS[0]} rad/unit)"},
+                    {"genes": [h], "what": f"swing: hip pitch of DOFs {self.swing_hip.tolist()}, mirrored"
+                                            f" ({SWING_UNITS[1]} rad/unit)"},
+                    {"genes": [t], "what": f"swing: duration T_s = {SWING_T0} s·exp({SWING_T_UNIT} g)"}]
         return sorted(out, key=lambda d: d["genes"][0])
 
 
@@ -335,6 +387,9 @@ class CpgController:
         self._rest = np.zeros(len(FEATURES))
         self._tdofs = self.layout.turn_dofs
         self._turn = np.zeros(len(self._tdofs))
+        self._swing = (0.0, 0.0)  # (K, H) in rad: both 0 = no swing
+        self._swing_steps = 1.0  # T_s in control steps
+        self._air = [0] * len(body.feet)  # control steps since each foot left the ground
         self._target = np.zeros(self.dof)
         self._q = np.zeros(self.dof)
         self._v = np.zeros(self.dof)
@@ -382,11 +437,16 @@ class CpgController:
             np.multiply(self.layout.reflex_matrix, gains, out=self._rmat)
         tg = self.layout.turn_gene
         self._turn = self.layout.turn_signs * (TURN_UNIT * float(g[tg])) if tg is not None else self._turn
+        if self.layout.swing_genes:
+            k, h, ts = self.layout.swing_genes
+            self._swing = (SWING_UNITS[0] * float(g[k]), SWING_UNITS[1] * float(g[h]))
+            self._swing_steps = SWING_T0 * math.exp(SWING_T_UNIT * float(g[ts])) / self._dt
         self.genome = genome
 
     # ---- the controller protocol ------------------------------------------------------
     def reset(self, episode: Episode) -> None:
         self._rest[:] = 0.0
+        self._air = [0] * len(self._air)
         if len(self._rdofs):
             self._read_features(episode)  # at rest: the offsets the reflexes are relative to
             self._rest[:] = self._features
@@ -446,9 +506,30 @@ class CpgController:
             tg[self._rdofs] += self._rbuf
         if len(self._tdofs):
             tg[self._tdofs] += self._turn
+        if self._swing != (0.0, 0.0):
+            self._add_swing(episode, tg)
         np.minimum(tg, self._hi, out=tg)
         np.maximum(tg, self._lo, out=tg)
         return tg
+
+    def _add_swing(self, episode: Episode, tg: np.ndarray) -> None:
+        """Each foot off the ground: its knee and hip pitch targets flex by the swing's bump."""
+        kf, hf = self._swing
+        lay, air = self.layout, self._air
+        for k, down in enumerate(episode.feet_down()):
+            if down:
+                air[k] = 0
+                continue
+            air[k] += 1
+            if air[k] >= self._swing_steps:
+                continue
+            bump = math.sin(math.pi * air[k] / self._swing_steps)
+            i = lay.swing_knee[k]
+            if i >= 0:
+                tg[i] += lay.swing_knee_sign[k] * kf * bump
+            i = lay.swing_hip[k]
+            if i >= 0:
+                tg[i] += lay.swing_hip_sign[k] * hf * bump
 
     def act(self, episode: Episode) -> np.ndarray:
         tg = self.targets(episode)
@@ -517,3 +598,20 @@ class HybridController:
 
 
 HYBRID_NET_SCALE = 0.1  # the hybrid network's initial spread relative to the cpg genes
+
+
+def upgrade_genome(body: Body, variant: str, genome: np.ndarray, physics: PhysicsSettings | None = None,
+                   settings: ControllerSettings | None = None) -> np.ndarray:
+    """A ``cpg`` or ``hybrid`` genome of an earlier layout on ``body`` in this layout
+    (:meth:`CpgLayout.extend`: the same motion, bit for bit); any other genome as it is."""
+    if variant not in ("cpg", "hybrid"):
+        return genome
+    layout = CpgLayout(body)
+    if variant == "cpg":
+        return layout.extend(genome)
+    net = HybridController(body, physics, settings).net.genome_length
+    n = genome.shape[0] - net
+    if n == layout.length or n <= 0:
+        return genome
+    cpg = layout.extend(genome[:n])
+    return genome if cpg.shape[0] == n else np.concatenate([cpg, genome[n:]])

@@ -116,8 +116,9 @@ def _oscillator_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, sourc
 
 
 def _gain_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source) -> None:
-    """Fill the reflex gains' and the turn gene's ``source``: carried where they drive a DOF
-    they drove before (a reflex that drives none in either body: an inert gene, carried too)."""
+    """Fill the reflex gains', the turn gene's and the swing genes' ``source``: carried where
+    they drive a DOF they drove before (a reflex that drives none in either body: an inert
+    gene, carried too)."""
     for r in range(min(old.n_reflex, new.n_reflex)):
         was = _driven(old_keys, old.reflex_dofs, old.reflex_matrix[:, r] != 0)
         now = _driven(new_keys, new.reflex_dofs, new.reflex_matrix[:, r] != 0)
@@ -126,6 +127,11 @@ def _gain_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source) -> 
     if old.turn_gene is not None and new.turn_gene is not None and \
             _driven(old_keys, old.turn_dofs) & _driven(new_keys, new.turn_dofs):
         source[new.turn_gene] = old.turn_gene
+    if old.swing_genes and new.swing_genes:
+        was = _driven(old_keys, old.swing_knee[old.swing_knee >= 0]) | _driven(old_keys, old.swing_hip[old.swing_hip >= 0])
+        now = _driven(new_keys, new.swing_knee[new.swing_knee >= 0]) | _driven(new_keys, new.swing_hip[new.swing_hip >= 0])
+        if was & now:
+            source[list(new.swing_genes)] = old.swing_genes
 
 
 @dataclass(frozen=True)
