@@ -40,8 +40,8 @@ motion — that the AI learns to adapt. Variant ``cpg`` is that animation, evolv
   (flexion), and its hip's pitch target adds the mirrored ``H · sin(π τ / T_s)``: the knee
   bends early in the swing and is straight again before the foot lands, so the stance leg
   never buckles. A symmetric oscillator cannot do this (a knee that bends at a fixed phase
-  bends in stance as often as in swing): with the swing off (K = H = 0) an evolved knee
-  reached 9° of swing flexion while walking, with it 22° in the same search
+  bends in stance as often as in swing): with the knee taste in the fitness, walking knees
+  reached 9.4° in 28 generations without the swing genes and 14.7° in 25 with them
   (README "Steering");
 * the targets are clipped to the joint limits and driven through the velocity servos:
   ``v = k · (target − angle)``, k the evolved servo gain.
@@ -122,7 +122,7 @@ TURN_SCALE = 1.0  # relative initial spread of the turn gene
 SWING_UNITS = (1.0, 0.3)  # rad per gene unit of the swing's knee flexion K and hip pitch H
 SWING_T0 = 0.15  # s: the swing's flexion lasts T_s = SWING_T0 exp(SWING_T_UNIT g)
 SWING_T_UNIT = 0.5
-SWING_SCALE = 0.3  # relative initial spread of the swing genes (measured: 1.0 slowed time-to-walk)
+SWING_SCALE = 0.3  # relative initial spread of the swing genes (README "Generation 0"; 1.0 slowed time-to-walk)
 REFLEX_SCALE = 0.5  # relative initial spread of the reflex gains
 BASE_SCALE = 0.5  # relative initial spread of the frequency and servo-gain genes
 FREQ_UNIT = 0.3  # f = f0 exp(FREQ_UNIT g)
