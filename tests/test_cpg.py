@@ -284,3 +284,22 @@ def test_every_model_evolves_every_variant(tmp_path, variant, model):
     assert all(h.metrics["upright_s"] > 0 for h in heads)
     assert gens[1].elite_upright_s == heads[gens[1].elite_index].metrics["upright_s"]
     store.close()
+
+
+@pytest.mark.parametrize("variant", ["cpg", "hybrid"])
+def test_a_genome_of_an_earlier_layout_runs_as_it_ran(variant):
+    """A run stored before the swing genes (its CMA-ES state 3 genes shorter) resumes and
+    replays: the controller takes the shorter genome as the same genome padded with zeros."""
+    b = body("small")
+    ctl = make_controller(b, variant, PHYS)
+    lay = ctl.layout if variant == "cpg" else ctl.cpg.layout
+    g = ctl.random_genome(np.random.default_rng(2))
+    g[lay.turn_length:lay.length] = 0.0  # no swing
+    old = np.concatenate([g[:lay.turn_length], g[lay.length:]])  # the earlier layout's genome
+    runs = []
+    for genome in (g, old):
+        ctl.set_genome(genome)
+        runs.append(run(episode("small"), ctl, 200, record_every=1).positions)
+    assert np.array_equal(runs[0], runs[1])
+    with pytest.raises(ValueError, match="length"):
+        ctl.set_genome(g[:-1])

@@ -412,9 +412,11 @@ class CpgController:
         return rng.normal(0.0, self.init_sigma, self.genome_length) * self.gene_scale
 
     def set_genome(self, genome: np.ndarray) -> None:
-        if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.shape != (self.genome_length,):
+        """Take a genome of this layout, or of an earlier one (:meth:`CpgLayout.extend`: the
+        same motion), so that a run stored before a layout grew resumes and replays as it ran."""
+        g = self.layout.extend(genome) if isinstance(genome, np.ndarray) and genome.ndim == 1 else genome
+        if not isinstance(g, np.ndarray) or g.dtype != np.float64 or g.shape != (self.genome_length,):
             raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
-        g = genome
         self.omega = 2.0 * math.pi * self.settings.cpg_frequency * math.exp(FREQ_UNIT * float(g[0]))
         self.gain = HOLD_GAIN * math.exp(GAIN_UNIT * float(g[1]))
 
@@ -578,10 +580,16 @@ class HybridController:
         return rng.normal(0.0, self.init_sigma, self.genome_length) * self.gene_scale
 
     def set_genome(self, genome: np.ndarray) -> None:
-        if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.shape != (self.genome_length,):
+        """Take a genome of this layout, or one whose cpg part is of an earlier layout (as
+        :meth:`CpgController.set_genome`)."""
+        if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.ndim != 1:
             raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
-        self.cpg.set_genome(genome[: self._n_cpg].copy())
-        self.net.set_genome(genome[self._n_cpg:].copy())
+        n = genome.shape[0] - self.net.genome_length
+        lay = self.cpg.layout
+        if genome.shape != (self.genome_length,) and n not in (lay.legacy_length, lay.turn_length):
+            raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
+        self.cpg.set_genome(genome[:n].copy())
+        self.net.set_genome(genome[n:].copy())
         self.genome = genome
 
     def reset(self, episode: Episode) -> None:
