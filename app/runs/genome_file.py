@@ -7,7 +7,7 @@ evaluation (fitness, outcome, steps and the comparative early-out's reference
 ``prev_best``, so that a replay stops exactly where the evaluation did), and the genome
 itself as little-endian float64 bytes in base64 (``genome_b64``, ``genome_length``
 values): bit-exact, unlike decimal text (a cpg or hybrid genome of an earlier, shorter
-layout is read padded to today's, the same motion: ``upgrade_genome``); ``pushes``, present only when the evaluation had
+layout is read padded to today's, the same motion: the controller's ``upgrade``); ``pushes``, present only when the evaluation had
 training pushes (README "Walking"), lists them as (time s, dv m/s, degrees), so a replay applies
 them again. Files of format ``evolab-genome/1`` (flat body,
 variant, physics, controller and ``fitness_rule`` keys) are still read.
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from evolution.controllers.cpg import upgrade_genome
+from evolution.controllers.factory import make_controller
 from evolution.remap.plan import plan_remap
 from evolution.remap.population import same_body
 from sim.body import Body
@@ -32,6 +32,7 @@ from sim.parser import parse_body
 from .config import RunConfig
 from .errors import UserError
 
+LAYOUT_VARIANTS = ("cpg", "hybrid")  # variants whose genome layout has grown: their controllers' upgrade
 FORMAT = "evolab-genome/2"
 OLD_FORMAT = "evolab-genome/1"
 
@@ -104,8 +105,9 @@ def read_genome_file(path: str) -> GenomeFile:
         if genome.shape[0] != d["genome_length"]:
             raise ValueError(f"genome_length {d['genome_length']} but {genome.shape[0]} values")
         config = _config_of(d)
-        genome = upgrade_genome(parse_body(config.body_text, config.body_name), config.variant, genome,
-                                config.physics, config.controller)
+        if config.variant in LAYOUT_VARIANTS:
+            genome = make_controller(parse_body(config.body_text, config.body_name), config.variant, config.physics,
+                                     config.controller).upgrade(genome)
         return GenomeFile(genome=genome, config=config, fitness=d.get("fitness"), outcome=d.get("outcome"),
                           steps=d.get("steps"), prev_best=d.get("prev_best"), run_id=d.get("run_id"),
                           generation=d.get("generation"), index=d.get("index"),

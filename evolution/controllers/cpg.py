@@ -190,11 +190,8 @@ class CpgLayout:
         self.legacy_length = None  # set below: the legs-and-reflexes genome's length
         # reflexes: per leg, its hip and ankle joints' pitch / roll DOFs
         shared = {k for a, ca in enumerate(chains) for b, cb in enumerate(chains) if a != b for k in set(ca) & set(cb)}
-        roles = []
-        for c in chains:
-            unshared = [k for k in c if k not in shared]
-            if unshared:
-                roles.append({"hip": unshared[0], "ankle": c[-1]})
+        hips = [next((k for k in c if k not in shared), None) for c in chains]  # per foot, or None
+        roles = [{"hip": h, "ankle": c[-1]} for h, c in zip(hips, chains) if h is not None]
         self.n_reflex = len(REFLEXES) if roles else 0
         self.reflex_genes = tuple(range(g, g + self.n_reflex))
         g += self.n_reflex
@@ -217,9 +214,9 @@ class CpgLayout:
         self.turn_gene = g if len(yaw) else None
         g += 1 if len(yaw) else 0
         self.turn_length = g  # the genome's length before the swing genes
-        self._add_swing(chains, shared, sym, g)
-        self.length = g + (len(self.swing_genes))
         side = {l: s for _, l, s in sym.dof_pairs}  # a left DOF -> its pair's sign convention
+        self._add_swing(hips, side, g)
+        self.length = g + len(self.swing_genes)
         lefts = self.lefts
         entries: dict[int, np.ndarray] = {}
         for role in roles:
@@ -241,26 +238,26 @@ class CpgLayout:
         self.reflex_matrix = (np.array([entries[i] for i in sorted(entries)]) if entries
                               else np.zeros((0, len(REFLEXES))))
 
-    def _add_swing(self, chains: list[list[int]], shared: set[int], sym: Symmetry, g: int) -> None:
+    def _add_swing(self, hips: list[int | None], side: dict[int, float], g: int) -> None:
         """The swing genes and, per foot (body.feet order), its knee DOF and flexion sign and
-        its hip pitch DOF and mirror sign (-1 where the leg has none); no genes without a leg
-        that has a knee or a hip pitch."""
+        its hip's pitch DOF (``hips``: the reflexes' hip joint) and mirror sign (``side``: a left
+        DOF's pair sign), -1 where the leg has none; no genes without a leg that has a knee or
+        a hip pitch."""
         lo, hi = joint_limits(self.body)
         legs = {leg.foot: leg for leg in find_anatomy(self.body).legs}
-        side = {l: s for _, l, s in sym.dof_pairs}
         knee, ksign, hip, hsign = [], [], [], []
-        for f, chain in zip(self.body.feet, chains):
+        for f, hj in zip(self.body.feet, hips):
             k = legs[f].knee
-            i = sym.joint_dofs[k][0] if k is not None else -1
+            i = self.symmetry.joint_dofs[k][0] if k is not None else -1
             knee.append(i)
             ksign.append(0.0 if i < 0 else (1.0 if hi[i] >= -lo[i] else -1.0))
-            unshared = [j for j in chain if j not in shared]
-            h = self.role_dof(unshared[0], "pitch") if unshared else None
+            h = self.role_dof(hj, "pitch") if hj is not None else None
             hip.append(-1 if h is None else h)
             hsign.append(0.0 if h is None else (side[h] if h in self.lefts else 1.0))
         self.swing_knee, self.swing_knee_sign = np.array(knee, dtype=np.intp), np.array(ksign)
         self.swing_hip, self.swing_hip_sign = np.array(hip, dtype=np.intp), np.array(hsign)
-        self.swing_genes = (g, g + 1, g + 2) if any(i >= 0 for i in knee + hip) else ()
+        self.swing_dofs = np.array([i for i in knee + hip if i >= 0], dtype=np.intp)  # every DOF the swing moves
+        self.swing_genes = (g, g + 1, g + 2) if len(self.swing_dofs) else ()
 
     def _add_oscillators(self, dofs: list[int], group: str, g: int, knees: set[int] = frozenset()) -> int:
         """Oscillators for these DOFs (the right one of each pair), genes from g on; the
@@ -301,8 +298,8 @@ class CpgLayout:
         without the swing genes is this one's prefix; one of the legs-and-reflexes layout also
         has its knee genes rescaled to their unit (the ratio 0.1/0.5 = 0.2 is exact up to a
         power of two)."""
-        n = genome.shape[0]
-        if genome.ndim != 1 or n == self.length or n not in (self.legacy_length, self.turn_length):
+        n = genome.shape[0] if genome.ndim == 1 else -1
+        if n not in self.earlier_lengths:
             return genome
         out = np.concatenate([genome, np.zeros(self.length - n)])
         if n == self.legacy_length:
@@ -310,6 +307,11 @@ class CpgLayout:
                 if o.group == "knees":
                     out[list(o.genes)] *= OSC_UNIT / GROUPS["knees"].unit
         return out
+
+    @property
+    def earlier_lengths(self) -> tuple[int, ...]:
+        """The lengths of the earlier layouts' genomes that :meth:`extend` takes."""
+        return tuple(n for n in (self.legacy_length, self.turn_length) if n != self.length)
 
     def role_dof(self, joint: int, role: str) -> int | None:
         """The joint's DOF whose rest axis is the lateral (pitch), forward (roll) or vertical (yaw) axis."""
@@ -411,12 +413,18 @@ class CpgController:
     def random_genome(self, rng: np.random.Generator) -> np.ndarray:
         return rng.normal(0.0, self.init_sigma, self.genome_length) * self.gene_scale
 
-    def set_genome(self, genome: np.ndarray) -> None:
-        """Take a genome of this layout, or of an earlier one (:meth:`CpgLayout.extend`: the
-        same motion), so that a run stored before a layout grew resumes and replays as it ran."""
+    def upgrade(self, genome: np.ndarray) -> np.ndarray:
+        """``genome`` in this layout: as it is, or one of an earlier layout padded
+        (:meth:`CpgLayout.extend`: the same motion); ValueError for anything else."""
         g = self.layout.extend(genome) if isinstance(genome, np.ndarray) and genome.ndim == 1 else genome
         if not isinstance(g, np.ndarray) or g.dtype != np.float64 or g.shape != (self.genome_length,):
             raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
+        return g
+
+    def set_genome(self, genome: np.ndarray) -> None:
+        """Take a genome of this layout, or of an earlier one (:meth:`upgrade`), so that a run
+        stored before a layout grew resumes and replays as it ran."""
+        g = self.upgrade(genome)
         self.omega = 2.0 * math.pi * self.settings.cpg_frequency * math.exp(FREQ_UNIT * float(g[0]))
         self.gain = HOLD_GAIN * math.exp(GAIN_UNIT * float(g[1]))
 
@@ -579,17 +587,23 @@ class HybridController:
     def random_genome(self, rng: np.random.Generator) -> np.ndarray:
         return rng.normal(0.0, self.init_sigma, self.genome_length) * self.gene_scale
 
-    def set_genome(self, genome: np.ndarray) -> None:
-        """Take a genome of this layout, or one whose cpg part is of an earlier layout (as
-        :meth:`CpgController.set_genome`)."""
+    def upgrade(self, genome: np.ndarray) -> np.ndarray:
+        """``genome`` in this layout: as it is, or one whose cpg part is of an earlier layout
+        with that part padded (:meth:`CpgController.upgrade`); ValueError for anything else."""
         if not isinstance(genome, np.ndarray) or genome.dtype != np.float64 or genome.ndim != 1:
             raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
         n = genome.shape[0] - self.net.genome_length
-        lay = self.cpg.layout
-        if genome.shape != (self.genome_length,) and n not in (lay.legacy_length, lay.turn_length):
+        if n == self._n_cpg:
+            return genome
+        if n not in self.cpg.layout.earlier_lengths:
             raise ValueError(f"a genome for this controller is a float64 vector of length {self.genome_length}")
-        self.cpg.set_genome(genome[:n].copy())
-        self.net.set_genome(genome[n:].copy())
+        return np.concatenate([self.cpg.upgrade(genome[:n]), genome[n:]])
+
+    def set_genome(self, genome: np.ndarray) -> None:
+        """Take a genome of this layout, or one whose cpg part is of an earlier layout (:meth:`upgrade`)."""
+        g = self.upgrade(genome)
+        self.cpg.set_genome(g[: self._n_cpg].copy())
+        self.net.set_genome(g[self._n_cpg:].copy())
         self.genome = genome
 
     def reset(self, episode: Episode) -> None:
@@ -606,20 +620,3 @@ class HybridController:
 
 
 HYBRID_NET_SCALE = 0.1  # the hybrid network's initial spread relative to the cpg genes
-
-
-def upgrade_genome(body: Body, variant: str, genome: np.ndarray, physics: PhysicsSettings | None = None,
-                   settings: ControllerSettings | None = None) -> np.ndarray:
-    """A ``cpg`` or ``hybrid`` genome of an earlier layout on ``body`` in this layout
-    (:meth:`CpgLayout.extend`: the same motion, bit for bit); any other genome as it is."""
-    if variant not in ("cpg", "hybrid"):
-        return genome
-    layout = CpgLayout(body)
-    if variant == "cpg":
-        return layout.extend(genome)
-    net = HybridController(body, physics, settings).net.genome_length
-    n = genome.shape[0] - net
-    if n == layout.length or n <= 0:
-        return genome
-    cpg = layout.extend(genome[:n])
-    return genome if cpg.shape[0] == n else np.concatenate([cpg, genome[n:]])

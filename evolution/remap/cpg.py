@@ -127,11 +127,9 @@ def _gain_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source) -> 
     if old.turn_gene is not None and new.turn_gene is not None and \
             _driven(old_keys, old.turn_dofs) & _driven(new_keys, new.turn_dofs):
         source[new.turn_gene] = old.turn_gene
-    if old.swing_genes and new.swing_genes:
-        was = _driven(old_keys, old.swing_knee[old.swing_knee >= 0]) | _driven(old_keys, old.swing_hip[old.swing_hip >= 0])
-        now = _driven(new_keys, new.swing_knee[new.swing_knee >= 0]) | _driven(new_keys, new.swing_hip[new.swing_hip >= 0])
-        if was & now:
-            source[list(new.swing_genes)] = old.swing_genes
+    if old.swing_genes and new.swing_genes and \
+            _driven(old_keys, old.swing_dofs) & _driven(new_keys, new.swing_dofs):
+        source[list(new.swing_genes)] = old.swing_genes
 
 
 @dataclass(frozen=True)
