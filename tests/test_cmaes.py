@@ -54,7 +54,7 @@ def test_same_seed_same_statistics_on_every_backend_and_worker_count(tmp_path):
     ray, _ = headless(tmp_path, "ray", "ray", 2)
     assert stats_without_time(serial) == stats_without_time(one) == stats_without_time(two) == stats_without_time(ray)
     assert len(serial) == 4 and all(g.evaluations == 6 for g in serial)
-    assert serial[-1].best > serial[0].best  # it learns something even in 4 generations
+    assert serial[-1].mean > serial[0].mean  # it learns something even in 4 generations (the population; CMA-ES keeps no elite)
     other, _ = headless(tmp_path, "other", "serial", cfg=config(seed=6))
     assert stats_without_time(other) != stats_without_time(serial)
     # the state is the checkpoint: JSON, with the RNG and the optimiser's mean and sigma

@@ -57,7 +57,10 @@ def test_the_humanoid_cpg_genome_layout_matches_the_readme():
     assert kinds["arms"] == ["pair"] * 7
     assert lay.turn_length == 45 + 3 * 3 + 6 * 2 + 7 * 3 + 1 == 88  # + the turn gene
     assert lay.turn_gene == 87 and sorted(lay.turn_dofs.tolist()) == [11, 14, 33, 36]  # hip and ankle yaw
-    assert lay.swing_genes == (88, 89, 90) and lay.length == 91  # knee, hip pitch, duration
+    assert lay.swing_genes == (88, 89, 90) and lay.swing_length == 91  # knee, hip pitch, duration
+    assert lay.place_genes == (91, 92, 93, 94, 95) and lay.length == 96  # c_d, c_v, c_d', c_v', v_ref
+    assert lay.place_roll.tolist() == [10, 13] and lay.place_roll_sign.tolist() == [1.0, -1.0]  # antisymmetric
+    assert lay.earlier_lengths == (45, 88, 91)
     assert lay.swing_knee.tolist() == [24, 25] and lay.swing_knee_sign.tolist() == [1.0, 1.0]  # knees flex +
     assert lay.swing_hip.tolist() == [9, 12] and lay.swing_hip_sign.tolist() == [1.0, -1.0]  # mirrored pitch
     hybrid = HybridController(body("humanoid"))
@@ -195,6 +198,45 @@ def test_the_swing_flexes_a_lifted_legs_knee_and_hip_and_ends_before_t_s():
     assert ctl.targets(lifted)[25] == pytest.approx(rest[25] + 0.5 * math.sin(math.pi / steps), abs=1e-12)
 
 
+class Shoved(FeetUp):
+    """The same stand-in with the centre of mass moved by ``dcom`` and moving at ``vcom``."""
+
+    def __init__(self, ep: Episode, up: set[int], dcom=(0.0, 0.0, 0.0), vcom=(0.0, 0.0, 0.0)):
+        super().__init__(ep, up)
+        self.dcom, self.vcom = np.array(dcom), np.array(vcom)
+
+    def com(self):
+        return self._ep.com() + self.dcom
+
+    def com_velocity(self):
+        return self.vcom
+
+
+def test_placement_moves_only_a_swinging_hip_by_the_com_offset_and_velocity():
+    ctl = CpgController(body("humanoid"), PHYS)
+    cd, cv, ld, lv, vr = ctl.layout.place_genes
+    g = genes(ctl)
+    g[[cd, cv, ld, lv, vr]] = (0.5, 1.0, 2.0, 1.0, 1.0)  # 0.5 rad/m, 0.2 rad per m/s, 2 rad/m, 0.2, 0.5 m/s
+    ctl.set_genome(g)
+    ep = episode("humanoid")
+    ep.reset()
+    ctl.reset(ep)
+    f = ep.base_rotation()[:, 0]
+    assert abs(f[0] - 1.0) < 1e-6  # the rest pose faces +x: forward is x, left is y
+    still = ctl.targets(Shoved(ep, set(), (0.04, 0.02, 0), (0.8, 0.1, 0))).copy()  # both feet down: none
+    rest = ctl.targets(FeetUp(ep, set())).copy()
+    assert np.array_equal(still, rest)
+    tg = ctl.targets(Shoved(ep, {1}, (0.04, 0.02, 0), (0.8, 0.1, 0))).copy()  # the left foot swings
+    pitch = 0.5 * 0.04 + 0.2 * (0.8 - 0.5)  # c_d·d + c_v·(v − v_ref)
+    roll = 2.0 * 0.02 + 0.2 * 0.1  # d from the right foot, the one on the ground, less its offset at rest
+    assert tg[12] == pytest.approx(rest[12] - pitch, abs=1e-9)  # left hip pitch: mirror sign -1
+    assert tg[13] == pytest.approx(rest[13] - roll, abs=1e-9)  # left hip roll: the antisymmetric response
+    assert tg[9] == rest[9] and tg[10] == rest[10]  # the standing leg is not placed
+    tg = ctl.targets(Shoved(ep, {0}, (0.04, 0.02, 0), (0.8, 0.1, 0))).copy()  # now the right foot swings
+    assert tg[9] == pytest.approx(rest[9] + pitch, abs=1e-9) and tg[10] == pytest.approx(rest[10] + roll, abs=1e-9)
+    assert np.array_equal(ctl.targets(Shoved(ep, {0, 1}, (0.04, 0.02, 0), (0.8, 0.1, 0))), rest)  # in flight: none
+
+
 def test_a_genome_of_the_layout_before_the_swing_reads_as_the_same_motion(tmp_path):
     from app.runs.bodies import resolve_genome
     from app.runs.genome_file import read_genome_file
@@ -288,18 +330,20 @@ def test_every_model_evolves_every_variant(tmp_path, variant, model):
 
 @pytest.mark.parametrize("variant", ["cpg", "hybrid"])
 def test_a_genome_of_an_earlier_layout_runs_as_it_ran(variant):
-    """A run stored before the swing genes (its CMA-ES state 3 genes shorter) resumes and
-    replays: the controller takes the shorter genome as the same genome padded with zeros."""
+    """A run stored before the swing genes (its CMA-ES state 3 + 5 genes shorter) or before the
+    placement genes (5 shorter) resumes and replays: the controller takes the shorter genome
+    as the same genome padded with zeros."""
     b = body("small")
     ctl = make_controller(b, variant, PHYS)
     lay = ctl.layout if variant == "cpg" else ctl.cpg.layout
-    g = ctl.random_genome(np.random.default_rng(2))
-    g[lay.turn_length:lay.length] = 0.0  # no swing
-    old = np.concatenate([g[:lay.turn_length], g[lay.length:]])  # the earlier layout's genome
-    runs = []
-    for genome in (g, old):
-        ctl.set_genome(genome)
-        runs.append(run(episode("small"), ctl, 200, record_every=1).positions)
-    assert np.array_equal(runs[0], runs[1])
+    for n in (lay.turn_length, lay.swing_length):
+        g = ctl.random_genome(np.random.default_rng(2))
+        g[n:lay.length] = 0.0  # none of the later genes
+        old = np.concatenate([g[:n], g[lay.length:]])  # the earlier layout's genome
+        runs = []
+        for genome in (g, old):
+            ctl.set_genome(genome)
+            runs.append(run(episode("small"), ctl, 200, record_every=1).positions)
+        assert np.array_equal(runs[0], runs[1])
     with pytest.raises(ValueError, match="length"):
         ctl.set_genome(g[:-1])

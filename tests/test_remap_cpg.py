@@ -216,7 +216,7 @@ def test_the_bundled_walker_walks_on_legs_ten_percent_longer():
     r = simulate(body("legs+10"), genome_file="walker")
     print(f"walker on legs +10 %: upright {r['upright_s']} s, forward {r['forward_m']:.2f} m,"
           f" fitness {r['fitness']:.2f}")  # measured: 10.0 s, 5.42 m, 36.37 (on the humanoid: 10.0 s, 5.01 m)
-    assert r["remap"]["carried"] == 91 and r["remap"]["new"] == 0 and r["remap"]["unit"] == "genes"
+    assert r["remap"]["carried"] == 96 and r["remap"]["new"] == 0 and r["remap"]["unit"] == "genes"
     assert r["upright_s"] == 10.0 and r["forward_m"] > 4.0 and r["outcome"] == "completed"
 
 
@@ -224,7 +224,7 @@ def test_from_genome_starts_cmaes_at_the_remapped_walker():
     b = body("legs+10")
     cfg = from_genome(RunConfig.from_preset(b.name, b.source, "walk", seed=3), b, "walker")
     genome, summary = genome_on(WALKER, b)
-    assert summary["carried"] == 91 and unpack_genome(cfg.evolution.start).tobytes() == genome.tobytes()
+    assert summary["carried"] == 96 and unpack_genome(cfg.evolution.start).tobytes() == genome.tobytes()
     assert RunConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg  # it is stored with the run
     space = GenomeSpace.of(CpgController(b, settings=cfg.controller), cfg.evolution)
     state = CmaesStrategy(cfg.evolution, space).init(cfg.seed)

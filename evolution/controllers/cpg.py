@@ -43,10 +43,21 @@ motion — that the AI learns to adapt. Variant ``cpg`` is that animation, evolv
   bends in stance as often as in swing): with the knee taste in the fitness, walking knees
   reached 9.4° in 28 generations without the swing genes and 14.7° in 25 with them
   (README "Steering");
+* *foot placement* moves each swinging leg's hip while its foot is off the ground, SIMBICON's
+  balance feedback (Yin, Loken and van de Panne 2007: θ = θ₀ + c_d·d + c_v·v; docs/design.md
+  §4): the hip's pitch target adds ``c_d·d_fwd + c_v·(v_fwd − v_ref)`` and its roll target
+  the antisymmetric ``c_d'·d_lat + c_v'·v_lat``, d the centre of mass's horizontal offset from
+  the feet on the ground (relative to that offset at rest), v its velocity, in the facing's
+  frame, v_ref an evolved reference speed: a walker shoved backwards steps back under its
+  falling body instead of tipping over its ankles. Zero-shot on the bundled walker (which
+  never had it) c_v = 0.2 rad per m/s about v_ref = 0.5 m/s took its survival of a 0.6 m/s
+  backward push from 0 to 9 of 10 trials while it still walked 10 s (README "Walking:
+  robustness");
 * the targets are clipped to the joint limits and driven through the velocity servos:
   ``v = k · (target − angle)``, k the evolved servo gain.
 
-With every gene 0 (amplitudes 0, offsets at rest, no reflexes, no turn, no swing, k = 10/s) this *is*
+With every gene 0 (amplitudes 0, offsets at rest, no reflexes, no turn, no swing, no placement,
+k = 10/s) this *is*
 the ``hold`` controller, bit for bit: evolution starts from a body that stands.
 
 Genome (gene units chosen so that 1 is a large but plausible value; the initial
@@ -64,12 +75,15 @@ next 8                reflex gains, in :data:`REFLEXES` order         see the ta
 then                  ``trunk`` oscillators, likewise                 0.1 rad
 then                  ``arms`` oscillators, likewise                  0.3 rad
 then                  turn: yaw offset of the legs, antisymmetric     0.05 rad
-last 3                swing: knee flexion K, hip pitch H, duration    1 rad, 0.3 rad,
+next 3                swing: knee flexion K, hip pitch H, duration    1 rad, 0.3 rad,
                       T_s = 0.15 s · exp(0.5 g)                       ×1.65
+last 5                placement: c_d, c_v (hip pitch ← COM forward    1 rad/m, 0.2 rad
+                      offset, velocity), c_d', c_v' (hip roll ←       per m/s, 1, 0.2,
+                      lateral), reference speed v_ref                 0.5 m/s
 ====================  ==============================================  ===============
 
-The genomes of the earlier layouts (legs and reflexes only; then without the swing genes)
-are this genome's prefixes: :meth:`CpgLayout.extend` pads them with zeros (the same motion).
+The genomes of the earlier layouts (legs and reflexes only; then without the swing genes;
+then without the placement genes) are this genome's prefixes: :meth:`CpgLayout.extend` pads them with zeros (the same motion).
 
 Variant ``hybrid`` (:class:`HybridController`) is the same plus a network of the thesis'
 kind (§7.2; input variant ``ControllerSettings.hybrid_input``) whose output, scaled by
@@ -123,6 +137,8 @@ SWING_UNITS = (1.0, 0.3)  # rad per gene unit of the swing's knee flexion K and 
 SWING_T0 = 0.15  # s: the swing's flexion lasts T_s = SWING_T0 exp(SWING_T_UNIT g)
 SWING_T_UNIT = 0.5
 SWING_SCALE = 0.3  # relative initial spread of the swing genes (README "Generation 0"; 1.0 slowed time-to-walk)
+PLACE_UNITS = (1.0, 0.2, 1.0, 0.2, 0.5)  # placement: rad per m, rad per m/s (pitch; roll likewise), v_ref m/s
+PLACE_SCALE = 0.5  # relative initial spread of the placement genes
 REFLEX_SCALE = 0.5  # relative initial spread of the reflex gains
 BASE_SCALE = 0.5  # relative initial spread of the frequency and servo-gain genes
 FREQ_UNIT = 0.3  # f = f0 exp(FREQ_UNIT g)
@@ -216,7 +232,10 @@ class CpgLayout:
         self.turn_length = g  # the genome's length before the swing genes
         side = {l: s for _, l, s in sym.dof_pairs}  # a left DOF -> its pair's sign convention
         self._add_swing(hips, side, g)
-        self.length = g + len(self.swing_genes)
+        g += len(self.swing_genes)
+        self.swing_length = g  # the genome's length before the placement genes
+        self._add_placement(hips, side, g)
+        self.length = g + len(self.place_genes)
         lefts = self.lefts
         entries: dict[int, np.ndarray] = {}
         for role in roles:
@@ -259,6 +278,20 @@ class CpgLayout:
         self.swing_dofs = np.array([i for i in knee + hip if i >= 0], dtype=np.intp)  # every DOF the swing moves
         self.swing_genes = (g, g + 1, g + 2) if len(self.swing_dofs) else ()
 
+    def _add_placement(self, hips: list[int | None], side: dict[int, float], g: int) -> None:
+        """The placement genes and, per foot, its hip's roll DOF and the antisymmetric sign of
+        its response (a left DOF responds as its pair's sign × −1, the lateral offset's parity,
+        as the reflexes do), -1 where the leg has none; the pitch is the swing's hip pitch. No
+        genes without a leg that has a hip pitch or roll."""
+        roll, rsign = [], []
+        for hj in hips:
+            r = self.role_dof(hj, "roll") if hj is not None else None
+            roll.append(-1 if r is None else r)
+            rsign.append(0.0 if r is None else (-side[r] if r in self.lefts else 1.0))
+        self.place_roll, self.place_roll_sign = np.array(roll, dtype=np.intp), np.array(rsign)
+        self.place_dofs = np.array(sorted({i for i in roll + self.swing_hip.tolist() if i >= 0}), dtype=np.intp)
+        self.place_genes = tuple(range(g, g + len(PLACE_UNITS))) if len(self.place_dofs) else ()
+
     def _add_oscillators(self, dofs: list[int], group: str, g: int, knees: set[int] = frozenset()) -> int:
         """Oscillators for these DOFs (the right one of each pair), genes from g on; the
         ``knees`` among them (the legs' hinges) in their own group."""
@@ -291,11 +324,12 @@ class CpgLayout:
         if self.turn_gene is not None:
             scale[self.turn_gene] = TURN_SCALE
         scale[list(self.swing_genes)] = SWING_SCALE
+        scale[list(self.place_genes)] = PLACE_SCALE
         return scale
 
     def extend(self, genome: np.ndarray) -> np.ndarray:
         """A genome of an earlier layout padded with zeros: the same motion, bit for bit. One
-        without the swing genes is this one's prefix; one of the legs-and-reflexes layout also
+        without the swing or the placement genes is this one's prefix; one of the legs-and-reflexes layout also
         has its knee genes rescaled to their unit (the ratio 0.1/0.5 = 0.2 is exact up to a
         power of two)."""
         n = genome.shape[0] if genome.ndim == 1 else -1
@@ -311,7 +345,8 @@ class CpgLayout:
     @property
     def earlier_lengths(self) -> tuple[int, ...]:
         """The lengths of the earlier layouts' genomes that :meth:`extend` takes."""
-        return tuple(n for n in (self.legacy_length, self.turn_length) if n != self.length)
+        return tuple(dict.fromkeys(n for n in (self.legacy_length, self.turn_length, self.swing_length)
+                                   if n != self.length))
 
     def role_dof(self, joint: int, role: str) -> int | None:
         """The joint's DOF whose rest axis is the lateral (pitch), forward (roll) or vertical (yaw) axis."""
@@ -345,6 +380,18 @@ class CpgLayout:
                     {"genes": [h], "what": f"swing: hip pitch of DOFs {self.swing_hip.tolist()}, mirrored"
                                             f" ({SWING_UNITS[1]} rad/unit)"},
                     {"genes": [t], "what": f"swing: duration T_s = {SWING_T0} s·exp({SWING_T_UNIT} g)"}]
+        if self.place_genes:
+            cd, cv, ld, lv, vr = self.place_genes
+            u = PLACE_UNITS
+            out += [{"genes": [cd], "what": f"placement: swing hip pitch of DOFs {self.swing_hip.tolist()} ← COM forward"
+                                             f" offset from the stance feet ({u[0]} rad/m/unit)"},
+                    {"genes": [cv], "what": f"placement: swing hip pitch ← COM forward velocity − v_ref ({u[1]} rad"
+                                             f" per m/s/unit)"},
+                    {"genes": [ld], "what": f"placement: swing hip roll of DOFs {self.place_roll.tolist()} ← COM"
+                                             f" lateral offset, antisymmetric ({u[2]} rad/m/unit)"},
+                    {"genes": [lv], "what": f"placement: swing hip roll ← COM lateral velocity ({u[3]} rad per"
+                                             f" m/s/unit)"},
+                    {"genes": [vr], "what": f"placement: reference speed v_ref ({u[4]} m/s/unit)"}]
         return sorted(out, key=lambda d: d["genes"][0])
 
 
@@ -392,6 +439,9 @@ class CpgController:
         self._swing = (0.0, 0.0)  # (K, H) in rad: both 0 = no swing
         self._swing_steps = 1.0  # T_s in control steps
         self._air = [0] * len(body.feet)  # control steps since each foot left the ground
+        self._place = (0.0, 0.0, 0.0, 0.0)  # (c_d, c_v, c_d', c_v'): all 0 = no placement
+        self._vref = 0.0
+        self._foot_rest = np.zeros((len(body.feet), 2))  # the COM's offset from each foot at rest (forward, left)
         self._target = np.zeros(self.dof)
         self._q = np.zeros(self.dof)
         self._v = np.zeros(self.dof)
@@ -451,12 +501,21 @@ class CpgController:
             k, h, ts = self.layout.swing_genes
             self._swing = (SWING_UNITS[0] * float(g[k]), SWING_UNITS[1] * float(g[h]))
             self._swing_steps = SWING_T0 * math.exp(SWING_T_UNIT * float(g[ts])) / self._dt
+        if self.layout.place_genes:
+            pg = [float(g[i]) * u for i, u in zip(self.layout.place_genes, PLACE_UNITS)]
+            self._place, self._vref = tuple(pg[:4]), pg[4]
         self.genome = genome
 
     # ---- the controller protocol ------------------------------------------------------
     def reset(self, episode: Episode) -> None:
         self._rest[:] = 0.0
         self._air = [0] * len(self._air)
+        com = episode.com()
+        fx, fy = _facing(episode)
+        for k in range(len(self._air)):
+            p = episode.foot_com(k)
+            dx, dy = com[0] - p[0], com[1] - p[1]
+            self._foot_rest[k] = (dx * fx + dy * fy, -dx * fy + dy * fx)
         if len(self._rdofs):
             self._read_features(episode)  # at rest: the offsets the reflexes are relative to
             self._rest[:] = self._features
@@ -516,22 +575,32 @@ class CpgController:
             tg[self._rdofs] += self._rbuf
         if len(self._tdofs):
             tg[self._tdofs] += self._turn
-        if self._swing != (0.0, 0.0):
+        if self._swing != (0.0, 0.0) or self._place != (0.0, 0.0, 0.0, 0.0):
             self._add_swing(episode, tg)
         np.minimum(tg, self._hi, out=tg)
         np.maximum(tg, self._lo, out=tg)
         return tg
 
     def _add_swing(self, episode: Episode, tg: np.ndarray) -> None:
-        """Each foot off the ground: its knee and hip pitch targets flex by the swing's bump."""
+        """Each foot off the ground: its knee and hip pitch targets flex by the swing's bump,
+        and its hip's pitch and roll targets move by the placement feedback."""
         kf, hf = self._swing
         lay, air = self.layout, self._air
-        for k, down in enumerate(episode.feet_down()):
+        feet = episode.feet_down()
+        place = self._placement(episode, feet) if self._place != (0.0, 0.0, 0.0, 0.0) else None
+        for k, down in enumerate(feet):
             if down:
                 air[k] = 0
                 continue
             air[k] += 1
-            if air[k] >= self._swing_steps:
+            if place is not None:
+                i = lay.swing_hip[k]
+                if i >= 0:
+                    tg[i] += lay.swing_hip_sign[k] * place[0]
+                i = lay.place_roll[k]
+                if i >= 0:
+                    tg[i] += lay.place_roll_sign[k] * place[1]
+            if air[k] >= self._swing_steps or (kf == 0.0 and hf == 0.0):
                 continue
             bump = math.sin(math.pi * air[k] / self._swing_steps)
             i = lay.swing_knee[k]
@@ -541,6 +610,31 @@ class CpgController:
             if i >= 0:
                 tg[i] += lay.swing_hip_sign[k] * hf * bump
 
+    def _placement(self, ep: Episode, feet: tuple[bool, ...]) -> tuple[float, float] | None:
+        """(pitch, roll) shifts of a swinging hip: c_d·d + c_v·(v − v_ref) forward and
+        c_d'·d + c_v'·v sideways, d the COM's offset from the mean of the feet on the ground
+        less the same feet's mean at rest, v the COM's velocity, both in the facing's frame
+        (forward, left); None with every foot down or none (no swing leg, or no stance to
+        place from)."""
+        n = sum(feet)
+        if n == 0 or n == len(feet):
+            return None
+        com, v = ep.com(), ep.com_velocity()
+        px = py = rf = rl = 0.0
+        for k, down in enumerate(feet):
+            if down:
+                p, r = ep.foot_com(k), self._foot_rest[k]
+                px += p[0]
+                py += p[1]
+                rf += r[0]
+                rl += r[1]
+        dx, dy = com[0] - px / n, com[1] - py / n
+        fx, fy = _facing(ep)
+        cd, cv, ld, lv = self._place
+        pitch = cd * (dx * fx + dy * fy - rf / n) + cv * (v[0] * fx + v[1] * fy - self._vref)
+        roll = ld * (-dx * fy + dy * fx - rl / n) + lv * (-v[0] * fy + v[1] * fx)
+        return pitch, roll
+
     def act(self, episode: Episode) -> np.ndarray:
         tg = self.targets(episode)
         q = episode.joint_angles(self._q)
@@ -548,6 +642,14 @@ class CpgController:
         np.subtract(tg, q, out=v)
         v *= self.gain
         return v
+
+
+def _facing(ep: Episode) -> tuple[float, float]:
+    """The base's forward axis projected on the ground, unit length (x, y); left is (−y, x)."""
+    rot = ep.base_rotation()
+    fx, fy = rot[0, 0], rot[1, 0]
+    n = math.hypot(fx, fy) or 1.0
+    return fx / n, fy / n
 
 
 class HybridController:

@@ -116,7 +116,7 @@ def _oscillator_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, sourc
 
 
 def _gain_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source) -> None:
-    """Fill the reflex gains', the turn gene's and the swing genes' ``source``: carried where
+    """Fill the reflex gains', the turn gene's, the swing genes' and the placement genes' ``source``: carried where
     they drive a DOF they drove before (a reflex that drives none in either body: an inert
     gene, carried too)."""
     for r in range(min(old.n_reflex, new.n_reflex)):
@@ -130,6 +130,9 @@ def _gain_source(old: CpgLayout, new: CpgLayout, old_keys, new_keys, source) -> 
     if old.swing_genes and new.swing_genes and \
             _driven(old_keys, old.swing_dofs) & _driven(new_keys, new.swing_dofs):
         source[list(new.swing_genes)] = old.swing_genes
+    if old.place_genes and new.place_genes and \
+            _driven(old_keys, old.place_dofs) & _driven(new_keys, new.place_dofs):
+        source[list(new.place_genes)] = old.place_genes
 
 
 @dataclass(frozen=True)
