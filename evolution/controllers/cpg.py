@@ -511,7 +511,7 @@ class CpgController:
         self._rest[:] = 0.0
         self._air = [0] * len(self._air)
         com = episode.com()
-        fx, fy = _facing(episode.base_rotation())
+        fx, fy = _facing(episode)
         for k in range(len(self._air)):
             p = episode.foot_com(k)
             dx, dy = com[0] - p[0], com[1] - p[1]
@@ -534,7 +534,9 @@ class CpgController:
         dvx, dvy = comv[0] - vx / nf, comv[1] - vy / nf
         rot = ep.base_rotation()
         w = ep.base_angular_velocity()
-        fx, fy = _facing(rot)  # heading (forward) on the ground; left = (-fy, fx)
+        fx, fy = rot[0, 0], rot[1, 0]
+        n = math.hypot(fx, fy) or 1.0
+        fx, fy = fx / n, fy / n  # heading (forward) on the ground; left = (-fy, fx)
         ux, uy, uz = rot[0, 2], rot[1, 2], rot[2, 2]
         f = self._features
         f[0] = dx * fx + dy * fy
@@ -627,7 +629,7 @@ class CpgController:
                 rf += r[0]
                 rl += r[1]
         dx, dy = com[0] - px / n, com[1] - py / n
-        fx, fy = _facing(ep.base_rotation())
+        fx, fy = _facing(ep)
         cd, cv, ld, lv = self._place
         pitch = cd * (dx * fx + dy * fy - rf / n) + cv * (v[0] * fx + v[1] * fy - self._vref)
         roll = ld * (-dx * fy + dy * fx - rl / n) + lv * (-v[0] * fy + v[1] * fx)
@@ -642,9 +644,9 @@ class CpgController:
         return v
 
 
-def _facing(rot: np.ndarray) -> tuple[float, float]:
-    """The base's forward axis (``rot``: its rotation matrix) projected on the ground, unit
-    length (x, y); left is (−y, x)."""
+def _facing(ep: Episode) -> tuple[float, float]:
+    """The base's forward axis projected on the ground, unit length (x, y); left is (−y, x)."""
+    rot = ep.base_rotation()
     fx, fy = rot[0, 0], rot[1, 0]
     n = math.hypot(fx, fy) or 1.0
     return fx / n, fy / n
